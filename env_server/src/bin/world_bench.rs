@@ -1,0 +1,131 @@
+//! World throughput benchmark: one full 5 vs 5 world (rules, observations and rewards
+//! included; random discrete actions with kicks, and random jumps) on one thread for a fixed
+//! time, then a batch of worlds on all cores. Prints a final JSON line.
+//!
+//! `cargo run --release -p env_server --bin world_bench [-- --seconds S --worlds N]`
+
+use std::time::{Duration, Instant};
+
+use env_server::world::{Call, Command, EnvBatch, SoccerEnv, WorldConfig, N_ACTIONS, N_ROBOTS};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+struct Tally {
+    decisions: u64,
+    frames: u64,
+    goals: u64,
+    restarts: u64,
+    upright_samples: u64,
+    samples: u64,
+}
+
+fn random_commands(rng: &mut ChaCha8Rng) -> [Command; N_ROBOTS] {
+    std::array::from_fn(|_| {
+        let a = rng.random_range(0..N_ACTIONS as u32);
+        let mut c = Command::from_action(a).unwrap_or(Command::STOP);
+        if rng.random_bool(0.05) {
+            c.jump = 10.0;
+        }
+        c
+    })
+}
+
+fn run_single(cfg: &WorldConfig, seconds: f64) -> (Tally, f64) {
+    let mut env = SoccerEnv::new(cfg.clone(), 1).expect("default config is valid");
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let mut t = Tally {
+        decisions: 0,
+        frames: 0,
+        goals: 0,
+        restarts: 0,
+        upright_samples: 0,
+        samples: 0,
+    };
+    let start = Instant::now();
+    let limit = Duration::from_secs_f64(seconds);
+    while start.elapsed() < limit {
+        for _ in 0..50 {
+            if env.game_over() {
+                env.reset().expect("reset");
+            }
+            let cmds = random_commands(&mut rng);
+            let s = env.step(&cmds).expect("step");
+            t.decisions += 1;
+            t.frames += s.frames as u64;
+            match s.call {
+                Call::Goal { .. } => t.goals += 1,
+                Call::None => {}
+                _ => t.restarts += 1,
+            }
+            for i in 0..N_ROBOTS {
+                let b = env.world().robot_body(i);
+                t.samples += 1;
+                if (*b.rotation() * rapier3d::prelude::Vector::Z).z > 0.9 {
+                    t.upright_samples += 1;
+                }
+            }
+        }
+    }
+    (t, start.elapsed().as_secs_f64())
+}
+
+fn run_batch(cfg: &WorldConfig, worlds: usize, seconds: f64) -> (u64, f64) {
+    let mut batch = EnvBatch::new(cfg, worlds, 3).expect("batch");
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut frames = 0u64;
+    let start = Instant::now();
+    while start.elapsed().as_secs_f64() < seconds {
+        let cmds: Vec<_> = (0..worlds).map(|_| random_commands(&mut rng)).collect();
+        for s in batch.step(&cmds).expect("batch step") {
+            frames += s.frames as u64;
+        }
+    }
+    (frames, start.elapsed().as_secs_f64())
+}
+
+fn main() {
+    let mut seconds = 10.0;
+    let mut worlds = 2 * std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    let args: Vec<String> = std::env::args().collect();
+    for w in args.windows(2) {
+        match w[0].as_str() {
+            "--seconds" => seconds = w[1].parse().expect("--seconds takes a number"),
+            "--worlds" => worlds = w[1].parse().expect("--worlds takes a number"),
+            _ => {}
+        }
+    }
+    let cfg = WorldConfig::default();
+    let spf = cfg.timing.physics_steps_per_frame as f64;
+    let (t, el) = run_single(&cfg, seconds);
+    let frames_per_s = t.frames as f64 / el;
+    let physics_steps_per_s = frames_per_s * spf;
+    let realtime = frames_per_s * 0.05;
+    eprintln!(
+        "one thread: {:.0} frames/s, {:.0} physics steps/s, {:.1}x real time; {} goals, {} other restarts in {} frames; upright {:.1}%",
+        frames_per_s, physics_steps_per_s, realtime, t.goals, t.restarts, t.frames,
+        100.0 * t.upright_samples as f64 / t.samples as f64
+    );
+    let (bf, bel) = run_batch(&cfg, worlds, seconds);
+    let cores = rayon::current_num_threads();
+    let batch_rt = bf as f64 / bel * 0.05;
+    eprintln!(
+        "batch of {worlds} worlds on {cores} threads: {:.0} frames/s, {:.1}x real time",
+        bf as f64 / bel,
+        batch_rt
+    );
+    println!(
+        "{{\"physics_steps_per_s\": {:.0}, \"frames_per_s\": {:.0}, \"decisions_per_s\": {:.0}, \"realtime_factor\": {:.1}, \"batch_realtime_factor\": {:.1}, \"batch_worlds\": {}, \"threads\": {}, \"upright_fraction\": {:.3}, \"goals\": {}, \"seconds\": {}}}",
+        physics_steps_per_s,
+        frames_per_s,
+        t.decisions as f64 / el,
+        realtime,
+        batch_rt,
+        worlds,
+        cores,
+        t.upright_samples as f64 / t.samples as f64,
+        t.goals,
+        seconds
+    );
+}

@@ -1,0 +1,6 @@
+//! Robot soccer environment: the rapier3d 5 vs 5 world (`world`) and, in the binary, the
+//! soccer.v1 gRPC server around it.
+
+pub mod world;
+
+pub use world::*;

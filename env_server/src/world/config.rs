@@ -1,0 +1,221 @@
+//! The world's typed configuration: timing, rule switches and reward coefficients, with the
+//! defaults of `shared/DESIGN.md` §2, §4 and §6. Deserialises from TOML or JSON and names any
+//! unknown key.
+
+use serde::{Deserialize, Serialize};
+
+/// Everything a world needs besides its seed.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WorldConfig {
+    pub timing: TimingConfig,
+    pub rules: RuleSwitches,
+    pub reward: RewardConfig,
+}
+
+/// Clock of the game: physics step, frame, decision and the lengths of halves and windows.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TimingConfig {
+    /// Physics steps per 50 ms frame (physics step = 50 ms / this).
+    pub physics_steps_per_frame: u32,
+    /// Frames one decision is repeated over.
+    pub frame_skip: u32,
+    /// Decisions in one training window.
+    pub window_decisions: u32,
+    /// Length of one half in frames (5 minutes at 20 Hz = 6000).
+    pub half_frames: u32,
+    /// Rapier solver iterations per physics step.
+    pub solver_iterations: u32,
+}
+
+impl Default for TimingConfig {
+    fn default() -> Self {
+        TimingConfig {
+            physics_steps_per_frame: 5,
+            frame_skip: 2,
+            window_decisions: 40,
+            half_frames: 6000,
+            solver_iterations: 2,
+        }
+    }
+}
+
+impl TimingConfig {
+    /// Seconds per frame (fixed by AIWC: 20 Hz).
+    pub const FRAME_S: f32 = 0.05;
+
+    /// Seconds per physics step.
+    pub fn physics_dt(&self) -> f32 {
+        Self::FRAME_S / self.physics_steps_per_frame as f32
+    }
+
+    /// Frames in `seconds` of game time, rounded.
+    pub fn frames(seconds: f32) -> u32 {
+        (seconds / Self::FRAME_S).round() as u32
+    }
+}
+
+/// Each rule of DESIGN §4 can be switched off (for curricula and for tests of one rule alone).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RuleSwitches {
+    pub kickoff: bool,
+    pub deadlock: bool,
+    pub out_of_play: bool,
+    pub penalty_area_crowding: bool,
+    pub reposition: bool,
+    pub foul_zone: bool,
+    pub no_kick_in_opponent_penalty_area: bool,
+    pub halves: bool,
+}
+
+impl Default for RuleSwitches {
+    fn default() -> Self {
+        RuleSwitches {
+            kickoff: true,
+            deadlock: true,
+            out_of_play: true,
+            penalty_area_crowding: true,
+            reposition: true,
+            foul_zone: true,
+            no_kick_in_opponent_penalty_area: true,
+            halves: true,
+        }
+    }
+}
+
+/// Reward coefficients of DESIGN §6.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RewardConfig {
+    /// Weight of `exp(-distance to the role's expected position)`.
+    pub target: f32,
+    /// Weight of `exp(-|bearing error to the ball|)`.
+    pub bearing: f32,
+    /// Weight of `clip(1 - exp(-approach speed), 0, 1)`.
+    pub approach: f32,
+    /// Weight of the ball-progress bonus (`-bonus * Δ ball-to-goal distance`).
+    pub bonus: f32,
+    /// Frames after a touch during which the bonus is paid.
+    pub bonus_touch_frames: u32,
+    /// Weight of `exp(-d(ball, opponent goal))` in the team reward.
+    pub team_ball_goal: f32,
+    /// Weight of `clip(1 - exp(-v_ball→goal), 0, 1)` in the team reward.
+    pub team_ball_speed: f32,
+    /// Paid to the team on scoring.
+    pub score: f32,
+    /// Subtracted from the team on conceding (DESIGN default 0).
+    pub concede: f32,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        RewardConfig {
+            target: 1.0,
+            bearing: 0.5,
+            approach: 0.5,
+            bonus: 50.0,
+            bonus_touch_frames: 10,
+            team_ball_goal: 5.0,
+            team_ball_speed: 5.0,
+            score: 100.0,
+            concede: 0.0,
+        }
+    }
+}
+
+/// A configuration value that cannot work.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    #[error("config `{key}` = {value}: {why}")]
+    Invalid {
+        key: &'static str,
+        value: String,
+        why: &'static str,
+    },
+    #[error("config file: {0}")]
+    Parse(String),
+}
+
+impl WorldConfig {
+    /// Parses a TOML document; an unknown key is named in the error.
+    pub fn from_toml(text: &str) -> Result<WorldConfig, ConfigError> {
+        let cfg: WorldConfig =
+            toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Checks the values that serde cannot.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let t = &self.timing;
+        let checks: [(&'static str, u32, u32, u32); 5] = [
+            (
+                "timing.physics_steps_per_frame",
+                t.physics_steps_per_frame,
+                1,
+                50,
+            ),
+            ("timing.frame_skip", t.frame_skip, 1, 100),
+            ("timing.window_decisions", t.window_decisions, 1, 100_000),
+            ("timing.half_frames", t.half_frames, 20, 10_000_000),
+            ("timing.solver_iterations", t.solver_iterations, 1, 16),
+        ];
+        for (key, value, lo, hi) in checks {
+            if value < lo || value > hi {
+                return Err(ConfigError::Invalid {
+                    key,
+                    value: value.to_string(),
+                    why: "out of range",
+                });
+            }
+        }
+        let r = &self.reward;
+        let coefs = [
+            ("reward.target", r.target),
+            ("reward.bearing", r.bearing),
+            ("reward.approach", r.approach),
+            ("reward.bonus", r.bonus),
+            ("reward.team_ball_goal", r.team_ball_goal),
+            ("reward.team_ball_speed", r.team_ball_speed),
+            ("reward.score", r.score),
+            ("reward.concede", r.concede),
+        ];
+        for (key, value) in coefs {
+            if !value.is_finite() {
+                return Err(ConfigError::Invalid {
+                    key,
+                    value: value.to_string(),
+                    why: "must be finite",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknown_key_is_named() {
+        let err = WorldConfig::from_toml("[timing]\nframe_skipp = 3\n").unwrap_err();
+        assert!(err.to_string().contains("frame_skipp"), "{err}");
+    }
+
+    #[test]
+    fn partial_file_keeps_defaults() {
+        let cfg = WorldConfig::from_toml("[timing]\nframe_skip = 3\n").unwrap();
+        assert_eq!(cfg.timing.frame_skip, 3);
+        assert_eq!(cfg.timing.window_decisions, 40);
+        assert_eq!(cfg.reward, RewardConfig::default());
+    }
+
+    #[test]
+    fn bad_value_is_named() {
+        let err = WorldConfig::from_toml("[timing]\nframe_skip = 0\n").unwrap_err();
+        assert!(err.to_string().contains("timing.frame_skip"), "{err}");
+    }
+}

@@ -1,0 +1,25 @@
+//! The soccer world: physics, rules, observations and rewards. Nothing here knows about
+//! gRPC, tokio or candle.
+
+pub mod action;
+pub mod batch;
+pub mod config;
+pub mod env;
+pub mod field;
+pub mod ids;
+pub mod observation;
+pub mod referee;
+pub mod reward;
+pub mod robot;
+#[allow(clippy::module_inception)]
+pub mod world;
+
+pub use action::{ActionError, Command, TeamAction, N_ACTIONS, STOP_ACTION};
+pub use batch::EnvBatch;
+pub use config::{ConfigError, RewardConfig, RuleSwitches, TimingConfig, WorldConfig};
+pub use env::{derive_seed, EnvStep, SoccerEnv, TeamStep};
+pub use ids::{RobotId, Role, TeamId, N_ROBOTS, ROBOTS_PER_TEAM};
+pub use observation::{OBS_DIM, STATE_DIM};
+pub use referee::{Call, ResetReason};
+pub use reward::Rewards;
+pub use world::{BodyState, FieldState, World, WorldError};

@@ -1,0 +1,486 @@
+//! The AIWC supervisor's rules (DESIGN §4) as plain state and pure logic: it reads what
+//! happened in a frame and says what the world must do (place robots and ball for a restart,
+//! reposition a robot, send one to the foul zone, bring one back). It never touches physics.
+
+use serde::{Deserialize, Serialize};
+
+use super::config::{RuleSwitches, TimingConfig};
+use super::field;
+use super::ids::{RobotId, TeamId, N_ROBOTS};
+
+/// Why play restarted this frame, from the world's point of view.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Call {
+    None,
+    GameStart,
+    Goal { scorer: TeamId },
+    GameEnd,
+    Deadlock,
+    GoalKick { team: TeamId },
+    CornerKick { team: TeamId },
+    PenaltyKick { team: TeamId },
+    HalfTime,
+}
+
+/// The reset reason a team's client sees (DESIGN §4; team-relative for goals).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ResetReason {
+    None = 0,
+    GameStart = 1,
+    ScoreMyTeam = 2,
+    ScoreOpponent = 3,
+    GameEnd = 4,
+    Deadlock = 5,
+    GoalKick = 6,
+    CornerKick = 7,
+    PenaltyKick = 8,
+    HalfTime = 9,
+    EpisodeEnd = 10,
+}
+
+impl Call {
+    /// The reset reason `team` sees for this call.
+    pub fn reason_for(self, team: TeamId) -> ResetReason {
+        match self {
+            Call::None => ResetReason::None,
+            Call::GameStart => ResetReason::GameStart,
+            Call::Goal { scorer } if scorer == team => ResetReason::ScoreMyTeam,
+            Call::Goal { .. } => ResetReason::ScoreOpponent,
+            Call::GameEnd => ResetReason::GameEnd,
+            Call::Deadlock => ResetReason::Deadlock,
+            Call::GoalKick { .. } => ResetReason::GoalKick,
+            Call::CornerKick { .. } => ResetReason::CornerKick,
+            Call::PenaltyKick { .. } => ResetReason::PenaltyKick,
+            Call::HalfTime => ResetReason::HalfTime,
+        }
+    }
+
+    /// Does this call end a training window (a restart of the game: goal, half time, end)?
+    pub fn ends_window(self) -> bool {
+        matches!(self, Call::Goal { .. } | Call::HalfTime | Call::GameEnd)
+    }
+}
+
+/// A set piece: who may move until it ends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SetPiece {
+    Kickoff,
+    GoalKick,
+    CornerKick,
+    PenaltyKick,
+}
+
+/// A placement the world must carry out: every robot to its spot for `piece` taken by `team`,
+/// the ball to the spot. `corner_y` picks the corner of a corner kick.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Placement {
+    pub piece: SetPiece,
+    pub team: TeamId,
+    pub ball: (f32, f32),
+}
+
+/// What play is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Phase {
+    /// Everyone may move.
+    Playing,
+    /// Nobody moves until `until`, then `piece` for `team` starts.
+    Paused {
+        until: u32,
+        piece: SetPiece,
+        team: TeamId,
+    },
+    /// Only the set piece's robots move until `until` (or the piece ends earlier).
+    SetPiece {
+        piece: SetPiece,
+        team: TeamId,
+        until: u32,
+    },
+    /// The game is over.
+    Ended,
+}
+
+/// What the referee sees at the end of a frame.
+#[derive(Debug, Clone)]
+pub struct FrameView {
+    /// Robot positions (world coordinates), by world index.
+    pub robot_xy: [(f32, f32); N_ROBOTS],
+    pub upright: [bool; N_ROBOTS],
+    pub ball: (f32, f32, f32),
+    pub ball_speed: f32,
+    /// Robots that touched the ball this frame.
+    pub touched: [bool; N_ROBOTS],
+}
+
+/// What the world must do after a frame.
+#[derive(Debug, Clone, Default)]
+pub struct Orders {
+    pub place: Option<Placement>,
+    /// Move the ball alone (deadlock relocation).
+    pub relocate_ball: Option<(f32, f32)>,
+    pub reposition: Vec<RobotId>,
+    pub send_off: Vec<RobotId>,
+    pub bring_back: Vec<RobotId>,
+}
+
+/// Rule state of one game.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Referee {
+    pub rules: RuleSwitches,
+    pub half_frames: u32,
+    /// Frames played in this game.
+    pub frame: u32,
+    /// 1 or 2.
+    pub half: u32,
+    pub phase: Phase,
+    pub score: [u32; 2],
+    pub last_touch: Option<TeamId>,
+    deadlock_frames: u32,
+    in_opponent_area_frames: [u32; N_ROBOTS],
+    gk_outside_frames: [u32; 2],
+    fallen_frames: [u32; N_ROBOTS],
+    /// Frame at which a robot in the foul zone comes back.
+    pub foul_until: [Option<u32>; N_ROBOTS],
+}
+
+/// Frames of the pause after a goal, of a set piece, and of the reposition / fall / foul timers.
+const PAUSE_FRAMES: u32 = 60;
+const SET_PIECE_FRAMES: u32 = 60;
+const AREA_FRAMES: u32 = 20;
+const FALLEN_FRAMES: u32 = 60;
+const FOUL_FRAMES: u32 = 100;
+const DEADLOCK_FRAMES: u32 = 80;
+const DEADLOCK_SPEED: f32 = 0.4;
+
+impl Referee {
+    /// A new game; the first kickoff is the home team's.
+    pub fn new(rules: RuleSwitches, timing: &TimingConfig) -> Referee {
+        Referee {
+            rules,
+            half_frames: timing.half_frames,
+            frame: 0,
+            half: 1,
+            phase: Phase::Playing,
+            score: [0, 0],
+            last_touch: None,
+            deadlock_frames: 0,
+            in_opponent_area_frames: [0; N_ROBOTS],
+            gk_outside_frames: [0; 2],
+            fallen_frames: [0; N_ROBOTS],
+            foul_until: [None; N_ROBOTS],
+        }
+    }
+
+    /// The placement that starts the game (the world carries it out at reset).
+    pub fn start(&mut self) -> Placement {
+        self.start_piece(SetPiece::Kickoff, TeamId::Home, (0.0, 0.0))
+    }
+
+    /// +1 when `team` attacks +x now, -1 otherwise.
+    pub fn attack_sign(&self, team: TeamId) -> f32 {
+        let home = if self.half == 1 || !self.rules.halves {
+            1.0
+        } else {
+            -1.0
+        };
+        match team {
+            TeamId::Home => home,
+            TeamId::Away => -home,
+        }
+    }
+
+    /// May robot `id` move this frame?
+    pub fn active(&self, id: RobotId) -> bool {
+        if self.foul_until[id.index()].is_some() {
+            return false;
+        }
+        match self.phase {
+            Phase::Playing => true,
+            Phase::Paused { .. } | Phase::Ended => false,
+            Phase::SetPiece { piece, team, .. } => match piece {
+                SetPiece::Kickoff | SetPiece::CornerKick => {
+                    id.team == team && id.slot == RobotId::F2
+                }
+                SetPiece::GoalKick => id.team == team && id.slot == RobotId::GK,
+                SetPiece::PenaltyKick => {
+                    (id.team == team && id.slot == RobotId::F2)
+                        || (id.team != team && id.slot == RobotId::GK)
+                }
+            },
+        }
+    }
+
+    /// Is the game over?
+    pub fn ended(&self) -> bool {
+        self.phase == Phase::Ended
+    }
+
+    fn start_piece(&mut self, piece: SetPiece, team: TeamId, ball: (f32, f32)) -> Placement {
+        let enabled = match piece {
+            SetPiece::Kickoff => self.rules.kickoff,
+            _ => true,
+        };
+        self.phase = if enabled {
+            Phase::SetPiece {
+                piece,
+                team,
+                until: self.frame + SET_PIECE_FRAMES,
+            }
+        } else {
+            Phase::Playing
+        };
+        self.deadlock_frames = 0;
+        Placement { piece, team, ball }
+    }
+
+    /// Ball spot of a set piece for `team`, in world coordinates.
+    fn spot(&self, piece: SetPiece, team: TeamId, ball_y: f32) -> (f32, f32) {
+        let s = self.attack_sign(team);
+        let (x, y) = match piece {
+            SetPiece::Kickoff => (0.0, 0.0),
+            SetPiece::GoalKick => (-field::HALF_LENGTH + 0.5, 0.0),
+            SetPiece::CornerKick => {
+                // the corner on the side the ball left, in the kicking team's view
+                let side = if s * ball_y >= 0.0 { 1.0 } else { -1.0 };
+                (field::HALF_LENGTH - 0.3, side * (field::HALF_WIDTH - 0.35))
+            }
+            SetPiece::PenaltyKick => (field::HALF_LENGTH - 0.65, 0.0),
+        };
+        (s * x, s * y)
+    }
+
+    fn restart(&mut self, piece: SetPiece, team: TeamId, ball_y: f32) -> Placement {
+        let spot = self.spot(piece, team, ball_y);
+        self.start_piece(piece, team, spot)
+    }
+
+    /// Judges one frame that has just been played and advances the clock.
+    pub fn judge(&mut self, view: &FrameView) -> (Call, Orders) {
+        let mut orders = Orders::default();
+        if self.ended() {
+            return (Call::GameEnd, orders);
+        }
+        self.frame += 1;
+        for (i, touched) in view.touched.iter().enumerate() {
+            if *touched {
+                self.last_touch = Some(RobotId::from_index(i).team);
+            }
+        }
+        // Foul-zone returns come first: they are due whatever else happens.
+        for i in 0..N_ROBOTS {
+            if let Some(until) = self.foul_until[i] {
+                if self.frame >= until {
+                    self.foul_until[i] = None;
+                    orders.bring_back.push(RobotId::from_index(i));
+                }
+            }
+        }
+        // Clock: half time and game end.
+        if self.frame >= 2 * self.half_frames {
+            self.phase = Phase::Ended;
+            return (Call::GameEnd, orders);
+        }
+        if self.rules.halves && self.half == 1 && self.frame >= self.half_frames {
+            self.half = 2;
+            orders.place = Some(self.restart(SetPiece::Kickoff, TeamId::Away, 0.0));
+            return (Call::HalfTime, orders);
+        }
+        // Goal.
+        let (bx, by, bz) = view.ball;
+        for team in TeamId::BOTH {
+            let s = self.attack_sign(team);
+            if field::in_goal(bx, by, s) && bz < field::GOAL_HEIGHT {
+                self.score[team.index()] += 1;
+                let conceding = team.other();
+                let placement = Placement {
+                    piece: SetPiece::Kickoff,
+                    team: conceding,
+                    ball: (0.0, 0.0),
+                };
+                self.phase = Phase::Paused {
+                    until: self.frame + PAUSE_FRAMES,
+                    piece: SetPiece::Kickoff,
+                    team: conceding,
+                };
+                self.deadlock_frames = 0;
+                orders.place = Some(placement);
+                return (Call::Goal { scorer: team }, orders);
+            }
+        }
+        // Phase transitions.
+        match self.phase {
+            Phase::Paused { until, piece, team } if self.frame >= until => {
+                // the ball already lies on the spot: no new placement is needed
+                self.start_piece(piece, team, (bx, by));
+            }
+            Phase::SetPiece { piece, team, until } => {
+                let taker = match piece {
+                    SetPiece::GoalKick => RobotId::GK,
+                    _ => RobotId::F2,
+                };
+                let touched = view.touched[RobotId { team, slot: taker }.index()];
+                let left_circle =
+                    piece == SetPiece::Kickoff && (bx * bx + by * by).sqrt() > field::CENTRE_CIRCLE;
+                if touched || left_circle || self.frame >= until {
+                    self.phase = Phase::Playing;
+                }
+            }
+            _ => {}
+        }
+        let playing = self.phase == Phase::Playing;
+        // Ball out of play.
+        if playing && self.rules.out_of_play && !field::inside(bx, by) {
+            let defender = self.defender_of_x(bx);
+            let call = if self.last_touch == Some(defender) {
+                orders.place = Some(self.restart(SetPiece::CornerKick, defender.other(), by));
+                Call::CornerKick {
+                    team: defender.other(),
+                }
+            } else {
+                orders.place = Some(self.restart(SetPiece::GoalKick, defender, by));
+                Call::GoalKick { team: defender }
+            };
+            return (call, orders);
+        }
+        // Penalty-area crowding.
+        if playing && self.rules.penalty_area_crowding {
+            let defender = self.defender_of_x(bx);
+            let goal_sign = -self.attack_sign(defender);
+            if field::in_penalty_area(bx, by, goal_sign) {
+                let (def_n, att_n) = self.count_in_area(view, defender, goal_sign);
+                if def_n > 3 {
+                    let team = defender.other();
+                    orders.place = Some(self.restart(SetPiece::PenaltyKick, team, by));
+                    return (Call::PenaltyKick { team }, orders);
+                }
+                if att_n > 2 {
+                    orders.place = Some(self.restart(SetPiece::GoalKick, defender, by));
+                    return (Call::GoalKick { team: defender }, orders);
+                }
+            }
+        }
+        // Deadlock.
+        if playing && self.rules.deadlock {
+            if view.ball_speed < DEADLOCK_SPEED {
+                self.deadlock_frames += 1;
+            } else {
+                self.deadlock_frames = 0;
+            }
+            if self.deadlock_frames >= DEADLOCK_FRAMES {
+                self.deadlock_frames = 0;
+                let defender = self.defender_of_x(bx);
+                let goal_sign = -self.attack_sign(defender);
+                if field::in_penalty_area(bx, by, goal_sign) {
+                    let (def_n, att_n) = self.count_in_area(view, defender, goal_sign);
+                    return if def_n >= att_n {
+                        orders.place = Some(self.restart(SetPiece::GoalKick, defender, by));
+                        (Call::GoalKick { team: defender }, orders)
+                    } else {
+                        let team = defender.other();
+                        orders.place = Some(self.restart(SetPiece::PenaltyKick, team, by));
+                        (Call::PenaltyKick { team }, orders)
+                    };
+                }
+                if field::in_corner(bx, by, goal_sign) {
+                    let team = defender.other();
+                    orders.place = Some(self.restart(SetPiece::CornerKick, team, by));
+                    return (Call::CornerKick { team }, orders);
+                }
+                let sx = if bx >= 0.0 { 1.0 } else { -1.0 };
+                let sy = if by >= 0.0 { 1.0 } else { -1.0 };
+                orders.relocate_ball = Some((1.5 * sx, 1.0 * sy));
+                return (Call::Deadlock, orders);
+            }
+        }
+        self.robot_rules(view, &mut orders);
+        (Call::None, orders)
+    }
+
+    /// The team whose goal is on the side of `x`.
+    fn defender_of_x(&self, x: f32) -> TeamId {
+        let side = if x >= 0.0 { 1.0 } else { -1.0 };
+        if -self.attack_sign(TeamId::Home) == side {
+            TeamId::Home
+        } else {
+            TeamId::Away
+        }
+    }
+
+    fn count_in_area(&self, view: &FrameView, defender: TeamId, goal_sign: f32) -> (u32, u32) {
+        let mut def_n = 0;
+        let mut att_n = 0;
+        for i in 0..N_ROBOTS {
+            if self.foul_until[i].is_some() {
+                continue;
+            }
+            let (x, y) = view.robot_xy[i];
+            if field::in_penalty_area(x, y, goal_sign) {
+                if RobotId::from_index(i).team == defender {
+                    def_n += 1;
+                } else {
+                    att_n += 1;
+                }
+            }
+        }
+        (def_n, att_n)
+    }
+
+    /// Per-robot rules: stays in the opponent's area, a GK outside its area, falls, off field.
+    fn robot_rules(&mut self, view: &FrameView, orders: &mut Orders) {
+        for i in 0..N_ROBOTS {
+            let id = RobotId::from_index(i);
+            // a robot coming back this frame still stands in the foul zone in `view`
+            if self.foul_until[i].is_some() || orders.bring_back.contains(&id) {
+                continue;
+            }
+            let (x, y) = view.robot_xy[i];
+            let s = self.attack_sign(id.team);
+            if self.rules.foul_zone {
+                let off_field = !field::inside(x, y);
+                self.fallen_frames[i] = if view.upright[i] {
+                    0
+                } else {
+                    self.fallen_frames[i] + 1
+                };
+                if off_field || self.fallen_frames[i] >= FALLEN_FRAMES {
+                    self.fallen_frames[i] = 0;
+                    self.foul_until[i] = Some(self.frame + FOUL_FRAMES);
+                    orders.send_off.push(id);
+                    continue;
+                }
+            }
+            if !self.rules.reposition {
+                continue;
+            }
+            let in_opp = field::in_penalty_area(x, y, s);
+            self.in_opponent_area_frames[i] = if in_opp {
+                self.in_opponent_area_frames[i] + 1
+            } else {
+                0
+            };
+            if self.in_opponent_area_frames[i] > AREA_FRAMES {
+                self.in_opponent_area_frames[i] = 0;
+                orders.reposition.push(id);
+                continue;
+            }
+            if id.slot == RobotId::GK {
+                let t = id.team.index();
+                let in_own = field::in_penalty_area(x, y, -s);
+                self.gk_outside_frames[t] = if in_own {
+                    0
+                } else {
+                    self.gk_outside_frames[t] + 1
+                };
+                if self.gk_outside_frames[t] > AREA_FRAMES {
+                    self.gk_outside_frames[t] = 0;
+                    orders.reposition.push(id);
+                }
+            }
+        }
+    }
+
+    /// Robots of `team` in the foul zone.
+    pub fn in_foul_zone(&self, id: RobotId) -> bool {
+        self.foul_until[id.index()].is_some()
+    }
+}

@@ -1,0 +1,167 @@
+//! Physics sanity per role: top speed, acceleration by mass, kick speed and angle, jump.
+
+use env_server::world::robot::{RoleParams, JUMP_STROKE};
+use env_server::world::*;
+
+use crate::support::*;
+
+fn forward() -> Command {
+    Command::from_action(0).expect("action 0")
+}
+
+#[test]
+fn forward_reaches_role_top_speed_within_10_percent() {
+    for (i, role) in [
+        (0, Role::Goalkeeper),
+        (1, Role::Defender),
+        (3, Role::Forward),
+    ] {
+        let mut w = world_with(no_rules());
+        scene(&mut w, &[(i, -3.0, 0.0, 0.0)], (3.0, -1.5));
+        let mut cmds = stop();
+        cmds[i] = forward();
+        run(&mut w, &cmds, 40); // 2 s
+        let v = w.robot_body(i).linvel().length();
+        let max = RoleParams::of(role).max_speed;
+        assert!((v - max).abs() < 0.1 * max, "{role:?}: {v} vs {max}");
+        assert!(
+            w.robot_body(i).translation().x > -1.0,
+            "{role:?} moved forward"
+        );
+    }
+}
+
+#[test]
+fn heavier_robots_accelerate_differently() {
+    // After 0.1 s of full forward the speed is torque-limited: a = 2 (T / r) / m.
+    let mut speeds = Vec::new();
+    for (i, role) in [
+        (0, Role::Goalkeeper),
+        (1, Role::Defender),
+        (3, Role::Forward),
+    ] {
+        let mut w = world_with(no_rules());
+        scene(&mut w, &[(i, -3.0, 0.0, 0.0)], (3.0, -1.5));
+        let mut cmds = stop();
+        cmds[i] = forward();
+        run(&mut w, &cmds, 2);
+        let v = w.robot_body(i).linvel().length();
+        let p = RoleParams::of(role);
+        let expected = (2.0 * p.max_wheel_force() / p.total_mass() * 0.1).min(p.max_speed);
+        assert!(
+            (v - expected).abs() < 0.25 * expected,
+            "{role:?}: {v} vs {expected}"
+        );
+        speeds.push(v);
+    }
+    // defender (1.2 N·m on 3.3 kg) > goalkeeper (0.8 on 3.8) > forward (0.4 on 2.8)
+    assert!(speeds[1] > speeds[0] && speeds[0] > speeds[2], "{speeds:?}");
+}
+
+#[test]
+fn kick_sends_ball_at_commanded_speed_and_angle() {
+    for (speed, angle) in [(10.0f32, 0.0f32), (6.0, 10.0)] {
+        let mut w = world_with(no_rules());
+        scene(&mut w, &[(3, 0.0, 0.0, 0.0)], (0.13, 0.0));
+        let mut cmds = stop();
+        cmds[3] = Command {
+            kick_speed: speed,
+            kick_angle: angle,
+            ..Command::STOP
+        };
+        run(&mut w, &cmds, 1);
+        cmds[3] = Command::STOP;
+        // read the launch velocity right after the strike
+        let v = w.ball_body().linvel();
+        let want = speed * 0.75;
+        let got = v.length();
+        assert!(
+            (got - want).abs() < 0.1 * want,
+            "speed {speed}: {got} vs {want}"
+        );
+        let lift = v.z.atan2((v.x * v.x + v.y * v.y).sqrt()).to_degrees();
+        assert!(
+            (lift - angle * 5.0).abs() < 5.0,
+            "angle {angle}: lift {lift}°"
+        );
+        assert!(v.x > 0.0, "ball goes forward");
+    }
+}
+
+#[test]
+fn kick_has_a_cooldown() {
+    let mut w = world_with(no_rules());
+    scene(&mut w, &[(3, 0.0, 0.0, 0.0)], (0.13, 0.0));
+    let mut cmds = stop();
+    cmds[3] = Command {
+        kick_speed: 10.0,
+        ..Command::STOP
+    };
+    run(&mut w, &cmds, 1);
+    assert!(w.ball_body().linvel().length() > 5.0);
+    // put the ball back in front: a kick within 1 s does nothing
+    let mut s = w.field_state();
+    s.ball = body(0.13, 0.0, 0.05, 0.0);
+    s.robots[3] = body(0.0, 0.0, 0.045, 0.0);
+    w.set_field_state(&s);
+    run(&mut w, &cmds, 1);
+    assert!(
+        w.ball_body().linvel().length() < 1.0,
+        "no second kick in the cooldown"
+    );
+}
+
+#[test]
+fn jump_lifts_the_robot_and_it_lands_upright() {
+    for i in [0usize, 1, 3] {
+        let mut w = world_with(no_rules());
+        scene(&mut w, &[(i, 0.0, 0.0, 0.0)], (3.0, -1.5));
+        let mut cmds = stop();
+        cmds[i] = Command {
+            jump: 10.0,
+            ..Command::STOP
+        };
+        let z0 = w.robot_body(i).translation().z;
+        let mut peak = z0;
+        for _ in 0..30 {
+            w.step_frame(&cmds).expect("running");
+            peak = peak.max(w.robot_body(i).translation().z);
+        }
+        let rise = peak - z0;
+        assert!(
+            rise > JUMP_STROKE * 0.8 && rise < 3.0 * JUMP_STROKE,
+            "robot {i}: rose {rise}"
+        );
+        let b = w.robot_body(i);
+        assert!(robot::upright(b.rotation()), "robot {i} landed upright");
+        assert!(
+            (b.translation().z - z0).abs() < 0.01,
+            "robot {i} back on the floor"
+        );
+    }
+}
+
+#[test]
+fn random_play_keeps_robots_upright() {
+    use rand::{Rng, SeedableRng};
+    let mut w = world_with(no_rules());
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let mut upright = 0;
+    let mut total = 0;
+    for _ in 0..600 {
+        let cmds: [Command; N_ROBOTS] = std::array::from_fn(|_| {
+            Command::from_action(rng.random_range(0..20)).expect("id < 20")
+        });
+        w.step_frame(&cmds).expect("running");
+        for i in 0..N_ROBOTS {
+            total += 1;
+            if robot::upright(w.robot_body(i).rotation()) {
+                upright += 1;
+            }
+        }
+    }
+    assert!(
+        upright as f64 / total as f64 > 0.9,
+        "{upright}/{total} upright"
+    );
+}
