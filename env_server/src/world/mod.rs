@@ -11,6 +11,7 @@ pub mod observation;
 pub mod referee;
 pub mod reward;
 pub mod robot;
+pub mod scripted;
 #[allow(clippy::module_inception)]
 pub mod world;
 
@@ -22,4 +23,5 @@ pub use ids::{RobotId, Role, TeamId, N_ROBOTS, ROBOTS_PER_TEAM};
 pub use observation::{OBS_DIM, STATE_DIM};
 pub use referee::{Call, ResetReason};
 pub use reward::Rewards;
+pub use scripted::BuiltIn;
 pub use world::{BodyState, FieldState, World, WorldError};

@@ -1,0 +1,44 @@
+//! Plays seeded games of one built-in team against another and prints the scores.
+//! `cargo run --release -p env_server --bin scripted_check -- [games] [minutes]`
+
+use env_server::world::scripted::builtin_commands;
+use env_server::world::*;
+use rand::SeedableRng;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let games: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(4);
+    let minutes: f32 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(2.0);
+    let mut cfg = WorldConfig::default();
+    cfg.timing.half_frames = (minutes * 60.0 * 20.0 / 2.0) as u32;
+    for (home, away) in [
+        (BuiltIn::Scripted, BuiltIn::Random),
+        (BuiltIn::Scripted, BuiltIn::Idle),
+        (BuiltIn::Random, BuiltIn::Random),
+    ] {
+        let mut total = [0u32; 2];
+        for g in 0..games {
+            let mut w = World::new(cfg.clone(), g).expect("valid");
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(g);
+            let mut cmds = [Command::STOP; N_ROBOTS];
+            let mut frame = 0u64;
+            while !w.referee().ended() {
+                if frame % 2 == 0 {
+                    let h = builtin_commands(home, &w, TeamId::Home, &mut rng);
+                    let a = builtin_commands(away, &w, TeamId::Away, &mut rng);
+                    cmds[..5].copy_from_slice(&h);
+                    cmds[5..].copy_from_slice(&a);
+                }
+                w.step_frame(&cmds).expect("running");
+                frame += 1;
+            }
+            let s = w.referee().score;
+            total[0] += s[0];
+            total[1] += s[1];
+        }
+        println!(
+            "{home:?} vs {away:?}: {} - {} over {games} games of {minutes} min",
+            total[0], total[1]
+        );
+    }
+}
