@@ -176,6 +176,7 @@ pub struct Tape {
     dgi: Vec<f32>,
     dhs: Vec<f32>,
     dtrunk: Vec<f32>,
+    dtrunk2: Vec<f32>,
     dhead: Vec<f32>,
 }
 
@@ -226,6 +227,7 @@ impl QNet {
 
     /// Forward through `steps` steps for `rows` rows; `x` is `(steps, rows, input)`, `h0` the
     /// initial hidden state (zero if None). Writes Q values `(steps, rows, actions)` into `q`.
+    #[allow(clippy::too_many_arguments)]
     pub fn forward(
         &self,
         p: &[f32],
@@ -385,9 +387,10 @@ impl QNet {
                 }
             }
         }
-        // GRU, backwards in time.
+        // GRU, backwards in time. Only dh·W_hhᵀ must run step by step; dW_hh and db_hh come
+        // from one GEMM over every step afterwards.
         resize(&mut tape.dh, rows * hr);
-        resize(&mut tape.dgh, rows * 3 * hr);
+        resize(&mut tape.dgh, n * 3 * hr);
         resize(&mut tape.dgi, n * 3 * hr);
         tape.dh[..rows * hr].fill(0.0);
         for t in (0..steps).rev() {
@@ -396,6 +399,7 @@ impl QNet {
             let ghn = &tape.ghn[t * rows * hr..(t + 1) * rows * hr];
             let dhs_t = &tape.dhs[t * rows * hr..(t + 1) * rows * hr];
             let dgi = &mut tape.dgi[t * rows * 3 * hr..(t + 1) * rows * 3 * hr];
+            let dgh = &mut tape.dgh[t * rows * 3 * hr..(t + 1) * rows * 3 * hr];
             for r in 0..rows {
                 gru_cell_backward(
                     &gates[r * 3 * hr..(r + 1) * 3 * hr],
@@ -404,37 +408,40 @@ impl QNet {
                     &dhs_t[r * hr..(r + 1) * hr],
                     &mut tape.dh[r * hr..(r + 1) * hr],
                     &mut dgi[r * 3 * hr..(r + 1) * 3 * hr],
-                    &mut tape.dgh[r * 3 * hr..(r + 1) * 3 * hr],
+                    &mut dgh[r * 3 * hr..(r + 1) * 3 * hr],
                 );
             }
             // dh now holds dh ⊙ z (the direct path); add dgh · W_hhᵀ
-            matmul(
-                &mut tape.dh,
-                rows,
-                hr,
-                3 * hr,
-                &tape.dgh,
-                false,
-                l.gru_h.w(p),
-                true,
-                true,
-            );
-            matmul(
-                &mut g[l.gru_h.w..l.gru_h.w + hr * 3 * hr],
-                hr,
-                3 * hr,
-                rows,
-                hprev,
-                true,
-                &tape.dgh,
-                false,
-                true,
-            );
-            add_col_sums(
-                &mut g[l.gru_h.b..l.gru_h.b + 3 * hr],
-                &tape.dgh[..rows * 3 * hr],
-            );
+            if t > 0 {
+                matmul(
+                    &mut tape.dh,
+                    rows,
+                    hr,
+                    3 * hr,
+                    dgh,
+                    false,
+                    l.gru_h.w(p),
+                    true,
+                    true,
+                );
+            }
         }
+        let hprevs = &tape.h[..n * hr];
+        matmul(
+            &mut g[l.gru_h.w..l.gru_h.w + hr * 3 * hr],
+            hr,
+            3 * hr,
+            n,
+            hprevs,
+            true,
+            &tape.dgh,
+            false,
+            true,
+        );
+        add_col_sums(
+            &mut g[l.gru_h.b..l.gru_h.b + 3 * hr],
+            &tape.dgh[..n * 3 * hr],
+        );
         // GRU input projection and the trunk.
         let last = l.trunk.len() - 1;
         let width = l.trunk[last].out;
@@ -449,9 +456,11 @@ impl QNet {
             if i == 0 {
                 d.backward(p, g, input, &tape.dtrunk[..n * d.out], n, None);
             } else {
-                let mut dx = vec![0.0; n * d.inp];
+                let mut dx = std::mem::take(&mut tape.dtrunk2);
+                resize(&mut dx, n * d.inp);
                 d.backward(p, g, input, &tape.dtrunk[..n * d.out], n, Some(&mut dx));
-                tape.dtrunk[..n * d.inp].copy_from_slice(&dx);
+                std::mem::swap(&mut tape.dtrunk, &mut dx);
+                tape.dtrunk2 = dx;
             }
         }
     }

@@ -2,4 +2,17 @@
 //! (VDN, QMIX, TSHCT) and COMA, the environment back-ends, replay, self-play, checkpoints.
 
 pub mod agent_net;
+pub mod agents;
+pub mod backend;
+pub mod batch;
+pub mod checkpoint;
+pub mod coma;
+pub mod config;
+pub mod evaluate;
+pub mod learner;
+pub mod learners;
 pub mod linalg;
+pub mod mixer;
+pub mod plot;
+pub mod replay;
+pub mod runner;

@@ -23,7 +23,7 @@ fn main() {
             let mut cmds = [Command::STOP; N_ROBOTS];
             let mut frame = 0u64;
             while !w.referee().ended() {
-                if frame % 2 == 0 {
+                if frame.is_multiple_of(2) {
                     let h = builtin_commands(home, &w, TeamId::Home, &mut rng);
                     let a = builtin_commands(away, &w, TeamId::Away, &mut rng);
                     cmds[..5].copy_from_slice(&h);

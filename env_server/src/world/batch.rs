@@ -24,6 +24,11 @@ impl EnvBatch {
         Ok(EnvBatch { envs })
     }
 
+    /// A batch of existing games (restored from snapshots).
+    pub fn from_envs(envs: Vec<SoccerEnv>) -> EnvBatch {
+        EnvBatch { envs }
+    }
+
     /// Number of games.
     pub fn len(&self) -> usize {
         self.envs.len()

@@ -1,0 +1,212 @@
+//! A sampled batch of windows laid out for the agent networks (time-major, per role, split by
+//! episodes into chunks that run on separate threads), and the unrolled Q values of a set of
+//! networks over it.
+
+use rayon::prelude::*;
+
+use env_server::world::{N_ACTIONS, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM};
+
+use crate::agent_net::Tape;
+use crate::agents::{write_input, AgentSet, INPUT_DIM, ROLE_SIZE, SLOT_ROLE};
+use crate::replay::Episode;
+
+/// Windows padded to `t` decisions.
+#[derive(Debug, Clone)]
+pub struct TrainBatch {
+    pub b: usize,
+    pub t: usize,
+    pub chunks: usize,
+    /// Episodes per chunk (the last chunk may hold fewer).
+    pub per_chunk: usize,
+    /// inputs[role][chunk]: (t + 1) × (episodes in chunk · role size) × INPUT_DIM
+    pub inputs: [Vec<Vec<f32>>; 3],
+    /// b × t × 5
+    pub actions: Vec<u8>,
+    /// b × t × 3
+    pub role_reward: Vec<f32>,
+    /// b × t
+    pub team_reward: Vec<f32>,
+    pub total_reward: Vec<f32>,
+    /// 1 where a decision exists, b × t
+    pub mask: Vec<f32>,
+    /// 1 where the decision ended in a terminal event, b × t
+    pub terminal: Vec<f32>,
+    /// b × (t + 1) × STATE_DIM
+    pub state: Vec<f32>,
+}
+
+impl TrainBatch {
+    /// Lays out `eps`; rewards are multiplied by `scale`.
+    pub fn new(eps: &[&Episode], chunks: usize, scale: f32) -> TrainBatch {
+        let b = eps.len();
+        let t = eps.iter().map(|e| e.len).max().unwrap_or(0);
+        let chunks = chunks.clamp(1, b.max(1));
+        let per_chunk = b.div_ceil(chunks);
+        let inputs = std::array::from_fn(|r| {
+            (0..chunks)
+                .map(|c| {
+                    let lo = c * per_chunk;
+                    let hi = ((c + 1) * per_chunk).min(b);
+                    let rows = (hi - lo) * ROLE_SIZE[r];
+                    let mut x = vec![0.0; (t + 1) * rows * INPUT_DIM];
+                    for (lb, e) in eps[lo..hi].iter().enumerate() {
+                        for (slot, &(role, j)) in SLOT_ROLE.iter().enumerate() {
+                            if role != r {
+                                continue;
+                            }
+                            let row = lb * ROLE_SIZE[r] + j;
+                            for step in 0..=e.len {
+                                let o =
+                                    &e.obs[(step * ROBOTS_PER_TEAM + slot) * OBS_DIM..][..OBS_DIM];
+                                let last = (step > 0)
+                                    .then(|| e.actions[(step - 1) * ROBOTS_PER_TEAM + slot]);
+                                let at = (step * rows + row) * INPUT_DIM;
+                                write_input(&mut x[at..at + INPUT_DIM], o, last);
+                            }
+                        }
+                    }
+                    x
+                })
+                .collect()
+        });
+        let mut batch = TrainBatch {
+            b,
+            t,
+            chunks,
+            per_chunk,
+            inputs,
+            actions: vec![0; b * t * ROBOTS_PER_TEAM],
+            role_reward: vec![0.0; b * t * 3],
+            team_reward: vec![0.0; b * t],
+            total_reward: vec![0.0; b * t],
+            mask: vec![0.0; b * t],
+            terminal: vec![0.0; b * t],
+            state: vec![0.0; b * (t + 1) * STATE_DIM],
+        };
+        for (i, e) in eps.iter().enumerate() {
+            let n = e.len;
+            batch.actions[i * t * 5..i * t * 5 + n * 5].copy_from_slice(&e.actions[..n * 5]);
+            for s in 0..n {
+                for k in 0..3 {
+                    batch.role_reward[(i * t + s) * 3 + k] = scale * e.role_reward[s * 3 + k];
+                }
+                batch.team_reward[i * t + s] = scale * e.team_reward[s];
+                batch.total_reward[i * t + s] = scale * e.total_reward[s];
+                batch.mask[i * t + s] = 1.0;
+            }
+            if e.terminated && n > 0 {
+                batch.terminal[i * t + n - 1] = 1.0;
+            }
+            let st = &mut batch.state[i * (t + 1) * STATE_DIM..];
+            st[..(n + 1) * STATE_DIM].copy_from_slice(&e.state[..(n + 1) * STATE_DIM]);
+        }
+        batch
+    }
+
+    /// Chunk and row of agent `slot` of episode `b` in role `r`'s inputs.
+    pub fn row(&self, b: usize, slot: usize) -> (usize, usize, usize) {
+        let (r, j) = SLOT_ROLE[slot];
+        let c = b / self.per_chunk;
+        (r, c, (b - c * self.per_chunk) * ROLE_SIZE[r] + j)
+    }
+
+    /// Rows of role `r` in chunk `c`.
+    pub fn rows(&self, r: usize, c: usize) -> usize {
+        self.inputs[r][c].len() / ((self.t + 1) * INPUT_DIM)
+    }
+}
+
+/// Q values of one set of networks over a batch, with the tapes for backward.
+#[derive(Debug, Default)]
+pub struct Unroll {
+    /// q[role][chunk]: (t + 1) × rows × A
+    pub q: [Vec<Vec<f32>>; 3],
+    tapes: [Vec<Tape>; 3],
+}
+
+impl Unroll {
+    /// Runs every (role, chunk) forward in parallel.
+    pub fn forward(&mut self, agents: &AgentSet, batch: &TrainBatch) {
+        let steps = batch.t + 1;
+        for r in 0..3 {
+            self.q[r].resize(batch.chunks, Vec::new());
+            self.tapes[r].resize(batch.chunks, Tape::default());
+        }
+        let mut jobs: Vec<(usize, usize, &mut Vec<f32>, &mut Tape)> = Vec::new();
+        for (r, (qs, tapes)) in self.q.iter_mut().zip(self.tapes.iter_mut()).enumerate() {
+            for (c, (q, tape)) in qs.iter_mut().zip(tapes.iter_mut()).enumerate() {
+                jobs.push((r, c, q, tape));
+            }
+        }
+        jobs.into_par_iter()
+            .with_min_len(1)
+            .for_each(|(r, c, q, tape)| {
+                let rows = batch.rows(r, c);
+                q.resize(steps * rows * N_ACTIONS, 0.0);
+                agents.net.forward(
+                    &agents.params[r],
+                    &batch.inputs[r][c],
+                    steps,
+                    rows,
+                    None,
+                    tape,
+                    q,
+                );
+            });
+    }
+
+    /// Q of agent `slot` of episode `b` at step `t`.
+    pub fn q_at(&self, batch: &TrainBatch, b: usize, slot: usize, t: usize) -> &[f32] {
+        let (r, c, row) = batch.row(b, slot);
+        let rows = batch.rows(r, c);
+        &self.q[r][c][(t * rows + row) * N_ACTIONS..][..N_ACTIONS]
+    }
+
+    /// Backward of `dq` (same layout as `q`) for the roles in `roles`; returns each role's
+    /// parameter gradient (zero for the others).
+    pub fn backward(
+        &mut self,
+        agents: &AgentSet,
+        batch: &TrainBatch,
+        dq: &[Vec<Vec<f32>>; 3],
+        roles: &[usize],
+    ) -> [Vec<f32>; 3] {
+        let n = agents.net.n_params();
+        let mut jobs: Vec<(usize, usize, &mut Tape)> = Vec::new();
+        for (r, tapes) in self.tapes.iter_mut().enumerate() {
+            if !roles.contains(&r) {
+                continue;
+            }
+            for (c, tape) in tapes.iter_mut().enumerate() {
+                jobs.push((r, c, tape));
+            }
+        }
+        let parts: Vec<(usize, Vec<f32>)> = jobs
+            .into_par_iter()
+            .with_min_len(1)
+            .map(|(r, c, tape)| {
+                let mut g = vec![0.0; n];
+                agents.net.backward(
+                    &agents.params[r],
+                    &batch.inputs[r][c],
+                    tape,
+                    &dq[r][c],
+                    &mut g,
+                );
+                (r, g)
+            })
+            .collect();
+        let mut grads: [Vec<f32>; 3] = std::array::from_fn(|_| vec![0.0; n]);
+        for (r, g) in parts {
+            for (a, b) in grads[r].iter_mut().zip(&g) {
+                *a += b;
+            }
+        }
+        grads
+    }
+
+    /// Zeroed gradient buffers shaped like `q`.
+    pub fn zeros_like(&self) -> [Vec<Vec<f32>>; 3] {
+        std::array::from_fn(|r| self.q[r].iter().map(|q| vec![0.0; q.len()]).collect())
+    }
+}

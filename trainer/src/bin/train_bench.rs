@@ -1,0 +1,97 @@
+//! Training-update benchmark with the paper's shapes (64 windows × 40 decisions, 5 agents,
+//! DRQN nets 256/256/GRU 128, target nets, double-Q) for QMIX and TSHCT, plus the env
+//! frames/s of a short training run. Prints a final JSON line.
+//!
+//! `cargo run --release -p trainer --bin train_bench [-- --updates N]`
+
+use std::time::Instant;
+
+use candle_core::Device;
+use env_server::world::{ROBOTS_PER_TEAM, STATE_DIM};
+use rand::{Rng, SeedableRng};
+use trainer::agent_net::AgentKind;
+use trainer::batch::TrainBatch;
+use trainer::config::{Algo, LearnConfig, NetConfig, TrainConfig};
+use trainer::learner::VdLearner;
+use trainer::replay::Episode;
+
+fn random_episode(rng: &mut impl Rng, t: usize) -> Episode {
+    let obs = env_server::world::OBS_DIM;
+    Episode {
+        len: t,
+        obs: (0..(t + 1) * ROBOTS_PER_TEAM * obs)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect(),
+        state: (0..(t + 1) * STATE_DIM)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect(),
+        actions: (0..t * ROBOTS_PER_TEAM)
+            .map(|_| rng.random_range(0..20))
+            .collect(),
+        role_reward: (0..t * 3).map(|_| rng.random_range(0.0..3.0)).collect(),
+        team_reward: (0..t).map(|_| rng.random_range(0.0..5.0)).collect(),
+        total_reward: (0..t).map(|_| rng.random_range(0.0..10.0)).collect(),
+        terminated: false,
+    }
+}
+
+fn time_updates(algo: Algo, updates: usize) -> f64 {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let cfg = LearnConfig::default();
+    let mut learner = VdLearner::new(
+        algo,
+        AgentKind::Drqn,
+        &NetConfig::default(),
+        &cfg,
+        &Device::Cpu,
+        &mut rng,
+    )
+    .expect("learner");
+    let eps: Vec<Episode> = (0..64).map(|_| random_episode(&mut rng, 40)).collect();
+    let refs: Vec<&Episode> = eps.iter().collect();
+    learner.chunks = std::env::var("CHUNKS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(learner.chunks);
+    let batch = TrainBatch::new(&refs, learner.chunks, 1.0);
+    for _ in 0..2 {
+        learner.update(&batch).expect("update");
+    }
+    let mut times = Vec::new();
+    for _ in 0..updates {
+        let t0 = Instant::now();
+        learner.update(&batch).expect("update");
+        times.push(t0.elapsed().as_secs_f64() * 1e3);
+    }
+    times.sort_by(f64::total_cmp);
+    let median = times[times.len() / 2];
+    eprintln!(
+        "{}: median {:.1} ms, min {:.1} ms over {} updates",
+        algo.name(),
+        median,
+        times[0],
+        updates
+    );
+    median
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let updates = args
+        .windows(2)
+        .find(|w| w[0] == "--updates")
+        .and_then(|w| w[1].parse().ok())
+        .unwrap_or(10);
+    let threads = rayon::current_num_threads();
+    let qmix = time_updates(Algo::Qmix, updates);
+    let tshct = time_updates(Algo::Tshct, updates);
+    let frames = trainer::runner::bench_frames_per_s(
+        &TrainConfig::from_file(std::path::Path::new("configs/quick.toml"))
+            .expect("configs/quick.toml"),
+        10.0,
+    )
+    .expect("training run");
+    println!(
+        "{{\"qmix_update_ms\": {qmix:.1}, \"tshct_update_ms\": {tshct:.1}, \"train_frames_per_s\": {frames:.0}, \"threads\": {threads}, \"batch\": 64, \"decisions\": 40}}"
+    );
+}

@@ -1,0 +1,361 @@
+//! COMA (Foerster et al.): the recurrent agents as actors (their outputs are the policy's
+//! logits), a centralised critic in candle that gives Q(s, u⁻ᵃ, ·) for every action of agent a,
+//! the counterfactual baseline Σ π(u') Q(s, (u⁻ᵃ, u')), TD(λ) critic targets, on-policy batches.
+
+use candle_core::{DType, Device, Module, Tensor, Var};
+use candle_nn::{Linear, VarBuilder, VarMap};
+use rand::Rng;
+
+use env_server::world::{N_ACTIONS, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM};
+
+use crate::agent_net::{Adam, AgentKind};
+use crate::agents::{AgentSet, INPUT_DIM};
+use crate::batch::{TrainBatch, Unroll};
+use crate::config::{LearnConfig, NetConfig, TargetUpdate};
+use crate::learner::{clip, UpdateStats};
+use crate::mixer::{copy_vars, seeded_init, sorted_vars, TensorAdam};
+
+/// Critic input: state, the agent's observation, the other agents' actions (one-hot), agent id.
+pub const CRITIC_IN: usize =
+    STATE_DIM + OBS_DIM + (ROBOTS_PER_TEAM - 1) * N_ACTIONS + ROBOTS_PER_TEAM;
+
+/// Softmax of `logits` into `out`.
+pub fn softmax(logits: &[f32], out: &mut [f32]) {
+    let m = logits.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
+    let mut s = 0.0;
+    for (o, l) in out.iter_mut().zip(logits) {
+        *o = (l - m).exp();
+        s += *o;
+    }
+    out.iter_mut().for_each(|o| *o /= s);
+}
+
+/// The counterfactual advantage of action `u`: Q(u) − Σ_u' π(u') Q(u').
+pub fn counterfactual_advantage(q: &[f32], pi: &[f32], u: usize) -> f32 {
+    let baseline: f32 = q.iter().zip(pi).map(|(a, b)| a * b).sum();
+    q[u] - baseline
+}
+
+/// TD(λ) returns for one window: `q_next[t]` is the target critic's value of step t + 1.
+pub fn td_lambda(
+    rewards: &[f32],
+    q_next: &[f32],
+    terminal_last: bool,
+    gamma: f32,
+    lambda: f32,
+) -> Vec<f32> {
+    let n = rewards.len();
+    let mut g = vec![0.0; n];
+    let mut next_g = 0.0;
+    for t in (0..n).rev() {
+        let last = t + 1 == n;
+        let boot = if last && terminal_last {
+            0.0
+        } else {
+            q_next[t]
+        };
+        let tail = if last {
+            boot
+        } else {
+            (1.0 - lambda) * boot + lambda * next_g
+        };
+        g[t] = rewards[t] + gamma * tail;
+        next_g = g[t];
+    }
+    g
+}
+
+struct Critic {
+    map: VarMap,
+    l1: Linear,
+    l2: Linear,
+    l3: Linear,
+}
+
+impl Critic {
+    fn new(hidden: usize, device: &Device, rng: &mut impl Rng) -> candle_core::Result<Critic> {
+        let map = VarMap::new();
+        let vb = VarBuilder::from_varmap(&map, DType::F32, device);
+        let l1 = candle_nn::linear(CRITIC_IN, hidden, vb.pp("fc1"))?;
+        let l2 = candle_nn::linear(hidden, hidden, vb.pp("fc2"))?;
+        let l3 = candle_nn::linear(hidden, N_ACTIONS, vb.pp("fc3"))?;
+        seeded_init(&map, rng)?;
+        Ok(Critic { map, l1, l2, l3 })
+    }
+
+    fn forward(&self, x: &Tensor) -> candle_core::Result<Tensor> {
+        self.l3
+            .forward(&self.l2.forward(&self.l1.forward(x)?.relu()?)?.relu()?)
+    }
+}
+
+/// Actor, critic and their optimizers.
+pub struct ComaLearner {
+    pub cfg: LearnConfig,
+    pub actor: AgentSet,
+    pub actor_opt: [Adam; 3],
+    critic: Critic,
+    target_critic: Critic,
+    pub critic_opt: TensorAdam,
+    pub updates: u64,
+    pub chunks: usize,
+    device: Device,
+    on: Unroll,
+}
+
+impl std::fmt::Debug for ComaLearner {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ComaLearner")
+            .field("updates", &self.updates)
+            .finish_non_exhaustive()
+    }
+}
+
+impl ComaLearner {
+    pub fn new(
+        agent: AgentKind,
+        net: &NetConfig,
+        cfg: &LearnConfig,
+        device: &Device,
+        rng: &mut impl Rng,
+    ) -> candle_core::Result<ComaLearner> {
+        let actor = AgentSet::new(agent, net, rng);
+        let n = actor.net.n_params();
+        let critic = Critic::new(net.critic_hidden, device, rng)?;
+        let target_critic = Critic::new(net.critic_hidden, device, rng)?;
+        copy_vars(&critic.map, &target_critic.map)?;
+        let vars: Vec<Var> = sorted_vars(&critic.map)
+            .into_iter()
+            .map(|(_, v)| v)
+            .collect();
+        Ok(ComaLearner {
+            cfg: cfg.clone(),
+            actor,
+            actor_opt: std::array::from_fn(|_| Adam::new(n, cfg.lr)),
+            critic_opt: TensorAdam::new(&vars, cfg.critic_lr as f64)?,
+            critic,
+            target_critic,
+            updates: 0,
+            chunks: rayon::current_num_threads().max(1),
+            device: device.clone(),
+            on: Unroll::default(),
+        })
+    }
+
+    /// The critic's and target critic's variables (checkpoints).
+    pub fn critic_maps(&self) -> (&VarMap, &VarMap) {
+        (&self.critic.map, &self.target_critic.map)
+    }
+
+    /// Critic inputs for every (b, step ≤ t, agent), with the agents' actions at each step
+    /// (`acts[b][step][slot]`; the last step uses the actors' greedy actions).
+    fn critic_inputs(&self, batch: &TrainBatch, acts: &[u8]) -> Vec<f32> {
+        let (b, t) = (batch.b, batch.t);
+        let steps = t + 1;
+        let mut x = vec![0.0; b * steps * ROBOTS_PER_TEAM * CRITIC_IN];
+        for e in 0..b {
+            for s in 0..steps {
+                let st = &batch.state[(e * steps + s) * STATE_DIM..][..STATE_DIM];
+                for a in 0..ROBOTS_PER_TEAM {
+                    let row =
+                        &mut x[((e * steps + s) * ROBOTS_PER_TEAM + a) * CRITIC_IN..][..CRITIC_IN];
+                    row[..STATE_DIM].copy_from_slice(st);
+                    let (r, c, rr) = batch.row(e, a);
+                    let rows = batch.rows(r, c);
+                    let inp = &batch.inputs[r][c][(s * rows + rr) * INPUT_DIM..][..OBS_DIM];
+                    row[STATE_DIM..STATE_DIM + OBS_DIM].copy_from_slice(inp);
+                    let mut k = 0;
+                    for other in 0..ROBOTS_PER_TEAM {
+                        if other == a {
+                            continue;
+                        }
+                        let u = acts[(e * steps + s) * ROBOTS_PER_TEAM + other] as usize;
+                        row[STATE_DIM + OBS_DIM + k * N_ACTIONS + u] = 1.0;
+                        k += 1;
+                    }
+                    row[CRITIC_IN - ROBOTS_PER_TEAM + a] = 1.0;
+                }
+            }
+        }
+        x
+    }
+
+    /// One on-policy update: critic on TD(λ) targets, then the actors on the counterfactual
+    /// advantages of the critic's values before its step.
+    pub fn update(&mut self, batch: &TrainBatch) -> candle_core::Result<UpdateStats> {
+        let (b, t) = (batch.b, batch.t);
+        let steps = t + 1;
+        self.on.forward(&self.actor, batch);
+        // actions per step; the final step (no action stored) takes the greedy ones
+        let mut acts = vec![0u8; b * steps * ROBOTS_PER_TEAM];
+        let mut pis = vec![0.0; b * steps * ROBOTS_PER_TEAM * N_ACTIONS];
+        for e in 0..b {
+            let len = (0..t).filter(|s| batch.mask[e * t + s] > 0.0).count();
+            for s in 0..steps {
+                for a in 0..ROBOTS_PER_TEAM {
+                    let i = (e * steps + s) * ROBOTS_PER_TEAM + a;
+                    let logits = self.on.q_at(batch, e, a, s);
+                    softmax(logits, &mut pis[i * N_ACTIONS..(i + 1) * N_ACTIONS]);
+                    acts[i] = if s < len {
+                        batch.actions[(e * t + s) * ROBOTS_PER_TEAM + a]
+                    } else {
+                        crate::agents::argmax(logits) as u8
+                    };
+                }
+            }
+        }
+        let x = Tensor::from_vec(
+            self.critic_inputs(batch, &acts),
+            (b * steps * ROBOTS_PER_TEAM, CRITIC_IN),
+            &self.device,
+        )?;
+        let q_all: Vec<f32> = self.critic.forward(&x)?.flatten_all()?.to_vec1()?;
+        let q_tgt: Vec<f32> = self.target_critic.forward(&x)?.flatten_all()?.to_vec1()?;
+        // TD(λ) targets on the chosen actions, per agent
+        let mut targets = vec![0.0; b * t * ROBOTS_PER_TEAM];
+        let mut sel = vec![0.0; b * steps * ROBOTS_PER_TEAM * N_ACTIONS];
+        let mut n_mask = 0.0f32;
+        for e in 0..b {
+            let len = (0..t).filter(|s| batch.mask[e * t + s] > 0.0).count();
+            n_mask += len as f32;
+            let terminal = len > 0 && batch.terminal[e * t + len - 1] > 0.0;
+            for a in 0..ROBOTS_PER_TEAM {
+                let qn: Vec<f32> = (0..len)
+                    .map(|s| {
+                        let i = (e * steps + s + 1) * ROBOTS_PER_TEAM + a;
+                        q_tgt[i * N_ACTIONS + acts[i] as usize]
+                    })
+                    .collect();
+                let r: Vec<f32> = (0..len).map(|s| batch.total_reward[e * t + s]).collect();
+                let g = td_lambda(&r, &qn, terminal, self.cfg.gamma, self.cfg.td_lambda);
+                for s in 0..len {
+                    targets[(e * t + s) * ROBOTS_PER_TEAM + a] = g[s];
+                    let i = (e * steps + s) * ROBOTS_PER_TEAM + a;
+                    sel[i * N_ACTIONS + acts[i] as usize] = 1.0;
+                }
+            }
+        }
+        let n_mask = n_mask.max(1.0) * ROBOTS_PER_TEAM as f32;
+        // critic step
+        let mut tgt_full = vec![0.0; b * steps * ROBOTS_PER_TEAM];
+        for e in 0..b {
+            for s in 0..t {
+                for a in 0..ROBOTS_PER_TEAM {
+                    tgt_full[(e * steps + s) * ROBOTS_PER_TEAM + a] =
+                        targets[(e * t + s) * ROBOTS_PER_TEAM + a];
+                }
+            }
+        }
+        let rows = b * steps * ROBOTS_PER_TEAM;
+        let sel_t = Tensor::from_vec(sel, (rows, N_ACTIONS), &self.device)?;
+        let tgt_t = Tensor::from_vec(tgt_full, rows, &self.device)?;
+        let used = sel_t.sum(1)?;
+        let q_chosen = (self.critic.forward(&x)? * &sel_t)?.sum(1)?;
+        let loss = (((q_chosen - tgt_t)? * &used)?.sqr()?.sum_all()? / n_mask as f64)?;
+        let grads = loss.backward()?;
+        let vars: Vec<Var> = sorted_vars(&self.critic.map)
+            .into_iter()
+            .map(|(_, v)| v)
+            .collect();
+        let gs = vars
+            .iter()
+            .map(|v| match grads.get(v.as_tensor()) {
+                Some(g) => Ok(g.clone()),
+                None => v.as_tensor().zeros_like(),
+            })
+            .collect::<candle_core::Result<Vec<_>>>()?;
+        let mut sq = 0.0f64;
+        for g in &gs {
+            sq += g.sqr()?.sum_all()?.to_scalar::<f32>()? as f64;
+        }
+        let norm = sq.sqrt() as f32;
+        let scale = if norm > self.cfg.grad_clip {
+            self.cfg.grad_clip / norm
+        } else {
+            1.0
+        };
+        self.critic_opt.step(&vars, &gs, scale as f64)?;
+        // actor step: d(−A log π(u))/d logits = −A (onehot(u) − π)
+        let mut dq = self.on.zeros_like();
+        let mut adv_sum = 0.0;
+        for e in 0..b {
+            for s in 0..t {
+                if batch.mask[e * t + s] == 0.0 {
+                    continue;
+                }
+                for a in 0..ROBOTS_PER_TEAM {
+                    let i = (e * steps + s) * ROBOTS_PER_TEAM + a;
+                    let q = &q_all[i * N_ACTIONS..(i + 1) * N_ACTIONS];
+                    let pi = &pis[i * N_ACTIONS..(i + 1) * N_ACTIONS];
+                    let u = acts[i] as usize;
+                    let adv = counterfactual_advantage(q, pi, u);
+                    adv_sum += adv / n_mask;
+                    let (r, c, row) = batch.row(e, a);
+                    let rows = batch.rows(r, c);
+                    let d = &mut dq[r][c][(s * rows + row) * N_ACTIONS..][..N_ACTIONS];
+                    for k in 0..N_ACTIONS {
+                        let onehot = if k == u { 1.0 } else { 0.0 };
+                        d[k] = -adv * (onehot - pi[k]) / n_mask;
+                    }
+                }
+            }
+        }
+        let mut agrads = self.on.backward(&self.actor, batch, &dq, &[0, 1, 2]);
+        for r in 0..3 {
+            clip(&mut agrads[r], self.cfg.grad_clip);
+            self.actor_opt[r].step(&mut self.actor.params[r], &agrads[r]);
+        }
+        self.updates += 1;
+        let copy = match self.cfg.target {
+            TargetUpdate::Hard { every } => self.updates.is_multiple_of(every),
+            TargetUpdate::Soft { .. } => true,
+        };
+        if copy {
+            copy_vars(&self.critic.map, &self.target_critic.map)?;
+        }
+        Ok(UpdateStats {
+            team_loss: loss.to_scalar::<f32>()?,
+            role_loss: [0.0; 3],
+            q_mean: adv_sum,
+            grad_norm: norm,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn counterfactual_baseline_by_hand() {
+        // Q = [1, 2, 4], π = [0.5, 0.25, 0.25]: baseline = 0.5 + 0.5 + 1 = 2; A(u=2) = 4 − 2 = 2
+        let q = [1.0, 2.0, 4.0];
+        let pi = [0.5, 0.25, 0.25];
+        assert!((counterfactual_advantage(&q, &pi, 2) - 2.0).abs() < 1e-6);
+        assert!((counterfactual_advantage(&q, &pi, 0) + 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn td_lambda_by_hand() {
+        // r = [1, 1], Q̂(next) = [10, 20], γ = 0.5, λ = 0.5, not terminal:
+        // G1 = 1 + 0.5·20 = 11; G0 = 1 + 0.5·(0.5·10 + 0.5·11) = 6.25
+        let g = td_lambda(&[1.0, 1.0], &[10.0, 20.0], false, 0.5, 0.5);
+        assert!(
+            (g[1] - 11.0).abs() < 1e-6 && (g[0] - 6.25).abs() < 1e-6,
+            "{g:?}"
+        );
+        // terminal: G1 = 1; G0 = 1 + 0.5·(0.5·10 + 0.5·1) = 3.75
+        let g = td_lambda(&[1.0, 1.0], &[10.0, 20.0], true, 0.5, 0.5);
+        assert!(
+            (g[1] - 1.0).abs() < 1e-6 && (g[0] - 3.75).abs() < 1e-6,
+            "{g:?}"
+        );
+    }
+
+    #[test]
+    fn softmax_sums_to_one() {
+        let mut p = [0.0; 3];
+        softmax(&[1.0, 2.0, 3.0], &mut p);
+        assert!((p.iter().sum::<f32>() - 1.0).abs() < 1e-6 && p[2] > p[1]);
+    }
+}

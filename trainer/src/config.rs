@@ -1,0 +1,361 @@
+//! The trainer's typed configuration: presets in `configs/*.toml`, every key checked
+//! (`deny_unknown_fields`), then the CLI's overrides.
+
+use std::path::{Path, PathBuf};
+
+use env_server::world::WorldConfig;
+use serde::{Deserialize, Serialize};
+
+use crate::agent_net::AgentKind;
+
+/// The learning algorithm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Algo {
+    /// Two-stage heterogeneous centralized training (the paper's method).
+    Tshct,
+    /// Monotonic mixing over the five agents.
+    Qmix,
+    /// Sum of the five agents' Q values.
+    Vdn,
+    /// Counterfactual multi-agent policy gradients.
+    Coma,
+}
+
+impl Algo {
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::Tshct => "tshct",
+            Algo::Qmix => "qmix",
+            Algo::Vdn => "vdn",
+            Algo::Coma => "coma",
+        }
+    }
+}
+
+/// How target networks follow the online ones.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase", deny_unknown_fields)]
+pub enum TargetUpdate {
+    /// Copy every `every` updates.
+    Hard { every: u64 },
+    /// Polyak averaging with rate `tau` after every update.
+    Soft { tau: f32 },
+}
+
+/// Network sizes (DESIGN §7 defaults).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NetConfig {
+    pub hidden: usize,
+    pub rnn: usize,
+    pub head: usize,
+    pub mixer_embed: usize,
+    pub hyper_hidden: usize,
+    pub critic_hidden: usize,
+}
+
+impl Default for NetConfig {
+    fn default() -> Self {
+        NetConfig {
+            hidden: 256,
+            rnn: 128,
+            head: 128,
+            mixer_embed: 32,
+            hyper_hidden: 32,
+            critic_hidden: 128,
+        }
+    }
+}
+
+/// Learning hyper-parameters (paper defaults).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LearnConfig {
+    pub lr: f32,
+    pub gamma: f32,
+    pub batch: usize,
+    pub replay: usize,
+    pub target: TargetUpdate,
+    pub grad_clip: f32,
+    pub double_q: bool,
+    /// c in the role target `r_role + c·r_team` (paper 0, authors' code 0.33).
+    pub team_coef: f32,
+    /// One training update after every this many collected windows.
+    pub update_every: u64,
+    /// Windows shorter than this are dropped.
+    pub min_window: usize,
+    /// Rewards are multiplied by this before learning (1 = as the world pays them).
+    pub reward_scale: f32,
+    /// COMA: λ of the critic's TD(λ) targets.
+    pub td_lambda: f32,
+    /// COMA: critic learning rate.
+    pub critic_lr: f32,
+}
+
+impl Default for LearnConfig {
+    fn default() -> Self {
+        LearnConfig {
+            lr: 4e-5,
+            gamma: 0.99,
+            batch: 64,
+            replay: 5000,
+            target: TargetUpdate::Hard { every: 16000 },
+            grad_clip: 10.0,
+            double_q: true,
+            team_coef: 0.33,
+            update_every: 1,
+            min_window: 8,
+            reward_scale: 1.0,
+            td_lambda: 0.8,
+            critic_lr: 5e-4,
+        }
+    }
+}
+
+/// ε-greedy exploration: from `start`, minus `decrement` every `every` decisions, down to
+/// `floor`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Epsilon {
+    pub start: f32,
+    pub floor: f32,
+    pub decrement: f32,
+    pub every: u64,
+}
+
+impl Default for Epsilon {
+    fn default() -> Self {
+        Epsilon {
+            start: 1.0,
+            floor: 0.05,
+            decrement: 0.025,
+            every: 10_000,
+        }
+    }
+}
+
+impl Epsilon {
+    /// ε after `decisions` learner decisions.
+    pub fn at(&self, decisions: u64) -> f32 {
+        (self.start - self.decrement * (decisions / self.every.max(1)) as f32).max(self.floor)
+    }
+}
+
+/// Who plays against the learner.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OpponentSpec {
+    /// Frozen snapshots of the learner, from a pool, on a schedule.
+    SelfPlay,
+    Scripted,
+    Random,
+    Idle,
+    /// A saved checkpoint of any algorithm.
+    Checkpoint(PathBuf),
+}
+
+/// Self-play: snapshot and opponent-swap schedule (DESIGN §7).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SelfPlayConfig {
+    pub opponent: OpponentSpec,
+    /// Take a frozen snapshot of the learner every this many windows.
+    pub snapshot_every: u64,
+    /// Windows at which the opponent is replaced by the snapshot of `lag` windows before.
+    pub schedule: Vec<u64>,
+    pub lag: u64,
+    /// Past snapshots kept; they take turns as the opponent, one game each.
+    pub pool: usize,
+    /// Until the first swap the opponent is this built-in team.
+    pub warmup_opponent: WarmupOpponent,
+}
+
+/// The opponent before the first self-play snapshot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum WarmupOpponent {
+    Scripted,
+    Random,
+    Idle,
+}
+
+impl Default for SelfPlayConfig {
+    fn default() -> Self {
+        let mut schedule = vec![5_000, 10_000];
+        schedule.extend((2..=15).map(|k| k * 10_000));
+        SelfPlayConfig {
+            opponent: OpponentSpec::SelfPlay,
+            snapshot_every: 1000,
+            schedule,
+            lag: 1000,
+            pool: 5,
+            warmup_opponent: WarmupOpponent::Scripted,
+        }
+    }
+}
+
+/// Evaluation against a fixed opponent during training.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EvalConfig {
+    /// Evaluate every this many windows (0: only at the end).
+    pub every: u64,
+    pub games: usize,
+    /// Minutes per evaluation game (a full game is 10).
+    pub minutes: f32,
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        EvalConfig {
+            every: 1000,
+            games: 10,
+            minutes: 10.0,
+        }
+    }
+}
+
+/// Everything a training run needs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    pub algo: Algo,
+    pub agent: AgentKind,
+    pub seed: u64,
+    /// Training windows to collect.
+    pub episodes: u64,
+    /// Games stepped in parallel.
+    pub envs: usize,
+    /// Write a metrics line every this many windows.
+    pub log_every: u64,
+    /// Write a checkpoint every this many windows.
+    pub checkpoint_every: u64,
+    pub world: WorldConfig,
+    pub net: NetConfig,
+    pub learn: LearnConfig,
+    pub explore: Epsilon,
+    pub selfplay: SelfPlayConfig,
+    pub eval: EvalConfig,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            algo: Algo::Tshct,
+            agent: AgentKind::Dueling,
+            seed: 0,
+            episodes: 200_000,
+            envs: 8,
+            log_every: 100,
+            checkpoint_every: 1000,
+            world: WorldConfig::default(),
+            net: NetConfig::default(),
+            learn: LearnConfig::default(),
+            explore: Epsilon::default(),
+            selfplay: SelfPlayConfig::default(),
+            eval: EvalConfig::default(),
+        }
+    }
+}
+
+/// A configuration that cannot run.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("config file {path}: {msg}")]
+    File { path: PathBuf, msg: String },
+    #[error("config `{key}`: {msg}")]
+    Invalid { key: &'static str, msg: String },
+}
+
+impl TrainConfig {
+    /// Reads a TOML preset; an unknown or mistyped key is named with its file.
+    pub fn from_file(path: &Path) -> Result<TrainConfig, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::File {
+            path: path.into(),
+            msg: e.to_string(),
+        })?;
+        let cfg: TrainConfig = toml::from_str(&text).map_err(|e| ConfigError::File {
+            path: path.into(),
+            msg: e.to_string(),
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Checks what serde cannot.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |key, msg: &str| {
+            Err(ConfigError::Invalid {
+                key,
+                msg: msg.into(),
+            })
+        };
+        if self.envs == 0 {
+            return bad("envs", "must be at least 1");
+        }
+        if self.learn.batch == 0 || self.learn.batch > self.learn.replay {
+            return bad("learn.batch", "must be between 1 and learn.replay");
+        }
+        if !(0.0..=1.0).contains(&self.learn.gamma) {
+            return bad("learn.gamma", "must be in 0..=1");
+        }
+        if !(self.learn.lr > 0.0 && self.learn.lr.is_finite()) {
+            return bad("learn.lr", "must be positive");
+        }
+        if !(0.0..=1.0).contains(&self.learn.td_lambda) {
+            return bad("learn.td_lambda", "must be in 0..=1");
+        }
+        if self.net.hidden == 0 || self.net.rnn == 0 {
+            return bad("net", "layer sizes must be positive");
+        }
+        if let TargetUpdate::Hard { every: 0 } = self.learn.target {
+            return bad("learn.target", "hard.every must be at least 1");
+        }
+        self.world.validate().map_err(|e| ConfigError::Invalid {
+            key: "world",
+            msg: e.to_string(),
+        })?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknown_key_names_the_key_and_file() {
+        let dir = std::env::temp_dir().join(format!("cfgtest-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("tmp dir");
+        let path = dir.join("bad.toml");
+        std::fs::write(&path, "[learn]\nlrr = 0.1\n").expect("write");
+        let err = TrainConfig::from_file(&path)
+            .expect_err("refused")
+            .to_string();
+        assert!(err.contains("lrr") && err.contains("bad.toml"), "{err}");
+    }
+
+    #[test]
+    fn presets_parse() {
+        for name in [
+            "quick",
+            "paper/tshct",
+            "paper/qmix",
+            "paper/vdn",
+            "paper/coma",
+        ] {
+            let path = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../configs"))
+                .join(format!("{name}.toml"));
+            TrainConfig::from_file(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+        }
+    }
+
+    #[test]
+    fn epsilon_schedule() {
+        let e = Epsilon::default();
+        assert_eq!(e.at(0), 1.0);
+        assert!((e.at(10_000) - 0.975).abs() < 1e-6);
+        assert_eq!(e.at(10_000_000), 0.05);
+    }
+}

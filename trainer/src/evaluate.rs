@@ -1,0 +1,212 @@
+//! Games between two policies (trained agents or built-in teams), all in one batch over the
+//! cores, and the paper's summary figures of a set of games.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use env_server::world::scripted::builtin_commands;
+use env_server::world::{
+    BuiltIn, Command, EnvBatch, TeamId, WorldConfig, N_ROBOTS, ROBOTS_PER_TEAM,
+};
+
+use crate::agents::{argmax, Actor, AgentSet};
+
+/// Who plays one side.
+#[derive(Debug, Clone)]
+pub enum Policy {
+    BuiltIn(BuiltIn),
+    /// Trained agents acting greedily.
+    Agents(Box<AgentSet>),
+}
+
+/// The paper's figures over a set of games, from one side's point of view.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Summary {
+    pub games: usize,
+    pub score_mean: f64,
+    pub score_std: f64,
+    pub concede_mean: f64,
+    pub concede_std: f64,
+    pub score_diff: f64,
+    /// scores / (scores + concedes); 0.5 when no goal fell.
+    pub score_concede_rate: f64,
+    pub win_rate: f64,
+    pub draw_rate: f64,
+}
+
+fn mean_std(v: &[f64]) -> (f64, f64) {
+    let n = v.len().max(1) as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / n;
+    (m, var.sqrt())
+}
+
+impl Summary {
+    /// Figures of `results` (`[ours, theirs]` per game).
+    pub fn of(results: &[[u32; 2]]) -> Summary {
+        let s: Vec<f64> = results.iter().map(|r| r[0] as f64).collect();
+        let c: Vec<f64> = results.iter().map(|r| r[1] as f64).collect();
+        let (sm, ss) = mean_std(&s);
+        let (cm, cs) = mean_std(&c);
+        let (ts, tc): (f64, f64) = (s.iter().sum(), c.iter().sum());
+        let n = results.len().max(1) as f64;
+        Summary {
+            games: results.len(),
+            score_mean: sm,
+            score_std: ss,
+            concede_mean: cm,
+            concede_std: cs,
+            score_diff: sm - cm,
+            score_concede_rate: if ts + tc > 0.0 { ts / (ts + tc) } else { 0.5 },
+            win_rate: results.iter().filter(|r| r[0] > r[1]).count() as f64 / n,
+            draw_rate: results.iter().filter(|r| r[0] == r[1]).count() as f64 / n,
+        }
+    }
+}
+
+struct Side<'a> {
+    policy: &'a Policy,
+    actor: Option<Actor>,
+}
+
+impl Side<'_> {
+    fn commands(
+        &mut self,
+        batch: &EnvBatch,
+        team: TeamId,
+        rng: &mut ChaCha8Rng,
+    ) -> Vec<[Command; ROBOTS_PER_TEAM]> {
+        match (self.policy, self.actor.as_mut()) {
+            (Policy::Agents(agents), Some(actor)) => {
+                let obs: Vec<_> = batch
+                    .envs()
+                    .iter()
+                    .map(|e| e.observe()[team.index()].obs)
+                    .collect();
+                let refs: Vec<_> = obs.iter().collect();
+                let q = actor.q_values(agents, &refs);
+                q.iter()
+                    .enumerate()
+                    .map(|(i, qs)| {
+                        let acts: [u8; ROBOTS_PER_TEAM] =
+                            std::array::from_fn(|s| argmax(&qs[s]) as u8);
+                        actor.record(i, &acts);
+                        acts.map(|a| Command::from_action(a as u32).unwrap_or(Command::STOP))
+                    })
+                    .collect()
+            }
+            (Policy::BuiltIn(kind), _) => batch
+                .envs()
+                .iter()
+                .map(|e| builtin_commands(*kind, e.world(), team, rng))
+                .collect(),
+            (Policy::Agents(_), None) => unreachable!("agents have an actor"),
+        }
+    }
+}
+
+/// Plays `games` full games of `minutes` (two halves) between `home` and `away`; game `i` is
+/// seeded from `seed` and `i`. Returns `[home goals, away goals]` per game.
+pub fn play_games(
+    home: &Policy,
+    away: &Policy,
+    games: usize,
+    minutes: f32,
+    world: &WorldConfig,
+    seed: u64,
+) -> anyhow::Result<Vec<[u32; 2]>> {
+    let mut cfg = world.clone();
+    cfg.timing.half_frames = ((minutes * 60.0 * 20.0 / 2.0).round() as u32).max(20);
+    let mut batch = EnvBatch::new(&cfg, games, seed)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xE7A1);
+    let mk = |p: &Policy| match p {
+        Policy::Agents(a) => Some(Actor::new(games, a.net.shape.rnn)),
+        Policy::BuiltIn(_) => None,
+    };
+    let mut sides = [
+        Side {
+            policy: home,
+            actor: mk(home),
+        },
+        Side {
+            policy: away,
+            actor: mk(away),
+        },
+    ];
+    let rnn = |p: &Policy| match p {
+        Policy::Agents(a) => a.net.shape.rnn,
+        Policy::BuiltIn(_) => 0,
+    };
+    let mut done = vec![false; games];
+    while done.iter().any(|d| !d) {
+        let h = sides[0].commands(&batch, TeamId::Home, &mut rng);
+        let a = sides[1].commands(&batch, TeamId::Away, &mut rng);
+        let cmds: Vec<[Command; N_ROBOTS]> = (0..games)
+            .map(|i| {
+                let mut c = [Command::STOP; N_ROBOTS];
+                if !done[i] {
+                    c[..5].copy_from_slice(&h[i]);
+                    c[5..].copy_from_slice(&a[i]);
+                }
+                c
+            })
+            .collect();
+        let steps = step_unfinished(&mut batch, &cmds, &done)?;
+        for (i, s) in steps.into_iter().enumerate() {
+            if let Some(s) = s {
+                if s.terminated || s.truncated {
+                    for (k, side) in sides.iter_mut().enumerate() {
+                        let r = rnn(if k == 0 { home } else { away });
+                        if let Some(actor) = side.actor.as_mut() {
+                            actor.reset(i, r);
+                        }
+                    }
+                }
+                if batch.envs()[i].game_over() {
+                    done[i] = true;
+                }
+            }
+        }
+    }
+    Ok(batch
+        .envs()
+        .iter()
+        .map(|e| e.world().referee().score)
+        .collect())
+}
+
+/// Steps the games that have not ended.
+fn step_unfinished(
+    batch: &mut EnvBatch,
+    cmds: &[[Command; N_ROBOTS]],
+    done: &[bool],
+) -> anyhow::Result<Vec<Option<env_server::world::EnvStep>>> {
+    use rayon::prelude::*;
+    let out: Result<Vec<_>, _> = batch
+        .envs_mut()
+        .par_iter_mut()
+        .zip(cmds.par_iter())
+        .zip(done.par_iter())
+        .map(|((env, c), d)| if *d { Ok(None) } else { env.step(c).map(Some) })
+        .collect();
+    Ok(out?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn summary_by_hand() {
+        // games 3-1, 0-0, 1-2: scores 4, concedes 3 → rate 4/7; one win, one draw
+        let s = Summary::of(&[[3, 1], [0, 0], [1, 2]]);
+        assert!((s.score_mean - 4.0 / 3.0).abs() < 1e-12);
+        assert!((s.concede_mean - 1.0).abs() < 1e-12);
+        assert!((s.score_concede_rate - 4.0 / 7.0).abs() < 1e-12);
+        assert!((s.win_rate - 1.0 / 3.0).abs() < 1e-12 && (s.draw_rate - 1.0 / 3.0).abs() < 1e-12);
+        // population std of [3, 0, 1]: mean 4/3, var = (25/9 + 16/9 + 1/9) / 3 = 14/9
+        assert!((s.score_std - (14.0f64 / 9.0).sqrt()).abs() < 1e-12);
+        assert_eq!(Summary::of(&[[0, 0]]).score_concede_rate, 0.5);
+    }
+}

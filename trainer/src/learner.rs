@@ -1,0 +1,430 @@
+//! One value-decomposition learner with a swappable mixer: VDN (sum of the five agents), QMIX
+//! (hypernetwork mixer over the five agents) and TSHCT (stage 1: one optimizer per role on
+//! the role target; stage 2: the mixer over the three role values on the team target).
+
+use candle_core::backprop::GradStore;
+use candle_core::{Device, Tensor, Var};
+use rand::Rng;
+
+use env_server::world::{N_ACTIONS, ROBOTS_PER_TEAM, STATE_DIM};
+
+use crate::agent_net::{Adam, AgentKind};
+use crate::agents::{argmax, AgentSet, SLOT_ROLE};
+use crate::batch::{TrainBatch, Unroll};
+use crate::config::{Algo, LearnConfig, NetConfig, TargetUpdate};
+use crate::mixer::{copy_vars, sorted_vars, MixerConfig, MixerNet, TensorAdam};
+
+/// What one update measured.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct UpdateStats {
+    /// Team (or VDN/QMIX total) TD loss.
+    pub team_loss: f32,
+    /// TSHCT stage-1 TD loss per role.
+    pub role_loss: [f32; 3],
+    /// Mean chosen Q_tot.
+    pub q_mean: f32,
+    /// Gradient norm before clipping (team stage).
+    pub grad_norm: f32,
+}
+
+/// How the agents' values combine.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MixKind {
+    Sum,
+    Hyper,
+}
+
+/// Online and target networks and the optimizers of a value-decomposition method.
+pub struct VdLearner {
+    pub algo: Algo,
+    pub cfg: LearnConfig,
+    pub online: AgentSet,
+    pub target: AgentSet,
+    pub mix: MixKind,
+    pub mixer: Option<MixerNet>,
+    pub target_mixer: Option<MixerNet>,
+    pub mixer_opt: Option<TensorAdam>,
+    /// Agent optimizers of the team stage (VDN, QMIX, TSHCT stage 2), per role.
+    pub team_opt: [Adam; 3],
+    /// TSHCT stage-1 optimizers, one per role.
+    pub role_opt: [Adam; 3],
+    pub updates: u64,
+    pub chunks: usize,
+    device: Device,
+    on: Unroll,
+    tg: Unroll,
+}
+
+impl std::fmt::Debug for VdLearner {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("VdLearner")
+            .field("algo", &self.algo)
+            .field("updates", &self.updates)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Per-(b, t, slot) values gathered from an unroll.
+struct Gathered {
+    /// Q of the chosen action, b × t × 5.
+    chosen: Vec<f32>,
+    /// Target Q of the next step's (double-Q) greedy action, b × t × 5.
+    next: Vec<f32>,
+}
+
+impl VdLearner {
+    pub fn new(
+        algo: Algo,
+        agent: AgentKind,
+        net: &NetConfig,
+        cfg: &LearnConfig,
+        device: &Device,
+        rng: &mut impl Rng,
+    ) -> candle_core::Result<VdLearner> {
+        let online = AgentSet::new(agent, net, rng);
+        let target = online.clone();
+        let n_params = online.net.n_params();
+        let (mix, n_in) = match algo {
+            Algo::Vdn => (MixKind::Sum, 0),
+            Algo::Qmix => (MixKind::Hyper, ROBOTS_PER_TEAM),
+            Algo::Tshct => (MixKind::Hyper, 3),
+            Algo::Coma => unreachable!("COMA has its own learner"),
+        };
+        let (mixer, target_mixer, mixer_opt) = if mix == MixKind::Hyper {
+            let mcfg = MixerConfig {
+                n_agents: n_in,
+                state_dim: STATE_DIM,
+                embed: net.mixer_embed,
+                hyper_hidden: net.hyper_hidden,
+            };
+            let m = MixerNet::new(mcfg, device, rng)?;
+            let t = MixerNet::new(mcfg, device, rng)?;
+            copy_vars(&m.map, &t.map)?;
+            let vars: Vec<Var> = sorted_vars(&m.map).into_iter().map(|(_, v)| v).collect();
+            let opt = TensorAdam::new(&vars, cfg.lr as f64)?;
+            (Some(m), Some(t), Some(opt))
+        } else {
+            (None, None, None)
+        };
+        Ok(VdLearner {
+            algo,
+            cfg: cfg.clone(),
+            online,
+            target,
+            mix,
+            mixer,
+            target_mixer,
+            mixer_opt,
+            team_opt: std::array::from_fn(|_| Adam::new(n_params, cfg.lr)),
+            role_opt: std::array::from_fn(|_| Adam::new(n_params, cfg.lr)),
+            updates: 0,
+            chunks: rayon::current_num_threads().max(1),
+            device: device.clone(),
+            on: Unroll::default(),
+            tg: Unroll::default(),
+        })
+    }
+
+    fn gather(&self, batch: &TrainBatch) -> Gathered {
+        let (b, t) = (batch.b, batch.t);
+        let mut chosen = vec![0.0; b * t * ROBOTS_PER_TEAM];
+        let mut next = vec![0.0; b * t * ROBOTS_PER_TEAM];
+        for e in 0..b {
+            for s in 0..t {
+                if batch.mask[e * t + s] == 0.0 {
+                    continue;
+                }
+                for slot in 0..ROBOTS_PER_TEAM {
+                    let i = (e * t + s) * ROBOTS_PER_TEAM + slot;
+                    let u = batch.actions[i] as usize;
+                    chosen[i] = self.on.q_at(batch, e, slot, s)[u];
+                    let tq = self.tg.q_at(batch, e, slot, s + 1);
+                    next[i] = if self.cfg.double_q {
+                        tq[argmax(self.on.q_at(batch, e, slot, s + 1))]
+                    } else {
+                        tq[argmax(tq)]
+                    };
+                }
+            }
+        }
+        Gathered { chosen, next }
+    }
+
+    /// Scatters ∂L/∂Q(chosen) into the unroll's layout.
+    fn scatter(&self, batch: &TrainBatch, dchosen: &[f32]) -> [Vec<Vec<f32>>; 3] {
+        let mut dq = self.on.zeros_like();
+        let t = batch.t;
+        for e in 0..batch.b {
+            for s in 0..t {
+                for slot in 0..ROBOTS_PER_TEAM {
+                    let i = (e * t + s) * ROBOTS_PER_TEAM + slot;
+                    if dchosen[i] == 0.0 {
+                        continue;
+                    }
+                    let (r, c, row) = batch.row(e, slot);
+                    let rows = batch.rows(r, c);
+                    dq[r][c][(s * rows + row) * N_ACTIONS + batch.actions[i] as usize] +=
+                        dchosen[i];
+                }
+            }
+        }
+        dq
+    }
+
+    /// States s_t and s_{t+1} for every (b, t) as tensors.
+    fn states(&self, batch: &TrainBatch) -> candle_core::Result<(Tensor, Tensor)> {
+        let (b, t) = (batch.b, batch.t);
+        let mut now = Vec::with_capacity(b * t * STATE_DIM);
+        let mut nxt = Vec::with_capacity(b * t * STATE_DIM);
+        for e in 0..b {
+            let base = e * (t + 1) * STATE_DIM;
+            now.extend_from_slice(&batch.state[base..base + t * STATE_DIM]);
+            nxt.extend_from_slice(&batch.state[base + STATE_DIM..base + (t + 1) * STATE_DIM]);
+        }
+        Ok((
+            Tensor::from_vec(now, (b * t, STATE_DIM), &self.device)?,
+            Tensor::from_vec(nxt, (b * t, STATE_DIM), &self.device)?,
+        ))
+    }
+
+    /// One training iteration on `batch`.
+    pub fn update(&mut self, batch: &TrainBatch) -> candle_core::Result<UpdateStats> {
+        let mut stats = UpdateStats::default();
+        let (on, tg) = (&mut self.on, &mut self.tg);
+        let (online, target) = (&self.online, &self.target);
+        rayon::join(|| tg.forward(target, batch), || on.forward(online, batch));
+        if self.algo == Algo::Tshct {
+            stats.role_loss = self.stage_one(batch);
+            self.on.forward(&self.online, batch);
+        }
+        let g = self.gather(batch);
+        let (loss, q_mean, dchosen, mixer_grads) = self.team_td(batch, &g)?;
+        stats.team_loss = loss;
+        stats.q_mean = q_mean;
+        let dq = self.scatter(batch, &dchosen);
+        let mut grads = self.on.backward(&self.online, batch, &dq, &[0, 1, 2]);
+        // one clip over the agents and the mixer
+        let mut sq: f64 = grads
+            .iter()
+            .flat_map(|g| g.iter())
+            .map(|v| (*v as f64) * (*v as f64))
+            .sum();
+        if let Some((vars, store)) = &mixer_grads {
+            for v in vars {
+                if let Some(g) = store.get(v.as_tensor()) {
+                    sq += g.sqr()?.sum_all()?.to_scalar::<f32>()? as f64;
+                }
+            }
+        }
+        let norm = sq.sqrt() as f32;
+        stats.grad_norm = norm;
+        let scale = if norm > self.cfg.grad_clip {
+            self.cfg.grad_clip / norm
+        } else {
+            1.0
+        };
+        for r in 0..3 {
+            if scale != 1.0 {
+                grads[r].iter_mut().for_each(|v| *v *= scale);
+            }
+            self.team_opt[r].step(&mut self.online.params[r], &grads[r]);
+        }
+        if let (Some((vars, store)), Some(opt)) = (mixer_grads, self.mixer_opt.as_mut()) {
+            let gs = vars
+                .iter()
+                .map(|v| match store.get(v.as_tensor()) {
+                    Some(g) => Ok(g.clone()),
+                    None => v.as_tensor().zeros_like(),
+                })
+                .collect::<candle_core::Result<Vec<_>>>()?;
+            opt.step(&vars, &gs, scale as f64)?;
+        }
+        self.updates += 1;
+        self.update_targets()?;
+        Ok(stats)
+    }
+
+    /// TSHCT stage 1: each role's summed Q against `r_role + c·r_team + γ Q̂_role(next)`;
+    /// each role's network takes one step of its own optimizer.
+    fn stage_one(&mut self, batch: &TrainBatch) -> [f32; 3] {
+        let g = self.gather(batch);
+        let (b, t) = (batch.b, batch.t);
+        let n_mask: f32 = batch.mask.iter().sum::<f32>().max(1.0);
+        let mut dchosen = vec![0.0; b * t * ROBOTS_PER_TEAM];
+        let mut losses = [0.0f32; 3];
+        for i in 0..b * t {
+            if batch.mask[i] == 0.0 {
+                continue;
+            }
+            for r in 0..3 {
+                let slots = SLOT_ROLE
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, (rr, _))| *rr == r)
+                    .map(|(s, _)| s);
+                let (mut q, mut nq) = (0.0, 0.0);
+                for s in slots.clone() {
+                    q += g.chosen[i * ROBOTS_PER_TEAM + s];
+                    nq += g.next[i * ROBOTS_PER_TEAM + s];
+                }
+                let y = batch.role_reward[i * 3 + r]
+                    + self.cfg.team_coef * batch.team_reward[i]
+                    + self.cfg.gamma * (1.0 - batch.terminal[i]) * nq;
+                let delta = q - y;
+                losses[r] += delta * delta / n_mask;
+                for s in slots {
+                    dchosen[i * ROBOTS_PER_TEAM + s] = 2.0 * delta / n_mask;
+                }
+            }
+        }
+        let dq = self.scatter(batch, &dchosen);
+        let mut grads = self.on.backward(&self.online, batch, &dq, &[0, 1, 2]);
+        for r in 0..3 {
+            clip(&mut grads[r], self.cfg.grad_clip);
+            self.role_opt[r].step(&mut self.online.params[r], &grads[r]);
+        }
+        losses
+    }
+
+    /// The team TD loss (VDN sum or the mixer), its ∂L/∂Q(chosen), and the mixer's gradients.
+    #[allow(clippy::type_complexity)]
+    fn team_td(
+        &self,
+        batch: &TrainBatch,
+        g: &Gathered,
+    ) -> candle_core::Result<(f32, f32, Vec<f32>, Option<(Vec<Var>, GradStore)>)> {
+        let (b, t) = (batch.b, batch.t);
+        let bt = b * t;
+        let n_mask: f32 = batch.mask.iter().sum::<f32>().max(1.0);
+        let gamma = self.cfg.gamma;
+        match self.mix {
+            MixKind::Sum => {
+                let mut dchosen = vec![0.0; bt * ROBOTS_PER_TEAM];
+                let (mut loss, mut qsum) = (0.0, 0.0);
+                for i in 0..bt {
+                    if batch.mask[i] == 0.0 {
+                        continue;
+                    }
+                    let q: f32 = g.chosen[i * 5..i * 5 + 5].iter().sum();
+                    let nq: f32 = g.next[i * 5..i * 5 + 5].iter().sum();
+                    let delta =
+                        q - (batch.total_reward[i] + gamma * (1.0 - batch.terminal[i]) * nq);
+                    loss += delta * delta / n_mask;
+                    qsum += q / n_mask;
+                    dchosen[i * 5..i * 5 + 5].fill(2.0 * delta / n_mask);
+                }
+                Ok((loss, qsum, dchosen, None))
+            }
+            MixKind::Hyper => {
+                let (mixer, target_mixer) = match (&self.mixer, &self.target_mixer) {
+                    (Some(m), Some(t)) => (m, t),
+                    _ => unreachable!("a hyper mixer exists"),
+                };
+                let n_in = mixer.mixer.cfg.n_agents;
+                // inputs: the five agents (QMIX) or the three role sums (TSHCT)
+                let fold = |v: &[f32]| -> Vec<f32> {
+                    if n_in == ROBOTS_PER_TEAM {
+                        return v.to_vec();
+                    }
+                    let mut out = vec![0.0; bt * 3];
+                    for i in 0..bt {
+                        for (s, (r, _)) in SLOT_ROLE.iter().enumerate() {
+                            out[i * 3 + r] += v[i * 5 + s];
+                        }
+                    }
+                    out
+                };
+                let (s_now, s_next) = self.states(batch)?;
+                let q_in = Var::from_tensor(&Tensor::from_vec(
+                    fold(&g.chosen),
+                    (bt, n_in),
+                    &self.device,
+                )?)?;
+                let nq_in = Tensor::from_vec(fold(&g.next), (bt, n_in), &self.device)?;
+                let q_tot = mixer.mixer.forward(q_in.as_tensor(), &s_now)?;
+                let nq_tot = target_mixer.mixer.forward(&nq_in, &s_next)?.detach();
+                let r = Tensor::from_vec(batch.total_reward.clone(), bt, &self.device)?;
+                let not_term = Tensor::from_vec(
+                    batch.terminal.iter().map(|x| 1.0 - x).collect::<Vec<f32>>(),
+                    bt,
+                    &self.device,
+                )?;
+                let mask = Tensor::from_vec(batch.mask.clone(), bt, &self.device)?;
+                let y = (r + (not_term * nq_tot)?.affine(gamma as f64, 0.0)?)?;
+                let delta = ((&q_tot - y)? * &mask)?;
+                let loss = (delta.sqr()?.sum_all()? / n_mask as f64)?;
+                let q_mean = ((&q_tot * &mask)?.sum_all()? / n_mask as f64)?.to_scalar::<f32>()?;
+                let grads = loss.backward()?;
+                let dq_in: Vec<f32> = match grads.get(q_in.as_tensor()) {
+                    Some(d) => d.flatten_all()?.to_vec1()?,
+                    None => vec![0.0; bt * n_in],
+                };
+                let dchosen = if n_in == ROBOTS_PER_TEAM {
+                    dq_in
+                } else {
+                    let mut out = vec![0.0; bt * 5];
+                    for i in 0..bt {
+                        for (s, (r, _)) in SLOT_ROLE.iter().enumerate() {
+                            out[i * 5 + s] = dq_in[i * 3 + r];
+                        }
+                    }
+                    out
+                };
+                let vars: Vec<Var> = sorted_vars(&mixer.map)
+                    .into_iter()
+                    .map(|(_, v)| v)
+                    .collect();
+                Ok((
+                    loss.to_scalar::<f32>()?,
+                    q_mean,
+                    dchosen,
+                    Some((vars, grads)),
+                ))
+            }
+        }
+    }
+
+    fn update_targets(&mut self) -> candle_core::Result<()> {
+        match self.cfg.target {
+            TargetUpdate::Hard { every } => {
+                if self.updates.is_multiple_of(every) {
+                    self.target = self.online.clone();
+                    if let (Some(m), Some(t)) = (&self.mixer, &self.target_mixer) {
+                        copy_vars(&m.map, &t.map)?;
+                    }
+                }
+            }
+            TargetUpdate::Soft { tau } => {
+                for r in 0..3 {
+                    for (t, o) in self.target.params[r].iter_mut().zip(&self.online.params[r]) {
+                        *t += tau * (o - *t);
+                    }
+                }
+                if let (Some(m), Some(t)) = (&self.mixer, &self.target_mixer) {
+                    for ((_, mv), (_, tv)) in
+                        sorted_vars(&m.map).iter().zip(sorted_vars(&t.map).iter())
+                    {
+                        let blended = ((mv.as_tensor() * tau as f64)?
+                            + (tv.as_tensor() * (1.0 - tau as f64))?)?;
+                        tv.set(&blended)?;
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Scales `g` so that its norm is at most `max`; returns the norm before.
+pub fn clip(g: &mut [f32], max: f32) -> f32 {
+    let norm = g
+        .iter()
+        .map(|v| (*v as f64) * (*v as f64))
+        .sum::<f64>()
+        .sqrt() as f32;
+    if norm > max {
+        let s = max / norm;
+        g.iter_mut().for_each(|v| *v *= s);
+    }
+    norm
+}

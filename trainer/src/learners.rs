@@ -1,0 +1,247 @@
+//! `Learner`: the algorithm behind one enum (VD methods or COMA), with acting, updating and
+//! checkpointing in one place.
+
+use candle_core::Device;
+use rand::Rng;
+
+use env_server::world::N_ACTIONS;
+
+use crate::agent_net::Adam;
+use crate::agents::{epsilon_greedy, AgentSet};
+use crate::batch::TrainBatch;
+use crate::checkpoint::TensorDict;
+use crate::coma::{softmax, ComaLearner};
+use crate::config::{Algo, TrainConfig};
+use crate::learner::{UpdateStats, VdLearner};
+use crate::mixer::{sorted_vars, TensorAdam};
+use crate::replay::Replay;
+
+/// The algorithm being trained.
+#[derive(Debug)]
+pub enum Learner {
+    Vd(Box<VdLearner>),
+    Coma(Box<ComaLearner>),
+}
+
+fn save_adam(d: &mut TensorDict, name: &str, a: &Adam) -> anyhow::Result<()> {
+    d.put_vec(format!("{name}.m"), &a.m)?;
+    d.put_vec(format!("{name}.v"), &a.v)?;
+    d.put_vec(format!("{name}.t"), &[a.t as f32])?;
+    Ok(())
+}
+
+fn load_adam(d: &TensorDict, name: &str, a: &mut Adam) -> anyhow::Result<()> {
+    a.m = d.get_vec(&format!("{name}.m"), a.m.len())?;
+    a.v = d.get_vec(&format!("{name}.v"), a.v.len())?;
+    a.t = d.get_vec(&format!("{name}.t"), 1)?[0] as u64;
+    Ok(())
+}
+
+fn save_tensor_adam(d: &mut TensorDict, name: &str, a: &TensorAdam) -> anyhow::Result<()> {
+    for (i, (m, v)) in a.m.iter().zip(&a.v).enumerate() {
+        d.put(format!("{name}.m.{i}"), m);
+        d.put(format!("{name}.v.{i}"), v);
+    }
+    d.put_vec(format!("{name}.t"), &[a.t as f32])
+}
+
+fn load_tensor_adam(d: &TensorDict, name: &str, a: &mut TensorAdam) -> anyhow::Result<()> {
+    for i in 0..a.m.len() {
+        a.m[i] = d.get(&format!("{name}.m.{i}"))?.clone();
+        a.v[i] = d.get(&format!("{name}.v.{i}"))?.clone();
+    }
+    a.t = d.get_vec(&format!("{name}.t"), 1)?[0] as u64;
+    Ok(())
+}
+
+fn save_map(d: &mut TensorDict, name: &str, map: &candle_nn::VarMap) {
+    for (k, v) in sorted_vars(map) {
+        d.put(format!("{name}.{k}"), v.as_tensor());
+    }
+}
+
+fn load_map(d: &TensorDict, name: &str, map: &candle_nn::VarMap) -> anyhow::Result<()> {
+    for (k, v) in sorted_vars(map) {
+        let t = d.get(&format!("{name}.{k}"))?;
+        if t.dims() != v.dims() {
+            anyhow::bail!(
+                "tensor `{name}.{k}` has shape {:?}, this network needs {:?}",
+                t.dims(),
+                v.dims()
+            );
+        }
+        v.set(t)?;
+    }
+    Ok(())
+}
+
+/// Saves an agent set's three role networks under `name`.
+pub fn save_agents(d: &mut TensorDict, name: &str, a: &AgentSet) -> anyhow::Result<()> {
+    for r in 0..3 {
+        d.put_vec(format!("{name}.{}", AgentSet::role_name(r)), &a.params[r])?;
+    }
+    Ok(())
+}
+
+/// Loads an agent set's parameters saved by `save_agents`.
+pub fn load_agents(d: &TensorDict, name: &str, a: &mut AgentSet) -> anyhow::Result<()> {
+    for r in 0..3 {
+        a.params[r] = d.get_vec(
+            &format!("{name}.{}", AgentSet::role_name(r)),
+            a.net.n_params(),
+        )?;
+    }
+    Ok(())
+}
+
+impl Learner {
+    pub fn new(
+        cfg: &TrainConfig,
+        device: &Device,
+        rng: &mut impl Rng,
+    ) -> candle_core::Result<Learner> {
+        Ok(match cfg.algo {
+            Algo::Coma => Learner::Coma(Box::new(ComaLearner::new(
+                cfg.agent, &cfg.net, &cfg.learn, device, rng,
+            )?)),
+            algo => Learner::Vd(Box::new(VdLearner::new(
+                algo, cfg.agent, &cfg.net, &cfg.learn, device, rng,
+            )?)),
+        })
+    }
+
+    /// The acting networks.
+    pub fn agents(&self) -> &AgentSet {
+        match self {
+            Learner::Vd(l) => &l.online,
+            Learner::Coma(l) => &l.actor,
+        }
+    }
+
+    /// Updates done.
+    pub fn updates(&self) -> u64 {
+        match self {
+            Learner::Vd(l) => l.updates,
+            Learner::Coma(l) => l.updates,
+        }
+    }
+
+    /// Does it learn from the latest windows only?
+    pub fn on_policy(&self) -> bool {
+        matches!(self, Learner::Coma(_))
+    }
+
+    /// An action from an agent's network output: ε-greedy on Q values, or a sample of the
+    /// policy mixed with ε of uniform (COMA).
+    pub fn act(&self, out: &[f32], eps: f32, rng: &mut impl Rng) -> u8 {
+        match self {
+            Learner::Vd(_) => epsilon_greedy(out, eps, rng),
+            Learner::Coma(_) => {
+                let mut p = [0.0; N_ACTIONS];
+                softmax(out, &mut p);
+                let x: f32 = rng.random();
+                let mut acc = 0.0;
+                for (k, pk) in p.iter().enumerate() {
+                    acc += (1.0 - eps) * pk + eps / N_ACTIONS as f32;
+                    if x < acc {
+                        return k as u8;
+                    }
+                }
+                (N_ACTIONS - 1) as u8
+            }
+        }
+    }
+
+    /// One update from `replay` (sampled, or its latest windows for COMA).
+    pub fn update(
+        &mut self,
+        replay: &Replay,
+        batch: usize,
+        scale: f32,
+        rng: &mut impl Rng,
+    ) -> anyhow::Result<UpdateStats> {
+        let eps = if self.on_policy() {
+            replay.latest(batch)
+        } else {
+            replay.sample(batch, rng)
+        };
+        Ok(match self {
+            Learner::Vd(l) => l.update(&TrainBatch::new(&eps, l.chunks, scale))?,
+            Learner::Coma(l) => l.update(&TrainBatch::new(&eps, l.chunks, scale))?,
+        })
+    }
+
+    /// Every weight and optimizer moment.
+    pub fn save(&self, d: &mut TensorDict) -> anyhow::Result<()> {
+        match self {
+            Learner::Vd(l) => {
+                save_agents(d, "agents", &l.online)?;
+                save_agents(d, "target", &l.target)?;
+                for r in 0..3 {
+                    save_adam(d, &format!("adam_team.{r}"), &l.team_opt[r])?;
+                    save_adam(d, &format!("adam_role.{r}"), &l.role_opt[r])?;
+                }
+                if let (Some(m), Some(t), Some(o)) = (&l.mixer, &l.target_mixer, &l.mixer_opt) {
+                    save_map(d, "mixer", &m.map);
+                    save_map(d, "target_mixer", &t.map);
+                    save_tensor_adam(d, "adam_mixer", o)?;
+                }
+                d.put_vec("updates", &[l.updates as f32])?;
+            }
+            Learner::Coma(l) => {
+                save_agents(d, "agents", &l.actor)?;
+                for r in 0..3 {
+                    save_adam(d, &format!("adam_actor.{r}"), &l.actor_opt[r])?;
+                }
+                let (c, t) = l.critic_maps();
+                save_map(d, "critic", c);
+                save_map(d, "target_critic", t);
+                save_tensor_adam(d, "adam_critic", &l.critic_opt)?;
+                d.put_vec("updates", &[l.updates as f32])?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Restores what `save` wrote; refuses tensors of the wrong shape.
+    pub fn load(&mut self, d: &TensorDict) -> anyhow::Result<()> {
+        let updates = d.get_vec("updates", 1)?[0] as u64;
+        match self {
+            Learner::Vd(l) => {
+                load_agents(d, "agents", &mut l.online)?;
+                load_agents(d, "target", &mut l.target)?;
+                for r in 0..3 {
+                    load_adam(d, &format!("adam_team.{r}"), &mut l.team_opt[r])?;
+                    load_adam(d, &format!("adam_role.{r}"), &mut l.role_opt[r])?;
+                }
+                if let (Some(m), Some(t), Some(o)) =
+                    (&l.mixer, &l.target_mixer, l.mixer_opt.as_mut())
+                {
+                    load_map(d, "mixer", &m.map)?;
+                    load_map(d, "target_mixer", &t.map)?;
+                    load_tensor_adam(d, "adam_mixer", o)?;
+                }
+                l.updates = updates;
+            }
+            Learner::Coma(l) => {
+                load_agents(d, "agents", &mut l.actor)?;
+                for r in 0..3 {
+                    load_adam(d, &format!("adam_actor.{r}"), &mut l.actor_opt[r])?;
+                }
+                let (c, t) = l.critic_maps();
+                load_map(d, "critic", c)?;
+                load_map(d, "target_critic", t)?;
+                load_tensor_adam(d, "adam_critic", &mut l.critic_opt)?;
+                l.updates = updates;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Reads only the acting networks of a checkpoint (an opponent of any algorithm).
+pub fn agents_from(d: &TensorDict, template: &AgentSet) -> anyhow::Result<AgentSet> {
+    let mut a = template.clone();
+    load_agents(d, "agents", &mut a)?;
+    Ok(a)
+}

@@ -1,0 +1,131 @@
+//! `trainer`: trains a robot soccer team with TSHCT, QMIX, VDN or COMA.
+
+use std::path::PathBuf;
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use anyhow::Context;
+use clap::{Parser, Subcommand, ValueEnum};
+use trainer::agent_net::AgentKind;
+use trainer::config::{Algo, TrainConfig};
+use trainer::runner::Run;
+
+#[derive(Parser)]
+#[command(
+    name = "trainer",
+    version,
+    about = "Multi-agent RL for 5 vs 5 robot soccer (TSHCT, QMIX, VDN, COMA)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Train a team; writes checkpoints, metrics.jsonl and metrics.png into the run directory.
+    Train(TrainArgs),
+}
+
+/// Where the networks run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum DeviceArg {
+    Cpu,
+    /// Through candle's `cuda` feature (build with `--features cuda`).
+    Cuda,
+}
+
+#[derive(clap::Args)]
+struct TrainArgs {
+    /// Algorithm (overrides the config file).
+    #[arg(long, value_enum)]
+    algo: Option<Algo>,
+    /// Agent network (overrides the config file).
+    #[arg(long, value_enum)]
+    agent: Option<AgentKind>,
+    /// TOML preset; default configs/quick.toml.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Run seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Training windows to collect.
+    #[arg(long)]
+    episodes: Option<u64>,
+    /// Games stepped in parallel.
+    #[arg(long)]
+    envs: Option<usize>,
+    /// Run directory; default runs/{algo}__{seed}__{timestamp}.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Continue the run in --out from its last checkpoint.
+    #[arg(long, requires = "out")]
+    resume: bool,
+    /// Device for the mixer and critic networks.
+    #[arg(long, value_enum, default_value = "cpu")]
+    device: DeviceArg,
+}
+
+fn device(d: DeviceArg) -> anyhow::Result<candle_core::Device> {
+    match d {
+        DeviceArg::Cpu => Ok(candle_core::Device::Cpu),
+        DeviceArg::Cuda => candle_core::Device::new_cuda(0)
+            .context("--device cuda needs a build with `--features cuda` and a CUDA GPU"),
+    }
+}
+
+fn train(a: TrainArgs) -> anyhow::Result<()> {
+    let device = device(a.device)?;
+    let mut run = if a.resume {
+        let out = a.out.context("--resume needs --out")?;
+        Run::resume(&out, a.episodes, &device)?
+    } else {
+        let path = a
+            .config
+            .unwrap_or_else(|| PathBuf::from("configs/quick.toml"));
+        let mut cfg = TrainConfig::from_file(&path)?;
+        if let Some(v) = a.algo {
+            cfg.algo = v;
+        }
+        if let Some(v) = a.agent {
+            cfg.agent = v;
+        }
+        if let Some(v) = a.seed {
+            cfg.seed = v;
+        }
+        if let Some(v) = a.episodes {
+            cfg.episodes = v;
+        }
+        if let Some(v) = a.envs {
+            cfg.envs = v;
+        }
+        cfg.validate()?;
+        let out = a.out.unwrap_or_else(|| {
+            let ts = SystemTime::now()
+                .duration_since(UNIX_EPOCH)
+                .map(|d| d.as_secs())
+                .unwrap_or(0);
+            PathBuf::from("runs").join(format!("{}__{}__{}", cfg.algo.name(), cfg.seed, ts))
+        });
+        println!("run directory: {}", out.display());
+        Run::new(cfg, &out, &device)?
+    };
+    let summary = run.run()?;
+    if let Some(s) = summary {
+        println!(
+            "final evaluation vs scripted: score {:.2} ± {:.2}, concede {:.2} ± {:.2}, score-concede rate {:.3}, win rate {:.2}",
+            s.score_mean, s.score_std, s.concede_mean, s.concede_std, s.score_concede_rate, s.win_rate
+        );
+    }
+    Ok(())
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.cmd {
+        Cmd::Train(a) => train(a),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}

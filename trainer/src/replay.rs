@@ -1,0 +1,156 @@
+//! Training windows ("episodes") of the learner team and the replay buffer that holds them.
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use env_server::world::{OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM};
+
+/// One training window of one team: `len` decisions, `len + 1` observations.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Episode {
+    pub len: usize,
+    /// (len + 1) × 5 × OBS_DIM
+    pub obs: Vec<f32>,
+    /// (len + 1) × STATE_DIM
+    pub state: Vec<f32>,
+    /// len × 5
+    pub actions: Vec<u8>,
+    /// len × 3 (GK, D12, F12)
+    pub role_reward: Vec<f32>,
+    /// len
+    pub team_reward: Vec<f32>,
+    /// len
+    pub total_reward: Vec<f32>,
+    /// The last decision ended in a terminal event (no bootstrap).
+    pub terminated: bool,
+}
+
+impl Episode {
+    /// A window that starts from `obs` (5 × OBS_DIM) and `state`.
+    pub fn start(obs: &[[f32; OBS_DIM]; ROBOTS_PER_TEAM], state: &[f32; STATE_DIM]) -> Episode {
+        let mut e = Episode::default();
+        for o in obs {
+            e.obs.extend_from_slice(o);
+        }
+        e.state.extend_from_slice(state);
+        e
+    }
+
+    /// Appends one decision: the actions taken, the rewards, and what came after.
+    #[allow(clippy::too_many_arguments)]
+    pub fn push(
+        &mut self,
+        actions: &[u8; ROBOTS_PER_TEAM],
+        role: [f32; 3],
+        team: f32,
+        total: f32,
+        obs: &[[f32; OBS_DIM]; ROBOTS_PER_TEAM],
+        state: &[f32; STATE_DIM],
+    ) {
+        self.actions.extend_from_slice(actions);
+        self.role_reward.extend_from_slice(&role);
+        self.team_reward.push(team);
+        self.total_reward.push(total);
+        for o in obs {
+            self.obs.extend_from_slice(o);
+        }
+        self.state.extend_from_slice(state);
+        self.len += 1;
+    }
+
+    /// Sum of the total reward over the window.
+    pub fn return_total(&self) -> f32 {
+        self.total_reward.iter().sum()
+    }
+}
+
+/// A fixed-capacity FIFO of windows.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Replay {
+    capacity: usize,
+    items: Vec<Episode>,
+    /// Where the next window goes once full.
+    next: usize,
+    /// Windows ever added.
+    pub added: u64,
+}
+
+impl Replay {
+    pub fn new(capacity: usize) -> Replay {
+        Replay {
+            capacity: capacity.max(1),
+            items: Vec::new(),
+            next: 0,
+            added: 0,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.items.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.items.is_empty()
+    }
+
+    /// Adds a window, evicting the oldest when full.
+    pub fn push(&mut self, e: Episode) {
+        if self.items.len() < self.capacity {
+            self.items.push(e);
+        } else {
+            self.items[self.next] = e;
+        }
+        self.next = (self.next + 1) % self.capacity;
+        self.added += 1;
+    }
+
+    /// `n` windows drawn uniformly with replacement.
+    pub fn sample<'a>(&'a self, n: usize, rng: &mut impl Rng) -> Vec<&'a Episode> {
+        (0..n)
+            .map(|_| &self.items[rng.random_range(0..self.items.len())])
+            .collect()
+    }
+
+    /// The most recent `n` windows (on-policy batches).
+    pub fn latest(&self, n: usize) -> Vec<&Episode> {
+        let k = n.min(self.items.len());
+        (0..k)
+            .map(|i| {
+                let idx = (self.next + self.items.len() - 1 - i) % self.items.len();
+                &self.items[idx]
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn ep(tag: usize) -> Episode {
+        Episode {
+            len: tag,
+            ..Episode::default()
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn capacity_and_eviction(cap in 1usize..20, n in 0usize..60) {
+            let mut r = Replay::new(cap);
+            for i in 0..n {
+                r.push(ep(i));
+            }
+            prop_assert_eq!(r.len(), n.min(cap));
+            // exactly the newest min(n, cap) windows remain
+            let mut lens: Vec<usize> = r.items.iter().map(|e| e.len).collect();
+            lens.sort();
+            let want: Vec<usize> = (n.saturating_sub(cap)..n).collect();
+            prop_assert_eq!(lens, want);
+            if n > 0 {
+                prop_assert_eq!(r.latest(1)[0].len, n - 1);
+            }
+        }
+    }
+}

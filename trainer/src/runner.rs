@@ -1,0 +1,698 @@
+//! The one loop that owns a run: collect windows from a batch of games → store → sample →
+//! update → log, evaluate, snapshot opponents, checkpoint. Its whole state is serialisable, so
+//! `--resume` continues a killed run bit-identically.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Context;
+use candle_core::Device;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use env_server::world::scripted::builtin_commands;
+use env_server::world::{
+    derive_seed, BuiltIn, Command, SoccerEnv, TeamId, N_ROBOTS, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM,
+};
+
+use crate::agents::{argmax, Actor, AgentSet};
+use crate::backend::{Backend, InProcess};
+use crate::checkpoint::{self, TensorDict};
+use crate::config::{OpponentSpec, TrainConfig, WarmupOpponent};
+use crate::evaluate::{play_games, Policy, Summary};
+use crate::learner::UpdateStats;
+use crate::learners::{agents_from, Learner};
+use crate::plot::{plot_panels, Series};
+use crate::replay::{Episode, Replay};
+
+/// A frozen copy of the learner's networks.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Snapshot {
+    pub at: u64,
+    pub params: [Vec<f32>; 3],
+}
+
+/// Self-play bookkeeping.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+struct Opponents {
+    /// Recent snapshots (to pick the one `lag` windows back).
+    history: Vec<Snapshot>,
+    /// Opponents taking turns.
+    pool: Vec<Snapshot>,
+    turn: usize,
+    schedule_next: usize,
+}
+
+/// Sums since the last metrics line.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+struct Recent {
+    windows: u64,
+    total: f64,
+    team: f64,
+    role: [f64; 3],
+    decisions: u64,
+    updates: u64,
+    team_loss: f64,
+    role_loss: [f64; 3],
+    q_mean: f64,
+    grad_norm: f64,
+}
+
+/// Everything of a run besides the networks.
+#[derive(Serialize, Deserialize)]
+struct RunState {
+    config: TrainConfig,
+    windows: u64,
+    decisions: u64,
+    frames: u64,
+    since_update: u64,
+    metrics_lines: u64,
+    next_log: u64,
+    next_eval: u64,
+    next_ckpt: u64,
+    next_snapshot: u64,
+    rng_act: ChaCha8Rng,
+    rng_sample: ChaCha8Rng,
+    envs: Vec<Vec<u8>>,
+    actor: Actor,
+    opp_actor: Actor,
+    episodes: Vec<Episode>,
+    replay: Replay,
+    opponents: Opponents,
+    recent: Recent,
+    last_eval: Option<Summary>,
+}
+
+/// A training run in `dir`.
+pub struct Run {
+    st: RunState,
+    learner: Learner,
+    backend: Box<dyn Backend>,
+    fixed_opponent: Option<AgentSet>,
+    dir: PathBuf,
+    started: Instant,
+    frames_at_start: u64,
+    updates_at_start: u64,
+    quiet: bool,
+}
+
+fn obs_of(env: &SoccerEnv, team: TeamId) -> ([[f32; OBS_DIM]; ROBOTS_PER_TEAM], [f32; STATE_DIM]) {
+    let s = &env.observe()[team.index()];
+    (s.obs, s.state)
+}
+
+impl Run {
+    /// A fresh run of `cfg` writing into `dir`.
+    pub fn new(cfg: TrainConfig, dir: &Path, device: &Device) -> anyhow::Result<Run> {
+        cfg.validate()?;
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        let learner = Learner::new(&cfg, device, &mut rng)?;
+        let backend: Box<dyn Backend> = Box::new(InProcess::new(
+            &cfg.world,
+            cfg.envs,
+            derive_seed(cfg.seed, 1),
+        )?);
+        let rnn = cfg.net.rnn;
+        let episodes = (0..cfg.envs).map(|i| {
+            let (o, s) = obs_of(backend.env(i), TeamId::Home);
+            Episode::start(&o, &s)
+        });
+        let st = RunState {
+            windows: 0,
+            decisions: 0,
+            frames: 0,
+            since_update: 0,
+            metrics_lines: 0,
+            next_log: cfg.log_every,
+            next_eval: if cfg.eval.every > 0 {
+                cfg.eval.every
+            } else {
+                u64::MAX
+            },
+            next_ckpt: cfg.checkpoint_every,
+            next_snapshot: cfg.selfplay.snapshot_every,
+            rng_act: ChaCha8Rng::seed_from_u64(derive_seed(cfg.seed, 2)),
+            rng_sample: ChaCha8Rng::seed_from_u64(derive_seed(cfg.seed, 3)),
+            envs: Vec::new(),
+            actor: Actor::new(cfg.envs, rnn),
+            opp_actor: Actor::new(cfg.envs, rnn),
+            episodes: episodes.collect(),
+            replay: Replay::new(if cfg.algo == crate::config::Algo::Coma {
+                cfg.learn.batch
+            } else {
+                cfg.learn.replay
+            }),
+            opponents: Opponents::default(),
+            recent: Recent::default(),
+            last_eval: None,
+            config: cfg,
+        };
+        let fixed_opponent = Self::load_fixed_opponent(&st.config, learner.agents())?;
+        // a fresh run starts a fresh metrics file
+        let _ = std::fs::remove_file(dir.join("metrics.jsonl"));
+        Ok(Run {
+            st,
+            learner,
+            backend,
+            fixed_opponent,
+            dir: dir.to_path_buf(),
+            started: Instant::now(),
+            frames_at_start: 0,
+            updates_at_start: 0,
+            quiet: false,
+        })
+    }
+
+    /// Continues the run whose last checkpoint is in `dir`; `episodes` may extend it.
+    pub fn resume(dir: &Path, episodes: Option<u64>, device: &Device) -> anyhow::Result<Run> {
+        let loaded = checkpoint::load(dir)?;
+        let mut st: RunState = bincode::deserialize(&loaded.state).map_err(|e| {
+            anyhow::anyhow!(
+                "checkpoint {} refused: state.bin is corrupt ({e})",
+                loaded.dir.display()
+            )
+        })?;
+        if let Some(n) = episodes {
+            st.config.episodes = n;
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(st.config.seed);
+        let mut learner = Learner::new(&st.config, device, &mut rng)?;
+        learner
+            .load(&loaded.weights)
+            .with_context(|| format!("checkpoint {} refused", loaded.dir.display()))?;
+        let envs = st
+            .envs
+            .iter()
+            .map(|b| SoccerEnv::restore(b))
+            .collect::<Result<Vec<_>, _>>()
+            .with_context(|| {
+                format!(
+                    "checkpoint {} refused: a game snapshot",
+                    loaded.dir.display()
+                )
+            })?;
+        let backend: Box<dyn Backend> = Box::new(InProcess::from_envs(envs));
+        st.envs.clear();
+        // drop metrics lines written after the checkpoint: the run writes them again
+        let metrics = dir.join("metrics.jsonl");
+        if let Ok(text) = std::fs::read_to_string(&metrics) {
+            let kept: String = text
+                .lines()
+                .take(st.metrics_lines as usize)
+                .map(|l| format!("{l}\n"))
+                .collect();
+            checkpoint::write_atomic(&metrics, kept.as_bytes())?;
+        }
+        let fixed_opponent = Self::load_fixed_opponent(&st.config, learner.agents())?;
+        let (frames, updates) = (st.frames, learner.updates());
+        Ok(Run {
+            st,
+            learner,
+            backend,
+            fixed_opponent,
+            dir: dir.to_path_buf(),
+            started: Instant::now(),
+            frames_at_start: frames,
+            updates_at_start: updates,
+            quiet: false,
+        })
+    }
+
+    fn load_fixed_opponent(
+        cfg: &TrainConfig,
+        template: &AgentSet,
+    ) -> anyhow::Result<Option<AgentSet>> {
+        match &cfg.selfplay.opponent {
+            OpponentSpec::Checkpoint(path) => {
+                let loaded = checkpoint::load(path)?;
+                Ok(Some(agents_from(&loaded.weights, template).with_context(
+                    || format!("opponent checkpoint {}", path.display()),
+                )?))
+            }
+            _ => Ok(None),
+        }
+    }
+
+    /// Silences the progress bar (tests).
+    pub fn quiet(mut self) -> Run {
+        self.quiet = true;
+        self
+    }
+
+    /// The learner (tests, benchmarks).
+    pub fn learner(&self) -> &Learner {
+        &self.learner
+    }
+
+    /// Windows collected so far.
+    pub fn windows(&self) -> u64 {
+        self.st.windows
+    }
+
+    /// The opponent now: a built-in team or a set of networks.
+    fn opponent(&self) -> Policy {
+        let cfg = &self.st.config.selfplay;
+        match &cfg.opponent {
+            OpponentSpec::Scripted => Policy::BuiltIn(BuiltIn::Scripted),
+            OpponentSpec::Random => Policy::BuiltIn(BuiltIn::Random),
+            OpponentSpec::Idle => Policy::BuiltIn(BuiltIn::Idle),
+            OpponentSpec::Checkpoint(_) => match &self.fixed_opponent {
+                Some(a) => Policy::Agents(Box::new(a.clone())),
+                None => Policy::BuiltIn(BuiltIn::Idle),
+            },
+            OpponentSpec::SelfPlay => {
+                let pool = &self.st.opponents.pool;
+                if pool.is_empty() {
+                    Policy::BuiltIn(match cfg.warmup_opponent {
+                        WarmupOpponent::Scripted => BuiltIn::Scripted,
+                        WarmupOpponent::Random => BuiltIn::Random,
+                        WarmupOpponent::Idle => BuiltIn::Idle,
+                    })
+                } else {
+                    let s = &pool[self.st.opponents.turn % pool.len()];
+                    let mut a = self.learner.agents().clone();
+                    a.params = s.params.clone();
+                    Policy::Agents(Box::new(a))
+                }
+            }
+        }
+    }
+
+    /// Runs until the configured number of windows; returns the final evaluation.
+    pub fn run(&mut self) -> anyhow::Result<Option<Summary>> {
+        let total = self.st.config.episodes;
+        let bar = if self.quiet {
+            indicatif::ProgressBar::hidden()
+        } else {
+            indicatif::ProgressBar::new(total)
+        };
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} windows {msg}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar.set_position(self.st.windows);
+        let mut opponent = self.opponent();
+        while self.st.windows < total {
+            let changed = self.step(&opponent)?;
+            if changed {
+                opponent = self.opponent();
+                self.st.opp_actor.reset_all(self.st.config.net.rnn);
+            }
+            bar.set_position(self.st.windows.min(total));
+            if let Some(s) = &self.st.last_eval {
+                bar.set_message(format!(
+                    "ε {:.2} | {:.0} frames/s | scr {:.2}",
+                    self.st.config.explore.at(self.st.decisions),
+                    self.frames_per_s(),
+                    s.score_concede_rate
+                ));
+            }
+        }
+        bar.finish_and_clear();
+        let summary = self.evaluate()?;
+        self.st.last_eval = Some(summary);
+        self.log_line()?;
+        self.checkpoint()?;
+        self.plot()?;
+        Ok(Some(summary))
+    }
+
+    fn frames_per_s(&self) -> f64 {
+        (self.st.frames - self.frames_at_start) as f64
+            / self.started.elapsed().as_secs_f64().max(1e-9)
+    }
+
+    /// One decision in every game, then whatever falls due. Returns true when the opponent
+    /// changed.
+    fn step(&mut self, opponent: &Policy) -> anyhow::Result<bool> {
+        let cfg = self.st.config.clone();
+        let n = cfg.envs;
+        let eps = cfg.explore.at(self.st.decisions);
+        let home: Vec<_> = (0..n)
+            .map(|i| obs_of(self.backend.env(i), TeamId::Home).0)
+            .collect();
+        let refs: Vec<_> = home.iter().collect();
+        let q = self.st.actor.q_values(self.learner.agents(), &refs);
+        let mut actions = vec![[0u8; ROBOTS_PER_TEAM]; n];
+        for i in 0..n {
+            for s in 0..ROBOTS_PER_TEAM {
+                actions[i][s] = self.learner.act(&q[i][s], eps, &mut self.st.rng_act);
+            }
+            self.st.actor.record(i, &actions[i]);
+        }
+        let away = self.opponent_commands(opponent)?;
+        let cmds: Vec<[Command; N_ROBOTS]> = (0..n)
+            .map(|i| {
+                let mut c = [Command::STOP; N_ROBOTS];
+                for s in 0..ROBOTS_PER_TEAM {
+                    c[s] = Command::from_action(actions[i][s] as u32).unwrap_or(Command::STOP);
+                }
+                c[ROBOTS_PER_TEAM..].copy_from_slice(&away[i]);
+                c
+            })
+            .collect();
+        let steps = self.backend.step(&cmds)?;
+        self.st.decisions += n as u64;
+        let mut finished = 0;
+        for (i, s) in steps.iter().enumerate() {
+            let h = &s.teams[0];
+            self.st.frames += s.frames as u64;
+            self.st.episodes[i].push(
+                &actions[i],
+                h.rewards.role,
+                h.rewards.team,
+                h.rewards.total,
+                &h.obs,
+                &h.state,
+            );
+            let r = &mut self.st.recent;
+            r.decisions += 1;
+            if s.terminated || s.truncated {
+                let ep = std::mem::take(&mut self.st.episodes[i]);
+                r.windows += 1;
+                r.total += ep.return_total() as f64;
+                r.team += ep.team_reward.iter().sum::<f32>() as f64;
+                for k in 0..3 {
+                    r.role[k] += (0..ep.len).map(|t| ep.role_reward[t * 3 + k]).sum::<f32>() as f64;
+                }
+                let mut ep = ep;
+                ep.terminated = s.terminated;
+                if ep.len >= cfg.learn.min_window {
+                    self.st.replay.push(ep);
+                }
+                finished += 1;
+                self.st.actor.reset(i, cfg.net.rnn);
+                self.st.opp_actor.reset(i, cfg.net.rnn);
+                if self.backend.env(i).game_over() {
+                    self.backend.reset(i)?;
+                }
+                let (o, st) = obs_of(self.backend.env(i), TeamId::Home);
+                self.st.episodes[i] = Episode::start(&o, &st);
+            }
+        }
+        self.st.windows += finished;
+        self.st.since_update += finished;
+        let every = if self.learner.on_policy() {
+            cfg.learn.batch as u64
+        } else {
+            cfg.learn.update_every.max(1)
+        };
+        while self.st.since_update >= every && self.st.replay.len() >= cfg.learn.batch {
+            let stats = self.learner.update(
+                &self.st.replay,
+                cfg.learn.batch,
+                cfg.learn.reward_scale,
+                &mut self.st.rng_sample,
+            )?;
+            self.record_update(&stats);
+            self.st.since_update -= every;
+        }
+        let mut changed = false;
+        if self.st.windows >= self.st.next_snapshot {
+            self.st.next_snapshot += cfg.selfplay.snapshot_every;
+            changed |= self.snapshot();
+        }
+        if self.st.windows >= self.st.next_eval {
+            self.st.next_eval += cfg.eval.every;
+            self.st.last_eval = Some(self.evaluate()?);
+        }
+        if self.st.windows >= self.st.next_log {
+            self.st.next_log += cfg.log_every;
+            self.log_line()?;
+        }
+        if self.st.windows >= self.st.next_ckpt {
+            self.st.next_ckpt += cfg.checkpoint_every;
+            self.checkpoint()?;
+        }
+        Ok(changed)
+    }
+
+    fn opponent_commands(
+        &mut self,
+        opponent: &Policy,
+    ) -> anyhow::Result<Vec<[Command; ROBOTS_PER_TEAM]>> {
+        let n = self.st.config.envs;
+        Ok(match opponent {
+            Policy::BuiltIn(kind) => (0..n)
+                .map(|i| {
+                    builtin_commands(
+                        *kind,
+                        self.backend.env(i).world(),
+                        TeamId::Away,
+                        &mut self.st.rng_act,
+                    )
+                })
+                .collect(),
+            Policy::Agents(agents) => {
+                let away: Vec<_> = (0..n)
+                    .map(|i| obs_of(self.backend.env(i), TeamId::Away).0)
+                    .collect();
+                let refs: Vec<_> = away.iter().collect();
+                let q = self.st.opp_actor.q_values(agents, &refs);
+                (0..n)
+                    .map(|i| {
+                        let acts: [u8; ROBOTS_PER_TEAM] =
+                            std::array::from_fn(|s| argmax(&q[i][s]) as u8);
+                        self.st.opp_actor.record(i, &acts);
+                        acts.map(|a| Command::from_action(a as u32).unwrap_or(Command::STOP))
+                    })
+                    .collect()
+            }
+        })
+    }
+
+    fn record_update(&mut self, s: &UpdateStats) {
+        let r = &mut self.st.recent;
+        r.updates += 1;
+        r.team_loss += s.team_loss as f64;
+        for k in 0..3 {
+            r.role_loss[k] += s.role_loss[k] as f64;
+        }
+        r.q_mean += s.q_mean as f64;
+        r.grad_norm += s.grad_norm as f64;
+    }
+
+    /// Self-play: keep a snapshot; at a scheduled window, the snapshot of `lag` windows before
+    /// joins the pool of opponents; the pool takes turns at every snapshot interval.
+    fn snapshot(&mut self) -> bool {
+        let cfg = &self.st.config.selfplay;
+        if cfg.opponent != OpponentSpec::SelfPlay {
+            return false;
+        }
+        let o = &mut self.st.opponents;
+        o.history.push(Snapshot {
+            at: self.st.windows,
+            params: self.learner.agents().params.clone(),
+        });
+        let keep = (cfg.lag / cfg.snapshot_every.max(1)) as usize + 2;
+        if o.history.len() > keep {
+            o.history.remove(0);
+        }
+        let mut changed = false;
+        if let Some(&due) = cfg.schedule.get(o.schedule_next) {
+            if self.st.windows >= due {
+                o.schedule_next += 1;
+                let want = self.st.windows.saturating_sub(cfg.lag);
+                if let Some(s) = o
+                    .history
+                    .iter()
+                    .rev()
+                    .find(|s| s.at <= want)
+                    .or(o.history.first())
+                {
+                    o.pool.push(s.clone());
+                    if o.pool.len() > cfg.pool.max(1) {
+                        o.pool.remove(0);
+                    }
+                }
+                changed = true;
+            }
+        }
+        if o.pool.len() > 1 {
+            o.turn += 1;
+            changed = true;
+        }
+        changed
+    }
+
+    /// Greedy games against the scripted team (the fixed evaluation opponent).
+    fn evaluate(&self) -> anyhow::Result<Summary> {
+        let cfg = &self.st.config;
+        let me = Policy::Agents(Box::new(self.learner.agents().clone()));
+        let results = play_games(
+            &me,
+            &Policy::BuiltIn(BuiltIn::Scripted),
+            cfg.eval.games,
+            cfg.eval.minutes,
+            &cfg.world,
+            derive_seed(cfg.seed, 1000 + self.st.windows),
+        )?;
+        Ok(Summary::of(&results))
+    }
+
+    fn log_line(&mut self) -> anyhow::Result<()> {
+        let r = std::mem::take(&mut self.st.recent);
+        let w = r.windows.max(1) as f64;
+        let u = r.updates.max(1) as f64;
+        let mut m = serde_json::Map::new();
+        let mut put = |k: &str, v: serde_json::Value| {
+            m.insert(k.into(), v);
+        };
+        put("episode", self.st.windows.into());
+        put("decisions", self.st.decisions.into());
+        put("frames", self.st.frames.into());
+        put("updates", self.learner.updates().into());
+        if r.windows > 0 {
+            put("charts/total_reward", (r.total / w).into());
+            put("charts/team_reward", (r.team / w).into());
+            for (k, name) in ["gk", "d12", "f12"].iter().enumerate() {
+                put(
+                    &format!("charts/role_reward_{name}"),
+                    (r.role[k] / w).into(),
+                );
+            }
+            put("charts/window_len", (r.decisions as f64 / w).into());
+        }
+        if r.updates > 0 {
+            for (k, name) in ["gk", "d12", "f12"].iter().enumerate() {
+                put(
+                    &format!("losses/role_td_{name}"),
+                    (r.role_loss[k] / u).into(),
+                );
+            }
+            put("losses/team_td", (r.team_loss / u).into());
+            put("losses/q_mean", (r.q_mean / u).into());
+            put("losses/grad_norm", (r.grad_norm / u).into());
+        }
+        put(
+            "charts/epsilon",
+            (self.st.config.explore.at(self.st.decisions) as f64).into(),
+        );
+        if let Some(s) = &self.st.last_eval {
+            put("charts/score", s.score_mean.into());
+            put("charts/concede", s.concede_mean.into());
+            put("charts/score_concede_rate", s.score_concede_rate.into());
+        }
+        put("perf/env_frames_per_s", self.frames_per_s().into());
+        let el = self.started.elapsed().as_secs_f64().max(1e-9);
+        put(
+            "perf/updates_per_s",
+            ((self.learner.updates() - self.updates_at_start) as f64 / el).into(),
+        );
+        let line = serde_json::to_string(&m)?;
+        let path = self.dir.join("metrics.jsonl");
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .with_context(|| format!("opening {}", path.display()))?;
+        writeln!(f, "{line}")?;
+        f.sync_data()?;
+        self.st.metrics_lines += 1;
+        Ok(())
+    }
+
+    /// Writes the checkpoint (weights, optimizer moments and the whole run state).
+    pub fn checkpoint(&mut self) -> anyhow::Result<()> {
+        let mut d = TensorDict::default();
+        self.learner.save(&mut d)?;
+        self.st.envs = (0..self.backend.len())
+            .map(|i| self.backend.env(i).snapshot())
+            .collect();
+        let state = bincode::serialize(&self.st)?;
+        self.st.envs.clear();
+        checkpoint::save(
+            &self.dir.join("checkpoint"),
+            self.st.config.algo.name(),
+            self.st.windows,
+            &d,
+            &state,
+        )
+    }
+
+    /// metrics.png (and .svg) of this run's curves.
+    pub fn plot(&self) -> anyhow::Result<()> {
+        let rows = read_metrics(&self.dir.join("metrics.jsonl"))?;
+        let label = self.st.config.algo.name().to_string();
+        let panels = metric_panels(&[(label, rows)]);
+        plot_panels(&self.dir.join("metrics.png"), &panels, "episodes")?;
+        plot_panels(&self.dir.join("metrics.svg"), &panels, "episodes")
+    }
+}
+
+/// The metrics lines of a run.
+pub fn read_metrics(
+    path: &Path,
+) -> anyhow::Result<Vec<serde_json::Map<String, serde_json::Value>>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    text.lines()
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| {
+            serde_json::from_str(l)
+                .with_context(|| format!("{}: a line is not JSON", path.display()))
+        })
+        .collect()
+}
+
+/// The paper's panels from labelled runs: total reward, and score / concede / score-concede
+/// rate against the fixed opponent, vs episodes.
+pub fn metric_panels(
+    runs: &[(String, Vec<serde_json::Map<String, serde_json::Value>>)],
+) -> Vec<(String, String, Vec<Series>)> {
+    let series = |key: &str| -> Vec<Series> {
+        runs.iter()
+            .map(|(label, rows)| Series {
+                label: label.clone(),
+                points: rows
+                    .iter()
+                    .filter_map(|r| Some((r.get("episode")?.as_f64()?, r.get(key)?.as_f64()?)))
+                    .collect(),
+            })
+            .collect()
+    };
+    vec![
+        (
+            "total reward per window".into(),
+            "total reward".into(),
+            series("charts/total_reward"),
+        ),
+        (
+            "score vs scripted".into(),
+            "goals per game".into(),
+            series("charts/score"),
+        ),
+        (
+            "concede vs scripted".into(),
+            "goals per game".into(),
+            series("charts/concede"),
+        ),
+        (
+            "score-concede rate".into(),
+            "rate".into(),
+            series("charts/score_concede_rate"),
+        ),
+    ]
+}
+
+/// Env frames/s of a short training run with `cfg`'s world and batch (train_bench).
+pub fn bench_frames_per_s(cfg: &TrainConfig, seconds: f64) -> anyhow::Result<f64> {
+    let dir = std::env::temp_dir().join(format!("train_bench_{}", std::process::id()));
+    let mut cfg = cfg.clone();
+    cfg.episodes = u64::MAX;
+    cfg.eval.every = 0;
+    cfg.checkpoint_every = u64::MAX;
+    cfg.log_every = u64::MAX;
+    let mut run = Run::new(cfg, &dir, &Device::Cpu)?.quiet();
+    let opponent = run.opponent();
+    let t0 = Instant::now();
+    while t0.elapsed().as_secs_f64() < seconds {
+        run.step(&opponent)?;
+    }
+    let fps = run.st.frames as f64 / t0.elapsed().as_secs_f64();
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(fps)
+}
