@@ -213,7 +213,7 @@ impl ComaLearner {
         let q_tgt: Vec<f32> = self.target_critic.forward(&x)?.flatten_all()?.to_vec1()?;
         // TD(λ) targets on the chosen actions, per agent
         let mut targets = vec![0.0; b * t * ROBOTS_PER_TEAM];
-        let mut sel = vec![0.0; b * steps * ROBOTS_PER_TEAM * N_ACTIONS];
+        let mut sel = vec![0.0f32; b * steps * ROBOTS_PER_TEAM * N_ACTIONS];
         let mut n_mask = 0.0f32;
         for e in 0..b {
             let len = (0..t).filter(|s| batch.mask[e * t + s] > 0.0).count();

@@ -176,6 +176,59 @@ pub fn play_games(
         .collect())
 }
 
+/// Mean total reward per window of `home` playing greedily against `away`: `windows` games,
+/// one training window each (from kickoff). Measures learning on the quantity that is trained.
+pub fn window_return(
+    home: &Policy,
+    away: &Policy,
+    windows: usize,
+    world: &WorldConfig,
+    seed: u64,
+) -> anyhow::Result<f64> {
+    let mut batch = EnvBatch::new(world, windows, seed)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED);
+    let mk = |p: &Policy| match p {
+        Policy::Agents(a) => Some(Actor::new(windows, a.net.shape.rnn)),
+        Policy::BuiltIn(_) => None,
+    };
+    let mut sides = [
+        Side {
+            policy: home,
+            actor: mk(home),
+        },
+        Side {
+            policy: away,
+            actor: mk(away),
+        },
+    ];
+    let mut done = vec![false; windows];
+    let mut total = 0.0f64;
+    while done.iter().any(|d| !d) {
+        let h = sides[0].commands(&batch, TeamId::Home, &mut rng);
+        let a = sides[1].commands(&batch, TeamId::Away, &mut rng);
+        let cmds: Vec<[Command; N_ROBOTS]> = (0..windows)
+            .map(|i| {
+                let mut c = [Command::STOP; N_ROBOTS];
+                c[..5].copy_from_slice(&h[i]);
+                c[5..].copy_from_slice(&a[i]);
+                c
+            })
+            .collect();
+        for (i, s) in step_unfinished(&mut batch, &cmds, &done)?
+            .into_iter()
+            .enumerate()
+        {
+            if let Some(s) = s {
+                total += s.teams[0].rewards.total as f64;
+                if s.terminated || s.truncated {
+                    done[i] = true;
+                }
+            }
+        }
+    }
+    Ok(total / windows.max(1) as f64)
+}
+
 /// Steps the games that have not ended.
 fn step_unfinished(
     batch: &mut EnvBatch,

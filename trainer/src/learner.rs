@@ -187,16 +187,43 @@ impl VdLearner {
         ))
     }
 
-    /// One training iteration on `batch`.
+    /// One training iteration on `batch`: (TSHCT) stage 1 then the team stage, in series.
     pub fn update(&mut self, batch: &TrainBatch) -> candle_core::Result<UpdateStats> {
         let mut stats = UpdateStats::default();
         let (on, tg) = (&mut self.on, &mut self.tg);
         let (online, target) = (&self.online, &self.target);
         rayon::join(|| tg.forward(target, batch), || on.forward(online, batch));
         if self.algo == Algo::Tshct {
-            stats.role_loss = self.stage_one(batch);
+            stats.role_loss = self.stage_one_unrolled(batch, &[0, 1, 2]);
             self.on.forward(&self.online, batch);
         }
+        self.team_stage_unrolled(batch, &mut stats)?;
+        self.updates += 1;
+        self.update_targets()?;
+        Ok(stats)
+    }
+
+    /// TSHCT stage 1 alone for `roles` (tests): returns each role's TD loss.
+    pub fn stage_one(&mut self, batch: &TrainBatch, roles: &[usize]) -> [f32; 3] {
+        self.tg.forward(&self.target, batch);
+        self.on.forward(&self.online, batch);
+        self.stage_one_unrolled(batch, roles)
+    }
+
+    /// The team stage alone (tests): mixer (or sum) on the total reward, all agents.
+    pub fn team_stage(&mut self, batch: &TrainBatch) -> candle_core::Result<UpdateStats> {
+        self.tg.forward(&self.target, batch);
+        self.on.forward(&self.online, batch);
+        let mut stats = UpdateStats::default();
+        self.team_stage_unrolled(batch, &mut stats)?;
+        Ok(stats)
+    }
+
+    fn team_stage_unrolled(
+        &mut self,
+        batch: &TrainBatch,
+        stats: &mut UpdateStats,
+    ) -> candle_core::Result<()> {
         let g = self.gather(batch);
         let (loss, q_mean, dchosen, mixer_grads) = self.team_td(batch, &g)?;
         stats.team_loss = loss;
@@ -239,47 +266,40 @@ impl VdLearner {
                 .collect::<candle_core::Result<Vec<_>>>()?;
             opt.step(&vars, &gs, scale as f64)?;
         }
-        self.updates += 1;
-        self.update_targets()?;
-        Ok(stats)
+        Ok(())
     }
 
     /// TSHCT stage 1: each role's summed Q against `r_role + c·r_team + γ Q̂_role(next)`;
     /// each role's network takes one step of its own optimizer.
-    fn stage_one(&mut self, batch: &TrainBatch) -> [f32; 3] {
+    fn stage_one_unrolled(&mut self, batch: &TrainBatch, roles: &[usize]) -> [f32; 3] {
         let g = self.gather(batch);
-        let (b, t) = (batch.b, batch.t);
-        let n_mask: f32 = batch.mask.iter().sum::<f32>().max(1.0);
-        let mut dchosen = vec![0.0; b * t * ROBOTS_PER_TEAM];
+        let bt = batch.b * batch.t;
+        let mut dchosen = vec![0.0; bt * ROBOTS_PER_TEAM];
         let mut losses = [0.0f32; 3];
-        for i in 0..b * t {
-            if batch.mask[i] == 0.0 {
-                continue;
-            }
-            for r in 0..3 {
-                let slots = SLOT_ROLE
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, (rr, _))| *rr == r)
-                    .map(|(s, _)| s);
-                let (mut q, mut nq) = (0.0, 0.0);
-                for s in slots.clone() {
-                    q += g.chosen[i * ROBOTS_PER_TEAM + s];
-                    nq += g.next[i * ROBOTS_PER_TEAM + s];
-                }
-                let y = batch.role_reward[i * 3 + r]
-                    + self.cfg.team_coef * batch.team_reward[i]
-                    + self.cfg.gamma * (1.0 - batch.terminal[i]) * nq;
-                let delta = q - y;
-                losses[r] += delta * delta / n_mask;
-                for s in slots {
-                    dchosen[i * ROBOTS_PER_TEAM + s] = 2.0 * delta / n_mask;
-                }
+        for &r in roles {
+            let slots: Vec<usize> = (0..ROBOTS_PER_TEAM)
+                .filter(|s| SLOT_ROLE[*s].0 == r)
+                .collect();
+            let reward: Vec<f32> = (0..bt)
+                .map(|i| batch.role_reward[i * 3 + r] + self.cfg.team_coef * batch.team_reward[i])
+                .collect();
+            let td = summed_td(
+                &g.chosen,
+                &g.next,
+                &slots,
+                &reward,
+                &batch.terminal,
+                &batch.mask,
+                self.cfg.gamma,
+            );
+            losses[r] = td.loss;
+            for (d, v) in dchosen.iter_mut().zip(&td.dchosen) {
+                *d += v;
             }
         }
         let dq = self.scatter(batch, &dchosen);
-        let mut grads = self.on.backward(&self.online, batch, &dq, &[0, 1, 2]);
-        for r in 0..3 {
+        let mut grads = self.on.backward(&self.online, batch, &dq, roles);
+        for &r in roles {
             clip(&mut grads[r], self.cfg.grad_clip);
             self.role_opt[r].step(&mut self.online.params[r], &grads[r]);
         }
@@ -293,27 +313,21 @@ impl VdLearner {
         batch: &TrainBatch,
         g: &Gathered,
     ) -> candle_core::Result<(f32, f32, Vec<f32>, Option<(Vec<Var>, GradStore)>)> {
-        let (b, t) = (batch.b, batch.t);
-        let bt = b * t;
+        let bt = batch.b * batch.t;
         let n_mask: f32 = batch.mask.iter().sum::<f32>().max(1.0);
         let gamma = self.cfg.gamma;
         match self.mix {
             MixKind::Sum => {
-                let mut dchosen = vec![0.0; bt * ROBOTS_PER_TEAM];
-                let (mut loss, mut qsum) = (0.0, 0.0);
-                for i in 0..bt {
-                    if batch.mask[i] == 0.0 {
-                        continue;
-                    }
-                    let q: f32 = g.chosen[i * 5..i * 5 + 5].iter().sum();
-                    let nq: f32 = g.next[i * 5..i * 5 + 5].iter().sum();
-                    let delta =
-                        q - (batch.total_reward[i] + gamma * (1.0 - batch.terminal[i]) * nq);
-                    loss += delta * delta / n_mask;
-                    qsum += q / n_mask;
-                    dchosen[i * 5..i * 5 + 5].fill(2.0 * delta / n_mask);
-                }
-                Ok((loss, qsum, dchosen, None))
+                let td = summed_td(
+                    &g.chosen,
+                    &g.next,
+                    &[0, 1, 2, 3, 4],
+                    &batch.total_reward,
+                    &batch.terminal,
+                    &batch.mask,
+                    gamma,
+                );
+                Ok((td.loss, td.q_mean, td.dchosen, None))
             }
             MixKind::Hyper => {
                 let (mixer, target_mixer) = match (&self.mixer, &self.target_mixer) {
@@ -415,6 +429,49 @@ impl VdLearner {
     }
 }
 
+/// A masked TD loss over summed agent values and its gradient.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SummedTd {
+    pub loss: f32,
+    pub q_mean: f32,
+    /// ∂loss/∂chosen, rows × 5 (zero outside `slots`).
+    pub dchosen: Vec<f32>,
+}
+
+/// `Q = Σ_{slots} chosen`, `y = r + γ (1 − terminal) Σ_{slots} next`, loss = Σ mask (Q − y)² / Σ mask.
+/// `chosen` and `next` are rows × 5; `reward`, `terminal`, `mask` one value per row.
+pub fn summed_td(
+    chosen: &[f32],
+    next: &[f32],
+    slots: &[usize],
+    reward: &[f32],
+    terminal: &[f32],
+    mask: &[f32],
+    gamma: f32,
+) -> SummedTd {
+    let rows = mask.len();
+    let n_mask: f32 = mask.iter().sum::<f32>().max(1.0);
+    let mut out = SummedTd {
+        loss: 0.0,
+        q_mean: 0.0,
+        dchosen: vec![0.0; rows * ROBOTS_PER_TEAM],
+    };
+    for i in 0..rows {
+        if mask[i] == 0.0 {
+            continue;
+        }
+        let q: f32 = slots.iter().map(|s| chosen[i * ROBOTS_PER_TEAM + s]).sum();
+        let nq: f32 = slots.iter().map(|s| next[i * ROBOTS_PER_TEAM + s]).sum();
+        let delta = q - (reward[i] + gamma * (1.0 - terminal[i]) * nq);
+        out.loss += delta * delta / n_mask;
+        out.q_mean += q / n_mask;
+        for s in slots {
+            out.dchosen[i * ROBOTS_PER_TEAM + s] = 2.0 * delta / n_mask;
+        }
+    }
+    out
+}
+
 /// Scales `g` so that its norm is at most `max`; returns the norm before.
 pub fn clip(g: &mut [f32], max: f32) -> f32 {
     let norm = g
@@ -427,4 +484,45 @@ pub fn clip(g: &mut [f32], max: f32) -> f32 {
         g.iter_mut().for_each(|v| *v *= s);
     }
     norm
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    // Two rows, VDN over all five slots, γ = 0.5. Row 0: Q = 5·1 = 5, y = 1 + 0.5·(5·2) = 6,
+    // δ = −1. Row 1 is terminal: Q = 5·3 = 15, y = 2, δ = 13. Row 2 is padding (mask 0).
+    // loss = (1 + 169) / 2 = 85; ∂loss/∂chosen = 2δ/2 = δ per slot.
+    #[test]
+    fn td_target_and_masked_loss_by_hand() {
+        let chosen = [[1.0f32; 5], [3.0; 5], [100.0; 5]].concat();
+        let next = [[2.0f32; 5], [7.0; 5], [100.0; 5]].concat();
+        let td = summed_td(
+            &chosen,
+            &next,
+            &[0, 1, 2, 3, 4],
+            &[1.0, 2.0, 50.0],
+            &[0.0, 1.0, 0.0],
+            &[1.0, 1.0, 0.0],
+            0.5,
+        );
+        assert!((td.loss - 85.0).abs() < 1e-4, "{}", td.loss);
+        assert!(td.dchosen[..5].iter().all(|d| (*d + 1.0).abs() < 1e-6));
+        assert!(td.dchosen[5..10].iter().all(|d| (*d - 13.0).abs() < 1e-5));
+        assert!(td.dchosen[10..].iter().all(|d| *d == 0.0));
+        // a role target sums only its slots (D1, D2)
+        let td = summed_td(
+            &chosen,
+            &next,
+            &[1, 2],
+            &[1.0, 2.0, 0.0],
+            &[0.0, 1.0, 0.0],
+            &[1.0, 1.0, 0.0],
+            0.5,
+        );
+        // row 0: Q = 2, y = 1 + 0.5·4 = 3, δ = −1; row 1: Q = 6, y = 2, δ = 4 → loss (1 + 16) / 2
+        assert!((td.loss - 8.5).abs() < 1e-5);
+        assert_eq!(td.dchosen[0], 0.0);
+        assert!((td.dchosen[1] + 1.0).abs() < 1e-6);
+    }
 }

@@ -98,6 +98,15 @@ pub struct Run {
     quiet: bool,
 }
 
+impl std::fmt::Debug for Run {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Run")
+            .field("dir", &self.dir)
+            .field("windows", &self.st.windows)
+            .finish_non_exhaustive()
+    }
+}
+
 fn obs_of(env: &SoccerEnv, team: TeamId) -> ([[f32; OBS_DIM]; ROBOTS_PER_TEAM], [f32; STATE_DIM]) {
     let s = &env.observe()[team.index()];
     (s.obs, s.state)
@@ -281,9 +290,21 @@ impl Run {
         }
     }
 
-    /// Runs until the configured number of windows; returns the final evaluation.
+    /// Runs until the configured number of windows, then evaluates, logs, checkpoints and
+    /// plots; returns the final evaluation.
     pub fn run(&mut self) -> anyhow::Result<Option<Summary>> {
-        let total = self.st.config.episodes;
+        self.run_until(self.st.config.episodes)?;
+        let summary = self.evaluate()?;
+        self.st.last_eval = Some(summary);
+        self.log_line()?;
+        self.checkpoint()?;
+        self.plot()?;
+        Ok(Some(summary))
+    }
+
+    /// Collects and trains until `total` windows (no final evaluation: a run stopped here is
+    /// what a kill leaves, plus its last checkpoint).
+    pub fn run_until(&mut self, total: u64) -> anyhow::Result<()> {
         let bar = if self.quiet {
             indicatif::ProgressBar::hidden()
         } else {
@@ -312,12 +333,7 @@ impl Run {
             }
         }
         bar.finish_and_clear();
-        let summary = self.evaluate()?;
-        self.st.last_eval = Some(summary);
-        self.log_line()?;
-        self.checkpoint()?;
-        self.plot()?;
-        Ok(Some(summary))
+        Ok(())
     }
 
     fn frames_per_s(&self) -> f64 {

@@ -1,0 +1,292 @@
+//! Crate tests of the trainer: stages change what they must, checkpoints round-trip and
+//! resume bit-identically, seeds reproduce runs, corrupt checkpoints are refused, and short
+//! seeded runs of every algorithm improve on the untrained policy.
+
+use std::path::{Path, PathBuf};
+
+use candle_core::Device;
+use env_server::world::{BuiltIn, ROBOTS_PER_TEAM, STATE_DIM};
+use rand::{Rng, SeedableRng};
+use trainer::agent_net::AgentKind;
+use trainer::agents::Actor;
+use trainer::batch::TrainBatch;
+use trainer::config::{Algo, OpponentSpec, TrainConfig};
+use trainer::evaluate::{window_return, Policy};
+use trainer::learner::VdLearner;
+use trainer::learners::Learner;
+use trainer::mixer::sorted_vars;
+use trainer::replay::Episode;
+use trainer::runner::{read_metrics, Run};
+
+fn quick() -> TrainConfig {
+    TrainConfig::from_file(&PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../configs/quick.toml"
+    )))
+    .expect("quick preset")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("trainer-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn random_episode(rng: &mut impl Rng, t: usize) -> Episode {
+    let obs = env_server::world::OBS_DIM;
+    Episode {
+        len: t,
+        obs: (0..(t + 1) * ROBOTS_PER_TEAM * obs)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect(),
+        state: (0..(t + 1) * STATE_DIM)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect(),
+        actions: (0..t * ROBOTS_PER_TEAM)
+            .map(|_| rng.random_range(0..20))
+            .collect(),
+        role_reward: (0..t * 3).map(|_| rng.random_range(0.0..3.0)).collect(),
+        team_reward: (0..t).map(|_| rng.random_range(0.0..5.0)).collect(),
+        total_reward: (0..t).map(|_| rng.random_range(0.0..10.0)).collect(),
+        terminated: false,
+    }
+}
+
+fn small_tshct() -> (VdLearner, TrainBatch) {
+    let cfg = quick();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let l = VdLearner::new(
+        Algo::Tshct,
+        AgentKind::Drqn,
+        &cfg.net,
+        &cfg.learn,
+        &Device::Cpu,
+        &mut rng,
+    )
+    .expect("learner");
+    let eps: Vec<Episode> = (0..4).map(|i| random_episode(&mut rng, 10 + i)).collect();
+    let refs: Vec<&Episode> = eps.iter().collect();
+    (l, TrainBatch::new(&refs, 2, 1.0))
+}
+
+fn mixer_values(l: &VdLearner) -> Vec<f32> {
+    let m = l.mixer.as_ref().expect("TSHCT has a mixer");
+    sorted_vars(&m.map)
+        .iter()
+        .flat_map(|(_, v)| {
+            v.flatten_all()
+                .expect("flat")
+                .to_vec1::<f32>()
+                .expect("vec")
+        })
+        .collect()
+}
+
+#[test]
+fn stage_one_changes_only_its_role_and_stage_two_changes_mixer_and_agents() {
+    let (mut l, batch) = small_tshct();
+    let before = l.online.params.clone();
+    let mixer_before = mixer_values(&l);
+    l.stage_one(&batch, &[1]);
+    assert_eq!(
+        l.online.params[0], before[0],
+        "GK untouched by the defenders' stage"
+    );
+    assert_ne!(l.online.params[1], before[1], "defenders updated");
+    assert_eq!(l.online.params[2], before[2], "forwards untouched");
+    assert_eq!(
+        mixer_values(&l),
+        mixer_before,
+        "stage 1 leaves the mixer alone"
+    );
+
+    let before = l.online.params.clone();
+    l.team_stage(&batch).expect("team stage");
+    for r in 0..3 {
+        assert_ne!(
+            l.online.params[r], before[r],
+            "role {r} updated by the team stage"
+        );
+    }
+    assert_ne!(
+        mixer_values(&l),
+        mixer_before,
+        "team stage updates the mixer"
+    );
+}
+
+fn core_metrics(dir: &Path) -> Vec<String> {
+    read_metrics(&dir.join("metrics.jsonl"))
+        .expect("metrics")
+        .into_iter()
+        .map(|mut m| {
+            m.retain(|k, _| !k.starts_with("perf/"));
+            serde_json::to_string(&m).expect("json")
+        })
+        .collect()
+}
+
+fn tiny(algo: Algo, windows: u64) -> TrainConfig {
+    let mut cfg = quick();
+    cfg.algo = algo;
+    cfg.episodes = windows;
+    cfg.envs = 4;
+    cfg.log_every = 16;
+    cfg.checkpoint_every = 48;
+    cfg.eval.every = 48;
+    cfg.eval.games = 2;
+    cfg.eval.minutes = 0.2;
+    cfg.selfplay.opponent = OpponentSpec::SelfPlay;
+    cfg.selfplay.snapshot_every = 16;
+    cfg.selfplay.schedule = vec![32, 64];
+    cfg.selfplay.lag = 16;
+    cfg
+}
+
+fn weights(run: &Run) -> Vec<u32> {
+    run.learner()
+        .agents()
+        .params
+        .iter()
+        .flat_map(|p| p.iter().map(|v| v.to_bits()))
+        .collect()
+}
+
+#[test]
+fn same_seed_gives_the_same_run() {
+    let (a, b) = (tmp("seed-a"), tmp("seed-b"));
+    let mut ra = Run::new(tiny(Algo::Qmix, 96), &a, &Device::Cpu)
+        .expect("run")
+        .quiet();
+    ra.run().expect("trains");
+    let mut rb = Run::new(tiny(Algo::Qmix, 96), &b, &Device::Cpu)
+        .expect("run")
+        .quiet();
+    rb.run().expect("trains");
+    assert_eq!(core_metrics(&a), core_metrics(&b));
+    assert_eq!(weights(&ra), weights(&rb));
+    assert!(a.join("metrics.png").exists() && a.join("checkpoint/weights.safetensors").exists());
+}
+
+#[test]
+fn resumed_run_continues_bit_identically() {
+    for algo in [Algo::Tshct, Algo::Coma] {
+        let (a, b) = (
+            tmp(&format!("resume-a-{}", algo.name())),
+            tmp(&format!("resume-b-{}", algo.name())),
+        );
+        let mut straight = Run::new(tiny(algo, 112), &a, &Device::Cpu)
+            .expect("run")
+            .quiet();
+        straight.run().expect("trains");
+        // "killed" after 80 windows: the last checkpoint is at 48, metrics went on to 80
+        let mut killed = Run::new(tiny(algo, 112), &b, &Device::Cpu)
+            .expect("run")
+            .quiet();
+        killed.run_until(80).expect("trains");
+        drop(killed);
+        let mut resumed = Run::resume(&b, None, &Device::Cpu)
+            .expect("resumes")
+            .quiet();
+        assert_eq!(resumed.windows(), 48);
+        resumed.run().expect("trains");
+        assert_eq!(
+            core_metrics(&a),
+            core_metrics(&b),
+            "{}: metrics neither lost nor duplicated",
+            algo.name()
+        );
+        assert_eq!(weights(&straight), weights(&resumed), "{}", algo.name());
+    }
+}
+
+#[test]
+fn checkpoint_round_trip_gives_identical_q_values() {
+    let dir = tmp("roundtrip");
+    let mut run = Run::new(tiny(Algo::Vdn, 48), &dir, &Device::Cpu)
+        .expect("run")
+        .quiet();
+    run.run().expect("trains");
+    let loaded = Run::resume(&dir, None, &Device::Cpu).expect("resumes");
+    let obs = [[0.3f32; env_server::world::OBS_DIM]; ROBOTS_PER_TEAM];
+    let q = |l: &Learner| {
+        let mut actor = Actor::new(1, l.agents().net.shape.rnn);
+        let q = actor.q_values(l.agents(), &[&obs]);
+        q[0].iter()
+            .flat_map(|r| r.iter().map(|v| v.to_bits()))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(q(run.learner()), q(loaded.learner()));
+}
+
+#[test]
+fn corrupt_checkpoint_is_refused_with_its_path() {
+    let dir = tmp("corrupt");
+    let mut run = Run::new(tiny(Algo::Vdn, 16), &dir, &Device::Cpu)
+        .expect("run")
+        .quiet();
+    run.run().expect("trains");
+    let w = dir.join("checkpoint/weights.safetensors");
+    let mut bytes = std::fs::read(&w).expect("weights");
+    let k = bytes.len() / 2;
+    bytes[k] ^= 0xff;
+    std::fs::write(&w, bytes).expect("write");
+    let err = format!(
+        "{:#}",
+        Run::resume(&dir, None, &Device::Cpu).expect_err("refused")
+    );
+    assert!(
+        err.contains("checkpoint") && err.contains(&dir.join("checkpoint").display().to_string()),
+        "{err}"
+    );
+    assert!(err.contains("weights.safetensors"), "{err}");
+    std::fs::write(dir.join("checkpoint/manifest.json"), "{not json").expect("write");
+    let err = format!(
+        "{:#}",
+        Run::resume(&dir, None, &Device::Cpu).expect_err("refused")
+    );
+    assert!(err.contains("manifest.json is corrupt"), "{err}");
+}
+
+/// Greedy return per window against the scripted team, before and after 600 windows of
+/// training on the quick preset against it. Measured with this seed (README): TSHCT +122%,
+/// QMIX +51%, VDN +34%, COMA +5%; the margins below leave room for nothing but real learning.
+#[test]
+fn short_training_improves_on_the_untrained_policy() {
+    for (algo, margin) in [
+        (Algo::Tshct, 0.30),
+        (Algo::Qmix, 0.15),
+        (Algo::Vdn, 0.10),
+        (Algo::Coma, 0.02),
+    ] {
+        let mut cfg = quick();
+        cfg.algo = algo;
+        cfg.episodes = 600;
+        cfg.eval.every = 0;
+        cfg.selfplay.opponent = OpponentSpec::Scripted;
+        let dir = tmp(&format!("learn-{}", algo.name()));
+        let mut run = Run::new(cfg.clone(), &dir, &Device::Cpu)
+            .expect("run")
+            .quiet();
+        let opp = Policy::BuiltIn(BuiltIn::Scripted);
+        let score = |run: &Run| {
+            window_return(
+                &Policy::Agents(Box::new(run.learner().agents().clone())),
+                &opp,
+                32,
+                &cfg.world,
+                99,
+            )
+            .expect("plays")
+        };
+        let before = score(&run);
+        run.run_until(600).expect("trains");
+        let after = score(&run);
+        assert!(
+            after > before * (1.0 + margin),
+            "{}: {before:.1} → {after:.1}, wanted +{:.0}%",
+            algo.name(),
+            margin * 100.0
+        );
+    }
+}
