@@ -1,1 +1,4 @@
-//! End-to-end tests: one binary.
+//! End-to-end tests: a real server on 127.0.0.1:0, clients over gRPC, the trainer.
+
+mod server;
+mod support;

@@ -126,9 +126,9 @@ pub enum TeamAction {
 }
 
 impl TeamAction {
-    /// Every robot stops.
+    /// Every robot stops (`Command::STOP`: what a late team and the idle team play).
     pub fn stop() -> TeamAction {
-        TeamAction::Discrete(vec![STOP_ACTION; ROBOTS_PER_TEAM])
+        TeamAction::Raw(vec![Command::STOP; ROBOTS_PER_TEAM])
     }
 
     /// Validates and turns the order into five commands.

@@ -1,0 +1,96 @@
+//! `env_server`: the soccer.v1 gRPC environment server.
+
+use std::net::SocketAddr;
+use std::time::Duration;
+
+use clap::Parser;
+use env_server::server::{serve, Limits, ServerConfig};
+
+/// Robot soccer environment server (gRPC, soccer.v1).
+#[derive(Parser, Debug)]
+#[command(name = "env_server", version)]
+struct Args {
+    /// Address to listen on. Anything but loopback needs --auth-token (or --insecure).
+    #[arg(long, default_value = "127.0.0.1:50051")]
+    bind: SocketAddr,
+    /// Require `authorization: Bearer <TOKEN>` on every call.
+    #[arg(long)]
+    auth_token: Option<String>,
+    /// Allow a non-loopback address without --auth-token.
+    #[arg(long)]
+    insecure: bool,
+    /// Most matches open at once.
+    #[arg(long, default_value_t = 64)]
+    max_matches: usize,
+    /// Most worlds in one match.
+    #[arg(long, default_value_t = 256)]
+    max_worlds: usize,
+    /// Close a match after this many seconds without a call.
+    #[arg(long, default_value_t = 600)]
+    idle_timeout_s: u64,
+    /// Lockstep deadline in milliseconds for a late team (matches may set their own).
+    #[arg(long, default_value_t = 1000)]
+    deadline_ms: u64,
+    /// Largest request or response in MiB.
+    #[arg(long, default_value_t = 64)]
+    max_message_mib: usize,
+}
+
+async fn shutdown_signal() {
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    #[cfg(unix)]
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let term = std::future::pending::<()>();
+    tokio::select! {
+        _ = ctrl_c => {},
+        _ = term => {},
+    }
+    tracing::info!("shutting down");
+}
+
+#[tokio::main]
+async fn main() {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .init();
+    let args = Args::parse();
+    if !args.bind.ip().is_loopback() && args.auth_token.is_none() && !args.insecure {
+        eprintln!("error: binding {} (not loopback) needs --auth-token TOKEN, or --insecure to serve without one", args.bind);
+        std::process::exit(2);
+    }
+    let cfg = ServerConfig {
+        limits: Limits {
+            max_matches: args.max_matches,
+            max_worlds: args.max_worlds,
+            idle_timeout: Duration::from_secs(args.idle_timeout_s),
+            default_deadline: Duration::from_millis(args.deadline_ms),
+        },
+        auth_token: args.auth_token,
+        max_message_bytes: args.max_message_mib << 20,
+        ..ServerConfig::default()
+    };
+    let listener = match tokio::net::TcpListener::bind(args.bind).await {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("error: binding {}: {e}", args.bind);
+            std::process::exit(1);
+        }
+    };
+    tracing::info!(addr = %args.bind, "soccer.v1 server listening");
+    if let Err(e) = serve(listener, cfg, shutdown_signal()).await {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}

@@ -1,0 +1,51 @@
+//! The server's error type and its one conversion into a gRPC status.
+
+use crate::world::{ActionError, WorldError};
+
+/// What went wrong with a request; each maps to the gRPC code a client can act on.
+#[derive(Debug, thiserror::Error)]
+pub enum ServerError {
+    #[error("{0}")]
+    InvalidArgument(String),
+    #[error("{0}")]
+    NotFound(String),
+    #[error("{0}")]
+    PermissionDenied(String),
+    #[error("{0}")]
+    FailedPrecondition(String),
+    #[error("{0}")]
+    ResourceExhausted(String),
+    #[error("{0}")]
+    Internal(String),
+}
+
+impl From<ServerError> for tonic::Status {
+    fn from(e: ServerError) -> tonic::Status {
+        use tonic::Status;
+        match e {
+            ServerError::InvalidArgument(m) => Status::invalid_argument(m),
+            ServerError::NotFound(m) => Status::not_found(m),
+            ServerError::PermissionDenied(m) => Status::permission_denied(m),
+            ServerError::FailedPrecondition(m) => Status::failed_precondition(m),
+            ServerError::ResourceExhausted(m) => Status::resource_exhausted(m),
+            ServerError::Internal(m) => Status::internal(m),
+        }
+    }
+}
+
+impl From<ActionError> for ServerError {
+    fn from(e: ActionError) -> ServerError {
+        ServerError::InvalidArgument(e.to_string())
+    }
+}
+
+impl From<WorldError> for ServerError {
+    fn from(e: WorldError) -> ServerError {
+        match e {
+            WorldError::GameOver { .. } => ServerError::FailedPrecondition(e.to_string()),
+            WorldError::Snapshot(_) | WorldError::Config(_) => {
+                ServerError::InvalidArgument(e.to_string())
+            }
+        }
+    }
+}

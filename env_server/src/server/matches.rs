@@ -1,0 +1,397 @@
+//! Matches: their worlds, drivers and tokens, lockstep between two client-driven teams with a
+//! deadline, built-in opponents, limits and idle reaping.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use tokio::sync::{watch, Mutex};
+
+use crate::world::scripted::builtin_commands;
+use crate::world::{
+    derive_seed, Command, EnvStep, SoccerEnv, TeamId, WorldConfig, N_ROBOTS, ROBOTS_PER_TEAM,
+};
+
+use super::convert::Driver;
+use super::error::ServerError;
+
+/// Server-wide limits.
+#[derive(Debug, Clone)]
+pub struct Limits {
+    pub max_matches: usize,
+    pub max_worlds: usize,
+    pub idle_timeout: Duration,
+    pub default_deadline: Duration,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            max_matches: 64,
+            max_worlds: 256,
+            idle_timeout: Duration::from_secs(600),
+            default_deadline: Duration::from_millis(1000),
+        }
+    }
+}
+
+type TeamCommands = Vec<[Command; ROBOTS_PER_TEAM]>;
+
+/// One match.
+pub struct Match {
+    pub id: String,
+    tokens: [Option<String>; 2],
+    drivers: [Driver; 2],
+    pub envs: Vec<SoccerEnv>,
+    pub global_state: bool,
+    seed: u64,
+    resets: u64,
+    started: bool,
+    pending: [Option<TeamCommands>; 2],
+    generation: u64,
+    last: Option<Arc<Vec<EnvStep>>>,
+    pub late: [u64; 2],
+    rng: ChaCha8Rng,
+    pub last_used: Instant,
+    pub deadline: Duration,
+    tx: watch::Sender<u64>,
+}
+
+/// What a Snapshot holds besides the worlds.
+#[derive(Serialize, Deserialize)]
+struct MatchState {
+    worlds: Vec<Vec<u8>>,
+    resets: u64,
+    started: bool,
+    late: [u64; 2],
+    rng: ChaCha8Rng,
+}
+
+const SNAPSHOT_MAGIC: &[u8; 8] = b"SOCCERM\0";
+const SNAPSHOT_VERSION: u32 = 1;
+
+fn new_token(rng: &mut impl Rng) -> String {
+    format!("{:016x}{:016x}", rng.random::<u64>(), rng.random::<u64>())
+}
+
+impl Match {
+    /// Which team a token drives.
+    pub fn team_of(&self, token: &str) -> Result<TeamId, ServerError> {
+        for t in TeamId::BOTH {
+            if let Some(tok) = &self.tokens[t.index()] {
+                if !token.is_empty() && tok == token {
+                    return Ok(t);
+                }
+            }
+        }
+        Err(ServerError::PermissionDenied(format!(
+            "match {}: the token does not drive a team of this match",
+            self.id
+        )))
+    }
+
+    fn check_started(&self) -> Result<(), ServerError> {
+        if !self.started {
+            return Err(ServerError::FailedPrecondition(format!(
+                "match {}: call Reset before Step",
+                self.id
+            )));
+        }
+        Ok(())
+    }
+
+    /// Starts new games in every world.
+    pub fn reset(&mut self) -> Result<(), ServerError> {
+        if self.started {
+            self.resets += 1;
+            let base = derive_seed(self.seed, 1_000_000 + self.resets);
+            for (i, e) in self.envs.iter_mut().enumerate() {
+                e.reseed(derive_seed(base, i as u64))?;
+            }
+        }
+        self.started = true;
+        self.pending = [None, None];
+        self.last = None;
+        self.last_used = Instant::now();
+        Ok(())
+    }
+
+    /// Validates one team's orders for every world.
+    pub fn validate(
+        &self,
+        team: TeamId,
+        orders: &[crate::world::TeamAction],
+    ) -> Result<TeamCommands, ServerError> {
+        self.check_started()?;
+        if orders.len() != self.envs.len() {
+            return Err(ServerError::InvalidArgument(format!(
+                "match {}: expected actions for {} worlds, got {}",
+                self.id,
+                self.envs.len(),
+                orders.len()
+            )));
+        }
+        for (i, e) in self.envs.iter().enumerate() {
+            if e.game_over() {
+                return Err(ServerError::FailedPrecondition(format!(
+                    "match {}: world {i}: the game is over; call Reset",
+                    self.id
+                )));
+            }
+        }
+        orders
+            .iter()
+            .enumerate()
+            .map(|(w, o)| {
+                o.to_commands(team)
+                    .map_err(|e| ServerError::InvalidArgument(format!("world {w}: {e}")))
+            })
+            .collect()
+    }
+
+    /// Stores a team's orders; steps when every client-driven team has sent its own.
+    /// Returns true when this call advanced the match.
+    pub fn submit(&mut self, team: TeamId, cmds: TeamCommands) -> bool {
+        self.pending[team.index()] = Some(cmds);
+        self.last_used = Instant::now();
+        if self.ready() {
+            self.advance();
+            true
+        } else {
+            false
+        }
+    }
+
+    fn ready(&self) -> bool {
+        TeamId::BOTH
+            .iter()
+            .all(|t| self.drivers[t.index()] != Driver::Client || self.pending[t.index()].is_some())
+    }
+
+    /// Plays the decision with what is pending; a client team with nothing pending plays stop.
+    fn advance(&mut self) {
+        let n = self.envs.len();
+        let mut team_cmds: [TeamCommands; 2] = [Vec::new(), Vec::new()];
+        for t in TeamId::BOTH {
+            team_cmds[t.index()] = match self.drivers[t.index()] {
+                Driver::Client => match self.pending[t.index()].take() {
+                    Some(c) => c,
+                    None => {
+                        self.late[t.index()] += 1;
+                        vec![[Command::STOP; ROBOTS_PER_TEAM]; n]
+                    }
+                },
+                Driver::BuiltIn(kind) => self
+                    .envs
+                    .iter()
+                    .map(|e| builtin_commands(kind, e.world(), t, &mut self.rng))
+                    .collect(),
+            };
+        }
+        let cmds: Vec<[Command; N_ROBOTS]> = (0..n)
+            .map(|i| {
+                let mut c = [Command::STOP; N_ROBOTS];
+                c[..ROBOTS_PER_TEAM].copy_from_slice(&team_cmds[0][i]);
+                c[ROBOTS_PER_TEAM..].copy_from_slice(&team_cmds[1][i]);
+                c
+            })
+            .collect();
+        // validated: no world is over, so stepping cannot fail; a failure is reported as None
+        let steps: Vec<EnvStep> = self
+            .envs
+            .par_iter_mut()
+            .zip(cmds.par_iter())
+            .filter_map(|(e, c)| e.step(c).ok())
+            .collect();
+        self.last = Some(Arc::new(steps));
+        self.generation += 1;
+        self.tx.send_replace(self.generation);
+    }
+
+    /// The result of the last decision.
+    pub fn last(&self) -> Option<Arc<Vec<EnvStep>>> {
+        self.last.clone()
+    }
+
+    pub fn generation(&self) -> u64 {
+        self.generation
+    }
+
+    pub fn subscribe(&self) -> watch::Receiver<u64> {
+        self.tx.subscribe()
+    }
+
+    /// After the deadline: the missing team plays stop.
+    pub fn force(&mut self, generation: u64) {
+        if self.generation == generation {
+            self.advance();
+        }
+    }
+
+    /// Opaque, versioned bytes of the match.
+    pub fn snapshot(&self) -> Result<Vec<u8>, ServerError> {
+        let st = MatchState {
+            worlds: self.envs.iter().map(|e| e.snapshot()).collect(),
+            resets: self.resets,
+            started: self.started,
+            late: self.late,
+            rng: self.rng.clone(),
+        };
+        let mut out = SNAPSHOT_MAGIC.to_vec();
+        out.extend_from_slice(&SNAPSHOT_VERSION.to_le_bytes());
+        out.extend(
+            bincode::serialize(&st).map_err(|e| ServerError::Internal(format!("snapshot: {e}")))?,
+        );
+        Ok(out)
+    }
+
+    /// Replaces the match's state by a snapshot's; refuses bytes of another shape.
+    pub fn restore(&mut self, bytes: &[u8]) -> Result<(), ServerError> {
+        let bad = |m: String| ServerError::InvalidArgument(format!("Restore: {m}"));
+        if bytes.len() < 12 || &bytes[..8] != SNAPSHOT_MAGIC {
+            return Err(bad("not a soccer.v1 match snapshot".into()));
+        }
+        let v = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
+        if v != SNAPSHOT_VERSION {
+            return Err(bad(format!(
+                "snapshot version {v}, this server reads {SNAPSHOT_VERSION}"
+            )));
+        }
+        let st: MatchState = bincode::deserialize(&bytes[12..])
+            .map_err(|e| bad(format!("corrupt snapshot: {e}")))?;
+        if st.worlds.len() != self.envs.len() {
+            return Err(bad(format!(
+                "the snapshot has {} worlds, this match {}",
+                st.worlds.len(),
+                self.envs.len()
+            )));
+        }
+        let envs = st
+            .worlds
+            .iter()
+            .map(|w| SoccerEnv::restore(w))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| bad(e.to_string()))?;
+        self.envs = envs;
+        self.resets = st.resets;
+        self.started = st.started;
+        self.late = st.late;
+        self.rng = st.rng;
+        self.pending = [None, None];
+        self.last = None;
+        Ok(())
+    }
+}
+
+/// All matches of a server.
+pub struct Registry {
+    pub limits: Limits,
+    matches: std::sync::Mutex<HashMap<String, Arc<Mutex<Match>>>>,
+    counter: std::sync::atomic::AtomicU64,
+}
+
+impl Registry {
+    pub fn new(limits: Limits) -> Registry {
+        Registry {
+            limits,
+            matches: std::sync::Mutex::new(HashMap::new()),
+            counter: std::sync::atomic::AtomicU64::new(0),
+        }
+    }
+
+    fn map(&self) -> std::sync::MutexGuard<'_, HashMap<String, Arc<Mutex<Match>>>> {
+        // a panic while holding this lock cannot leave the map inconsistent: take it anyway
+        self.matches.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Number of open matches.
+    pub fn len(&self) -> usize {
+        self.map().len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Creates a match; returns its id and the tokens of its client-driven teams.
+    pub fn create(
+        &self,
+        cfg: WorldConfig,
+        worlds: usize,
+        seed: u64,
+        drivers: [Driver; 2],
+        global_state: bool,
+        deadline: Option<Duration>,
+    ) -> Result<(String, [Option<String>; 2]), ServerError> {
+        if worlds == 0 || worlds > self.limits.max_worlds {
+            return Err(ServerError::ResourceExhausted(format!(
+                "CreateMatch: {worlds} worlds asked, this server allows 1..={}",
+                self.limits.max_worlds
+            )));
+        }
+        let envs = (0..worlds)
+            .map(|i| SoccerEnv::new(cfg.clone(), derive_seed(seed, i as u64)))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut os = rand::rng();
+        let tokens = drivers.map(|d| (d == Driver::Client).then(|| new_token(&mut os)));
+        let n = self
+            .counter
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let id = format!("m{n}-{:08x}", os.random::<u32>());
+        let m = Match {
+            id: id.clone(),
+            tokens: tokens.clone(),
+            drivers,
+            envs,
+            global_state,
+            seed,
+            resets: 0,
+            started: false,
+            pending: [None, None],
+            generation: 0,
+            last: None,
+            late: [0, 0],
+            rng: ChaCha8Rng::seed_from_u64(derive_seed(seed, 0xB111)),
+            last_used: Instant::now(),
+            deadline: deadline.unwrap_or(self.limits.default_deadline),
+            tx: watch::channel(0).0,
+        };
+        let mut map = self.map();
+        if map.len() >= self.limits.max_matches {
+            return Err(ServerError::ResourceExhausted(format!(
+                "CreateMatch: {} matches are open, the limit; close or let one idle out",
+                map.len()
+            )));
+        }
+        map.insert(id.clone(), Arc::new(Mutex::new(m)));
+        Ok((id, tokens))
+    }
+
+    pub fn get(&self, id: &str) -> Result<Arc<Mutex<Match>>, ServerError> {
+        self.map().get(id).cloned().ok_or_else(|| {
+            ServerError::NotFound(format!(
+                "no match {id:?} (closed, reaped after idling, or never created)"
+            ))
+        })
+    }
+
+    pub fn remove(&self, id: &str) {
+        self.map().remove(id);
+    }
+
+    /// Closes matches idle for longer than the limit; returns how many.
+    pub fn reap(&self) -> usize {
+        let now = Instant::now();
+        let mut map = self.map();
+        let before = map.len();
+        map.retain(|_, m| match m.try_lock() {
+            Ok(m) => now.duration_since(m.last_used) < self.limits.idle_timeout,
+            Err(_) => true, // in use
+        });
+        before - map.len()
+    }
+}

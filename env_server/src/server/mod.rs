@@ -1,0 +1,107 @@
+//! The soccer.v1 gRPC server around the world: the service, its match registry, limits,
+//! authentication, health checking, reflection and graceful shutdown.
+
+pub mod convert;
+pub mod error;
+pub mod matches;
+pub mod service;
+
+use std::future::Future;
+use std::sync::Arc;
+use std::time::Duration;
+
+use soccer_proto::v1::soccer_server::SoccerServer;
+use tokio::net::TcpListener;
+use tonic::service::interceptor::InterceptedService;
+use tonic::{Request, Status};
+
+pub use matches::{Limits, Registry};
+pub use service::SoccerService;
+
+/// How a server runs.
+#[derive(Debug, Clone)]
+pub struct ServerConfig {
+    pub limits: Limits,
+    /// Every call must carry `authorization: Bearer <token>` when set.
+    pub auth_token: Option<String>,
+    pub max_message_bytes: usize,
+    /// How often idle matches are looked for.
+    pub reap_every: Duration,
+}
+
+impl Default for ServerConfig {
+    fn default() -> Self {
+        ServerConfig {
+            limits: Limits::default(),
+            auth_token: None,
+            max_message_bytes: 64 << 20,
+            reap_every: Duration::from_secs(5),
+        }
+    }
+}
+
+fn check_auth(expected: &Option<String>, req: &Request<()>) -> Result<(), Status> {
+    let Some(token) = expected else { return Ok(()) };
+    let got = req
+        .metadata()
+        .get("authorization")
+        .and_then(|v| v.to_str().ok());
+    match got {
+        Some(v) if v.strip_prefix("Bearer ") == Some(token.as_str()) => Ok(()),
+        Some(_) => Err(Status::unauthenticated("wrong auth token")),
+        None => Err(Status::unauthenticated(
+            "this server needs `authorization: Bearer <token>` metadata",
+        )),
+    }
+}
+
+/// Serves soccer.v1 (plus health and reflection) on `listener` until `shutdown` resolves.
+pub async fn serve(
+    listener: TcpListener,
+    cfg: ServerConfig,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> anyhow::Result<()> {
+    let registry = Arc::new(Registry::new(cfg.limits.clone()));
+    let reaper = {
+        let registry = registry.clone();
+        let every = cfg.reap_every;
+        tokio::spawn(async move {
+            let mut tick = tokio::time::interval(every);
+            loop {
+                tick.tick().await;
+                let n = registry.reap();
+                if n > 0 {
+                    tracing::info!(reaped = n, "idle matches closed");
+                }
+            }
+        })
+    };
+    let service = SoccerService { registry };
+    let soccer = SoccerServer::new(service)
+        .max_decoding_message_size(cfg.max_message_bytes)
+        .max_encoding_message_size(cfg.max_message_bytes);
+    let (health_reporter, health) = tonic_health::server::health_reporter();
+    health_reporter
+        .set_serving::<SoccerServer<SoccerService>>()
+        .await;
+    let reflection = tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(soccer_proto::v1::FILE_DESCRIPTOR_SET)
+        .build_v1()?;
+    let auth = cfg.auth_token.clone();
+    let interceptor = move |req: Request<()>| -> Result<Request<()>, Status> {
+        check_auth(&auth, &req)?;
+        Ok(req)
+    };
+    let result = tonic::transport::Server::builder()
+        .add_service(InterceptedService::new(health, interceptor.clone()))
+        .add_service(InterceptedService::new(reflection, interceptor.clone()))
+        .add_service(InterceptedService::new(soccer, interceptor))
+        .serve_with_incoming_shutdown(
+            tokio_stream::wrappers::TcpListenerStream::new(listener),
+            shutdown,
+        )
+        .await;
+    reaper.abort();
+    result?;
+    Ok(())
+}

@@ -1,0 +1,213 @@
+//! The tonic service: every RPC of soccer.v1 over the match registry.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use soccer_proto::v1 as pb;
+use soccer_proto::v1::soccer_server::Soccer;
+use tonic::{Request, Response, Status};
+
+use crate::world::{EnvStep, TeamAction, TeamId};
+
+use super::convert;
+use super::error::ServerError;
+use super::matches::{Match, Registry};
+
+/// The soccer.v1 service.
+#[derive(Clone)]
+pub struct SoccerService {
+    pub registry: Arc<Registry>,
+}
+
+fn view(m: &Match, team: TeamId, steps: Option<&[EnvStep]>) -> Vec<pb::WorldStep> {
+    m.envs
+        .iter()
+        .enumerate()
+        .map(|(i, e)| {
+            let frame = e.world().referee().frame;
+            match steps.and_then(|s| s.get(i)) {
+                Some(s) => convert::world_step(
+                    &s.teams[team.index()],
+                    Some(s),
+                    frame,
+                    e.game_over(),
+                    m.global_state,
+                ),
+                None => convert::world_step(
+                    &e.observe()[team.index()],
+                    None,
+                    frame,
+                    e.game_over(),
+                    m.global_state,
+                ),
+            }
+        })
+        .collect()
+}
+
+fn orders(worlds: &[pb::TeamActions]) -> Result<Vec<TeamAction>, ServerError> {
+    worlds
+        .iter()
+        .enumerate()
+        .map(|(i, w)| {
+            convert::team_action(w)
+                .map_err(|e| ServerError::InvalidArgument(format!("world {i}: {e}")))
+        })
+        .collect()
+}
+
+#[tonic::async_trait]
+impl Soccer for SoccerService {
+    async fn get_spec(&self, _: Request<pb::GetSpecRequest>) -> Result<Response<pb::Spec>, Status> {
+        Ok(Response::new(convert::spec(
+            self.registry.limits.max_worlds as u32,
+        )))
+    }
+
+    async fn create_match(
+        &self,
+        req: Request<pb::CreateMatchRequest>,
+    ) -> Result<Response<pb::CreateMatchResponse>, Status> {
+        let r = req.into_inner();
+        let cfg = convert::world_config(&r)?;
+        let drivers = [convert::driver(r.home)?, convert::driver(r.away)?];
+        let worlds = r.worlds.max(1) as usize;
+        let deadline = (r.deadline_ms > 0).then(|| Duration::from_millis(r.deadline_ms as u64));
+        let (id, tokens) =
+            self.registry
+                .create(cfg, worlds, r.seed, drivers, r.global_state, deadline)?;
+        tracing::info!(match_id = %id, worlds, ?drivers, "match created");
+        let [home, away] = tokens;
+        Ok(Response::new(pb::CreateMatchResponse {
+            match_id: id,
+            home_token: home.unwrap_or_default(),
+            away_token: away.unwrap_or_default(),
+        }))
+    }
+
+    async fn reset(
+        &self,
+        req: Request<pb::ResetRequest>,
+    ) -> Result<Response<pb::StepResponse>, Status> {
+        let r = req.into_inner();
+        let m = self.registry.get(&r.match_id)?;
+        let mut m = m.lock().await;
+        let team = m.team_of(&r.token)?;
+        m.reset()?;
+        let late = m.late[team.index()];
+        Ok(Response::new(pb::StepResponse {
+            worlds: view(&m, team, None),
+            late_decisions: late,
+            other_worlds: Vec::new(),
+        }))
+    }
+
+    async fn step(
+        &self,
+        req: Request<pb::StepRequest>,
+    ) -> Result<Response<pb::StepResponse>, Status> {
+        let r = req.into_inner();
+        let arc = self.registry.get(&r.match_id)?;
+        let mut m = arc.lock().await;
+        let team = m.team_of(&r.token)?;
+        let mine = m.validate(team, &orders(&r.worlds)?)?;
+        // both teams in one call (self-play by one client)
+        let other = if r.other_token.is_empty() {
+            None
+        } else {
+            let t = m.team_of(&r.other_token)?;
+            if t == team {
+                return Err(ServerError::InvalidArgument(
+                    "other_token drives the same team as token".into(),
+                )
+                .into());
+            }
+            Some((t, m.validate(t, &orders(&r.other_worlds)?)?))
+        };
+        let generation = m.generation();
+        let mut rx = m.subscribe();
+        let mut advanced = false;
+        if let Some((t, cmds)) = other {
+            advanced |= m.submit(t, cmds);
+        }
+        advanced |= m.submit(team, mine);
+        if !advanced {
+            // lockstep: wait for the other team, up to the deadline
+            let deadline = m.deadline;
+            drop(m);
+            let timed_out = tokio::time::timeout(deadline, rx.wait_for(|g| *g > generation))
+                .await
+                .is_err();
+            m = arc.lock().await;
+            if timed_out {
+                tracing::warn!(match_id = %m.id, ?team, "the other team missed the deadline: it plays stop");
+                m.force(generation);
+            }
+        }
+        let last = m
+            .last()
+            .ok_or_else(|| ServerError::Internal("no decision result".into()))?;
+        let other_worlds = if r.other_token.is_empty() {
+            Vec::new()
+        } else {
+            view(&m, team.other(), Some(&last))
+        };
+        Ok(Response::new(pb::StepResponse {
+            worlds: view(&m, team, Some(&last)),
+            late_decisions: m.late[team.index()],
+            other_worlds,
+        }))
+    }
+
+    async fn observe(
+        &self,
+        req: Request<pb::ObserveRequest>,
+    ) -> Result<Response<pb::StepResponse>, Status> {
+        let r = req.into_inner();
+        let m = self.registry.get(&r.match_id)?;
+        let m = m.lock().await;
+        let team = m.team_of(&r.token)?;
+        Ok(Response::new(pb::StepResponse {
+            worlds: view(&m, team, None),
+            late_decisions: m.late[team.index()],
+            other_worlds: Vec::new(),
+        }))
+    }
+
+    async fn snapshot(
+        &self,
+        req: Request<pb::SnapshotRequest>,
+    ) -> Result<Response<pb::SnapshotResponse>, Status> {
+        let r = req.into_inner();
+        let m = self.registry.get(&r.match_id)?;
+        let m = m.lock().await;
+        m.team_of(&r.token)?;
+        Ok(Response::new(pb::SnapshotResponse {
+            data: m.snapshot()?,
+        }))
+    }
+
+    async fn restore(
+        &self,
+        req: Request<pb::RestoreRequest>,
+    ) -> Result<Response<pb::RestoreResponse>, Status> {
+        let r = req.into_inner();
+        let m = self.registry.get(&r.match_id)?;
+        let mut m = m.lock().await;
+        m.team_of(&r.token)?;
+        m.restore(&r.data)?;
+        Ok(Response::new(pb::RestoreResponse {}))
+    }
+
+    async fn close_match(
+        &self,
+        req: Request<pb::CloseMatchRequest>,
+    ) -> Result<Response<pb::CloseMatchResponse>, Status> {
+        let r = req.into_inner();
+        let arc = self.registry.get(&r.match_id)?;
+        arc.lock().await.team_of(&r.token)?;
+        self.registry.remove(&r.match_id);
+        tracing::info!(match_id = %r.match_id, "match closed");
+        Ok(Response::new(pb::CloseMatchResponse {}))
+    }
+}

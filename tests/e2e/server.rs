@@ -1,0 +1,590 @@
+//! The soccer.v1 server over real sockets: trajectories equal to the in-process world, lockstep,
+//! deadlines, snapshots, every error status, limits and reaping, tokens, isolation.
+
+use std::time::Duration;
+
+use env_server::server::ServerConfig;
+use env_server::world::{derive_seed, Command, SoccerEnv, TeamAction, WorldConfig, N_ROBOTS};
+use rand::{Rng, SeedableRng};
+use soccer_proto::v1 as pb;
+use tonic::Code;
+
+use crate::support::*;
+
+fn bits(v: &[f32]) -> Vec<u32> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_full_game_over_grpc_matches_the_in_process_world_bit_for_bit() {
+    let server = TestServer::default().await;
+    let mut c = server.client().await;
+    let spec = c
+        .get_spec(pb::GetSpecRequest {})
+        .await
+        .expect("spec")
+        .into_inner();
+    assert_eq!(spec.actions.len(), 20);
+    assert_eq!(spec.observation.len() as u32, spec.obs_dim);
+    let mut req = create(11, 2, pb::Driver::Client, pb::Driver::Idle);
+    req.half_frames = 100;
+    let m = c.create_match(req).await.expect("create").into_inner();
+    let first = c
+        .reset(pb::ResetRequest {
+            match_id: m.match_id.clone(),
+            token: m.home_token.clone(),
+        })
+        .await
+        .expect("reset")
+        .into_inner();
+    let mut cfg = WorldConfig::default();
+    cfg.timing.half_frames = 100;
+    let mut local: Vec<SoccerEnv> = (0..2)
+        .map(|i| SoccerEnv::new(cfg.clone(), derive_seed(11, i)).expect("env"))
+        .collect();
+    for (w, e) in first.worlds.iter().zip(&local) {
+        let o: Vec<f32> = e.observe()[0].obs.iter().flatten().copied().collect();
+        assert_eq!(bits(&w.obs), bits(&o));
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let mut decisions = 0;
+    loop {
+        let ids: Vec<[u32; 5]> = (0..2)
+            .map(|_| std::array::from_fn(|_| rng.random_range(0..20)))
+            .collect();
+        let worlds = ids
+            .iter()
+            .map(|a| pb::TeamActions {
+                discrete: a.to_vec(),
+                raw: vec![],
+            })
+            .collect();
+        let r = c
+            .step(pb::StepRequest {
+                match_id: m.match_id.clone(),
+                token: m.home_token.clone(),
+                worlds,
+                ..Default::default()
+            })
+            .await
+            .expect("step")
+            .into_inner();
+        decisions += 1;
+        for (i, env) in local.iter_mut().enumerate() {
+            let cmds =
+                SoccerEnv::commands(&TeamAction::Discrete(ids[i].to_vec()), &TeamAction::stop())
+                    .expect("valid");
+            let s = env.step(&cmds).expect("step");
+            let w = &r.worlds[i];
+            let o: Vec<f32> = s.teams[0].obs.iter().flatten().copied().collect();
+            assert_eq!(bits(&w.obs), bits(&o), "decision {decisions} world {i}");
+            assert_eq!(bits(&w.state), bits(&s.teams[0].state));
+            assert_eq!(w.total_reward.to_bits(), s.teams[0].rewards.total.to_bits());
+            assert_eq!((w.terminated, w.truncated), (s.terminated, s.truncated));
+        }
+        if r.worlds.iter().any(|w| w.game_over) {
+            break;
+        }
+    }
+    // two halves of 100 frames at frame skip 2; a goal cuts its decision short
+    assert!((90..=100).contains(&decisions), "{decisions} decisions");
+    // stepping after the game: FAILED_PRECONDITION
+    let err = c
+        .step(pb::StepRequest {
+            match_id: m.match_id.clone(),
+            token: m.home_token.clone(),
+            worlds: discrete(2, [0; 5]),
+            ..Default::default()
+        })
+        .await
+        .expect_err("over");
+    assert_eq!(err.code(), Code::FailedPrecondition, "{err}");
+    assert!(err.message().contains("Reset"), "{}", err.message());
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn two_clients_in_lockstep_and_a_late_client_plays_stop() {
+    let server = TestServer::default().await;
+    let mut home = server.client().await;
+    let mut away = server.client().await;
+    let mut req = create(3, 1, pb::Driver::Client, pb::Driver::Client);
+    req.deadline_ms = 300;
+    req.rules = Some(pb::Rules {
+        kickoff: false,
+        ..Default::default()
+    });
+    let m = home.create_match(req).await.expect("create").into_inner();
+    home.reset(pb::ResetRequest {
+        match_id: m.match_id.clone(),
+        token: m.home_token.clone(),
+    })
+    .await
+    .expect("reset");
+    // both send: one decision, both get it
+    let (mid, ht, at) = (
+        m.match_id.clone(),
+        m.home_token.clone(),
+        m.away_token.clone(),
+    );
+    let h = tokio::spawn({
+        let mut c = home.clone();
+        let (mid, t) = (mid.clone(), ht.clone());
+        async move {
+            c.step(pb::StepRequest {
+                match_id: mid,
+                token: t,
+                worlds: discrete(1, [0; 5]),
+                ..Default::default()
+            })
+            .await
+        }
+    });
+    tokio::time::sleep(Duration::from_millis(50)).await;
+    let a = away
+        .step(pb::StepRequest {
+            match_id: mid.clone(),
+            token: at.clone(),
+            worlds: discrete(1, [0; 5]),
+            ..Default::default()
+        })
+        .await
+        .expect("away step")
+        .into_inner();
+    let h = h.await.expect("join").expect("home step").into_inner();
+    assert_eq!(h.worlds[0].frame, 2);
+    assert_eq!(a.worlds[0].frame, 2, "one decision for both");
+    assert_eq!((h.late_decisions, a.late_decisions), (0, 0));
+    // only home sends: after the deadline the away team plays stop and is counted late
+    let before = std::time::Instant::now();
+    let h = home
+        .step(pb::StepRequest {
+            match_id: mid.clone(),
+            token: ht.clone(),
+            worlds: discrete(1, [0; 5]),
+            ..Default::default()
+        })
+        .await
+        .expect("home step")
+        .into_inner();
+    assert!(before.elapsed() >= Duration::from_millis(250));
+    assert_eq!(h.worlds[0].frame, 4);
+    let a = away
+        .observe(pb::ObserveRequest {
+            match_id: mid.clone(),
+            token: at.clone(),
+        })
+        .await
+        .expect("observe")
+        .into_inner();
+    assert_eq!(a.late_decisions, 1);
+    // the same two decisions in process, the second with the away team stopped, give the
+    // same observation bit for bit
+    let mut cfg = WorldConfig::default();
+    cfg.rules.kickoff = false;
+    let mut env = SoccerEnv::new(cfg, derive_seed(3, 0)).expect("env");
+    let fwd = TeamAction::Discrete(vec![0; 5]);
+    env.step(&SoccerEnv::commands(&fwd, &fwd).expect("valid"))
+        .expect("step");
+    let s = env
+        .step(&SoccerEnv::commands(&fwd, &TeamAction::stop()).expect("valid"))
+        .expect("step");
+    let o: Vec<f32> = s.teams[1].obs.iter().flatten().copied().collect();
+    assert_eq!(bits(&a.worlds[0].obs), bits(&o));
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn snapshot_and_restore_over_the_wire_continue_bit_identically() {
+    let server = TestServer::default().await;
+    let mut c = server.client().await;
+    let m = c
+        .create_match(create(7, 2, pb::Driver::Client, pb::Driver::Scripted))
+        .await
+        .expect("create")
+        .into_inner();
+    let (mid, t) = (m.match_id.clone(), m.home_token.clone());
+    c.reset(pb::ResetRequest {
+        match_id: mid.clone(),
+        token: t.clone(),
+    })
+    .await
+    .expect("reset");
+    let step = |ids: [u32; 5]| pb::StepRequest {
+        match_id: mid.clone(),
+        token: t.clone(),
+        worlds: discrete(2, ids),
+        ..Default::default()
+    };
+    for k in 0..10 {
+        c.step(step([k % 20, 1, 2, 3, 4])).await.expect("step");
+    }
+    let snap = c
+        .snapshot(pb::SnapshotRequest {
+            match_id: mid.clone(),
+            token: t.clone(),
+        })
+        .await
+        .expect("snapshot")
+        .into_inner()
+        .data;
+    let mut first = Vec::new();
+    for k in 0..10 {
+        first.push(
+            c.step(step([0, k % 20, 17, 3, 16]))
+                .await
+                .expect("step")
+                .into_inner(),
+        );
+    }
+    c.restore(pb::RestoreRequest {
+        match_id: mid.clone(),
+        token: t.clone(),
+        data: snap,
+    })
+    .await
+    .expect("restore");
+    for k in 0..10 {
+        let again = c
+            .step(step([0, k % 20, 17, 3, 16]))
+            .await
+            .expect("step")
+            .into_inner();
+        assert_eq!(again, first[k as usize], "decision {k} after restore");
+    }
+    let err = c
+        .restore(pb::RestoreRequest {
+            match_id: mid.clone(),
+            token: t.clone(),
+            data: b"junk".to_vec(),
+        })
+        .await
+        .expect_err("refused");
+    assert_eq!(err.code(), Code::InvalidArgument);
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_bad_request_gets_its_status() {
+    let server = TestServer::default().await;
+    let mut c = server.client().await;
+    let m = c
+        .create_match(create(1, 1, pb::Driver::Client, pb::Driver::Client))
+        .await
+        .expect("create")
+        .into_inner();
+    let (mid, t) = (m.match_id.clone(), m.home_token.clone());
+    // step before reset
+    let err = c
+        .step(pb::StepRequest {
+            match_id: mid.clone(),
+            token: t.clone(),
+            worlds: discrete(1, [0; 5]),
+            ..Default::default()
+        })
+        .await
+        .expect_err("refused");
+    assert_eq!(err.code(), Code::FailedPrecondition, "{err}");
+    c.reset(pb::ResetRequest {
+        match_id: mid.clone(),
+        token: t.clone(),
+    })
+    .await
+    .expect("reset");
+    // bad action id: INVALID_ARGUMENT naming the robot and value
+    let err = c
+        .step(pb::StepRequest {
+            match_id: mid.clone(),
+            token: t.clone(),
+            worlds: discrete(1, [0, 0, 0, 0, 99]),
+            ..Default::default()
+        })
+        .await
+        .expect_err("refused");
+    assert_eq!(err.code(), Code::InvalidArgument);
+    assert!(
+        err.message().contains("home.F2") && err.message().contains("99"),
+        "{}",
+        err.message()
+    );
+    // NaN raw command
+    let raw = vec![
+        pb::RawCommand {
+            left: f32::NAN,
+            ..Default::default()
+        };
+        5
+    ];
+    let err = c
+        .step(pb::StepRequest {
+            match_id: mid.clone(),
+            token: t.clone(),
+            worlds: vec![pb::TeamActions {
+                discrete: vec![],
+                raw,
+            }],
+            ..Default::default()
+        })
+        .await
+        .expect_err("refused");
+    assert_eq!(err.code(), Code::InvalidArgument);
+    assert!(err.message().contains("left"), "{}", err.message());
+    // wrong world count, wrong robot count
+    let err = c
+        .step(pb::StepRequest {
+            match_id: mid.clone(),
+            token: t.clone(),
+            worlds: discrete(3, [0; 5]),
+            ..Default::default()
+        })
+        .await
+        .expect_err("refused");
+    assert_eq!(err.code(), Code::InvalidArgument);
+    let err = c
+        .step(pb::StepRequest {
+            match_id: mid.clone(),
+            token: t.clone(),
+            worlds: vec![pb::TeamActions {
+                discrete: vec![1, 2],
+                raw: vec![],
+            }],
+            ..Default::default()
+        })
+        .await
+        .expect_err("refused");
+    assert_eq!(err.code(), Code::InvalidArgument);
+    // unknown match, wrong token, the away token cannot act for home
+    let err = c
+        .observe(pb::ObserveRequest {
+            match_id: "nope".into(),
+            token: t.clone(),
+        })
+        .await
+        .expect_err("refused");
+    assert_eq!(err.code(), Code::NotFound);
+    let err = c
+        .observe(pb::ObserveRequest {
+            match_id: mid.clone(),
+            token: "forged".into(),
+        })
+        .await
+        .expect_err("refused");
+    assert_eq!(err.code(), Code::PermissionDenied);
+    let err = c
+        .step(pb::StepRequest {
+            match_id: mid.clone(),
+            token: m.away_token.clone(),
+            other_token: m.away_token.clone(),
+            worlds: discrete(1, [0; 5]),
+            other_worlds: discrete(1, [0; 5]),
+        })
+        .await
+        .expect_err("refused");
+    assert_eq!(err.code(), Code::InvalidArgument);
+    // bad create: unknown driver, zero frame skip is the default but a broken reward is not
+    let mut req = create(1, 1, pb::Driver::Client, pb::Driver::Idle);
+    req.home = 42;
+    assert_eq!(
+        c.create_match(req).await.expect_err("refused").code(),
+        Code::InvalidArgument
+    );
+    let mut req = create(1, 1, pb::Driver::Client, pb::Driver::Idle);
+    req.reward = Some(pb::RewardCoefficients {
+        target: f32::INFINITY,
+        ..Default::default()
+    });
+    assert_eq!(
+        c.create_match(req).await.expect_err("refused").code(),
+        Code::InvalidArgument
+    );
+    // after all that, the match still plays: one client drives both teams
+    let r = c
+        .step(pb::StepRequest {
+            match_id: mid.clone(),
+            token: t.clone(),
+            worlds: discrete(1, [0; 5]),
+            other_token: m.away_token.clone(),
+            other_worlds: discrete(1, [1; 5]),
+        })
+        .await
+        .expect("both teams")
+        .into_inner();
+    assert_eq!(r.worlds[0].frame, 2);
+    assert_eq!(r.other_worlds.len(), 1);
+    c.close_match(pb::CloseMatchRequest {
+        match_id: mid.clone(),
+        token: t.clone(),
+    })
+    .await
+    .expect("close");
+    assert_eq!(
+        c.observe(pb::ObserveRequest {
+            match_id: mid,
+            token: t
+        })
+        .await
+        .expect_err("closed")
+        .code(),
+        Code::NotFound
+    );
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn limits_and_idle_reaping() {
+    let server = TestServer::start(limits(2, 4, Duration::from_millis(300))).await;
+    let mut c = server.client().await;
+    let err = c
+        .create_match(create(1, 5, pb::Driver::Client, pb::Driver::Idle))
+        .await
+        .expect_err("too many worlds");
+    assert_eq!(err.code(), Code::ResourceExhausted);
+    let a = c
+        .create_match(create(1, 4, pb::Driver::Client, pb::Driver::Idle))
+        .await
+        .expect("create")
+        .into_inner();
+    c.create_match(create(2, 1, pb::Driver::Client, pb::Driver::Idle))
+        .await
+        .expect("create");
+    let err = c
+        .create_match(create(3, 1, pb::Driver::Client, pb::Driver::Idle))
+        .await
+        .expect_err("too many matches");
+    assert_eq!(err.code(), Code::ResourceExhausted);
+    tokio::time::sleep(Duration::from_millis(700)).await;
+    let err = c
+        .observe(pb::ObserveRequest {
+            match_id: a.match_id,
+            token: a.home_token,
+        })
+        .await
+        .expect_err("reaped");
+    assert_eq!(err.code(), Code::NotFound);
+    c.create_match(create(3, 1, pb::Driver::Client, pb::Driver::Idle))
+        .await
+        .expect("room again");
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn auth_token_is_checked_on_every_call() {
+    let server = TestServer::start(ServerConfig {
+        auth_token: Some("s3cret".into()),
+        ..ServerConfig::default()
+    })
+    .await;
+    let mut c = server.client().await;
+    let err = c
+        .get_spec(pb::GetSpecRequest {})
+        .await
+        .expect_err("no token");
+    assert_eq!(err.code(), Code::Unauthenticated);
+    let mut req = tonic::Request::new(pb::GetSpecRequest {});
+    req.metadata_mut()
+        .insert("authorization", "Bearer wrong".parse().expect("ascii"));
+    assert_eq!(
+        c.get_spec(req).await.expect_err("wrong token").code(),
+        Code::Unauthenticated
+    );
+    let mut req = tonic::Request::new(pb::GetSpecRequest {});
+    req.metadata_mut()
+        .insert("authorization", "Bearer s3cret".parse().expect("ascii"));
+    c.get_spec(req).await.expect("right token");
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_client_that_disconnects_mid_match_leaves_other_matches_alone() {
+    let server = TestServer::default().await;
+    let mut steady = server.client().await;
+    let m2 = steady
+        .create_match(create(9, 1, pb::Driver::Client, pb::Driver::Random))
+        .await
+        .expect("create")
+        .into_inner();
+    steady
+        .reset(pb::ResetRequest {
+            match_id: m2.match_id.clone(),
+            token: m2.home_token.clone(),
+        })
+        .await
+        .expect("reset");
+    {
+        // a client creates a lockstep match, steps once (it waits on the other team) and vanishes
+        let mut gone = server.client().await;
+        let mut req = create(8, 1, pb::Driver::Client, pb::Driver::Client);
+        req.deadline_ms = 5000;
+        let m1 = gone.create_match(req).await.expect("create").into_inner();
+        gone.reset(pb::ResetRequest {
+            match_id: m1.match_id.clone(),
+            token: m1.home_token.clone(),
+        })
+        .await
+        .expect("reset");
+        let pending = tokio::spawn(async move {
+            gone.step(pb::StepRequest {
+                match_id: m1.match_id,
+                token: m1.home_token,
+                worlds: discrete(1, [0; 5]),
+                ..Default::default()
+            })
+            .await
+        });
+        tokio::time::sleep(Duration::from_millis(50)).await;
+        pending.abort();
+    }
+    for k in 0..20 {
+        let r = steady
+            .step(pb::StepRequest {
+                match_id: m2.match_id.clone(),
+                token: m2.home_token.clone(),
+                worlds: discrete(1, [k % 20, 0, 0, 0, 0]),
+                ..Default::default()
+            })
+            .await
+            .expect("steady step")
+            .into_inner();
+        assert_eq!(r.worlds[0].frame, 2 * (k + 1));
+    }
+    server.stop().await;
+}
+
+#[test]
+fn scripted_team_beats_random_over_seeded_games() {
+    use env_server::world::scripted::builtin_commands;
+    use env_server::world::{BuiltIn, TeamId, World};
+    let mut cfg = WorldConfig::default();
+    cfg.timing.half_frames = 1200; // two 1-minute halves
+    let (mut scripted, mut random) = (0, 0);
+    for g in 0..4 {
+        let mut w = World::new(cfg.clone(), 100 + g).expect("world");
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(g);
+        let mut cmds = [Command::STOP; N_ROBOTS];
+        let mut frame = 0u64;
+        while !w.referee().ended() {
+            if frame.is_multiple_of(2) {
+                cmds[..5].copy_from_slice(&builtin_commands(
+                    BuiltIn::Scripted,
+                    &w,
+                    TeamId::Home,
+                    &mut rng,
+                ));
+                cmds[5..].copy_from_slice(&builtin_commands(
+                    BuiltIn::Random,
+                    &w,
+                    TeamId::Away,
+                    &mut rng,
+                ));
+            }
+            w.step_frame(&cmds).expect("running");
+            frame += 1;
+        }
+        scripted += w.referee().score[0];
+        random += w.referee().score[1];
+    }
+    assert!(
+        scripted >= random + 3,
+        "scripted {scripted} vs random {random}"
+    );
+}

@@ -1,0 +1,102 @@
+//! A real server on an ephemeral loopback port, shut down when the handle drops.
+
+use std::net::SocketAddr;
+use std::time::Duration;
+
+use env_server::server::{serve, Limits, ServerConfig};
+use soccer_proto::v1 as pb;
+use soccer_proto::v1::soccer_client::SoccerClient;
+use tonic::transport::Channel;
+
+pub struct TestServer {
+    pub addr: SocketAddr,
+    stop: Option<tokio::sync::oneshot::Sender<()>>,
+    task: Option<tokio::task::JoinHandle<anyhow::Result<()>>>,
+}
+
+impl TestServer {
+    pub async fn start(cfg: ServerConfig) -> TestServer {
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+            .await
+            .expect("bind loopback");
+        let addr = listener.local_addr().expect("addr");
+        let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+        let task = tokio::spawn(serve(listener, cfg, async {
+            let _ = rx.await;
+        }));
+        TestServer {
+            addr,
+            stop: Some(tx),
+            task: Some(task),
+        }
+    }
+
+    pub async fn default() -> TestServer {
+        Self::start(ServerConfig::default()).await
+    }
+
+    pub async fn client(&self) -> SoccerClient<Channel> {
+        for _ in 0..50 {
+            if let Ok(c) = SoccerClient::connect(format!("http://{}", self.addr)).await {
+                return c;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        panic!("server at {} did not come up", self.addr);
+    }
+
+    pub async fn stop(mut self) {
+        if let Some(tx) = self.stop.take() {
+            let _ = tx.send(());
+        }
+        if let Some(t) = self.task.take() {
+            t.await.expect("server task").expect("server ran cleanly");
+        }
+    }
+}
+
+impl Drop for TestServer {
+    fn drop(&mut self) {
+        if let Some(tx) = self.stop.take() {
+            let _ = tx.send(());
+        }
+    }
+}
+
+pub fn limits(max_matches: usize, max_worlds: usize, idle: Duration) -> ServerConfig {
+    ServerConfig {
+        limits: Limits {
+            max_matches,
+            max_worlds,
+            idle_timeout: idle,
+            default_deadline: Duration::from_millis(1000),
+        },
+        reap_every: Duration::from_millis(50),
+        ..ServerConfig::default()
+    }
+}
+
+pub fn discrete(worlds: usize, ids: [u32; 5]) -> Vec<pb::TeamActions> {
+    (0..worlds)
+        .map(|_| pb::TeamActions {
+            discrete: ids.to_vec(),
+            raw: Vec::new(),
+        })
+        .collect()
+}
+
+pub fn create(
+    seed: u64,
+    worlds: u32,
+    home: pb::Driver,
+    away: pb::Driver,
+) -> pb::CreateMatchRequest {
+    pb::CreateMatchRequest {
+        seed,
+        worlds,
+        home: home as i32,
+        away: away as i32,
+        global_state: true,
+        ..Default::default()
+    }
+}
