@@ -97,7 +97,8 @@ pub async fn serve(
         .add_service(InterceptedService::new(reflection, interceptor.clone()))
         .add_service(InterceptedService::new(soccer, interceptor))
         .serve_with_incoming_shutdown(
-            tokio_stream::wrappers::TcpListenerStream::new(listener),
+            // no Nagle: a Step is a small request that wants its answer at once
+            tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true)),
             shutdown,
         )
         .await;
