@@ -33,6 +33,7 @@ async fn a_full_game_over_grpc_matches_the_in_process_world_bit_for_bit() {
         .reset(pb::ResetRequest {
             match_id: m.match_id.clone(),
             token: m.home_token.clone(),
+            worlds: vec![],
         })
         .await
         .expect("reset")
@@ -118,6 +119,7 @@ async fn two_clients_in_lockstep_and_a_late_client_plays_stop() {
     home.reset(pb::ResetRequest {
         match_id: m.match_id.clone(),
         token: m.home_token.clone(),
+        worlds: vec![],
     })
     .await
     .expect("reset");
@@ -207,6 +209,7 @@ async fn snapshot_and_restore_over_the_wire_continue_bit_identically() {
     c.reset(pb::ResetRequest {
         match_id: mid.clone(),
         token: t.clone(),
+        worlds: vec![],
     })
     .await
     .expect("reset");
@@ -288,6 +291,7 @@ async fn every_bad_request_gets_its_status() {
     c.reset(pb::ResetRequest {
         match_id: mid.clone(),
         token: t.clone(),
+        worlds: vec![],
     })
     .await
     .expect("reset");
@@ -507,6 +511,7 @@ async fn a_client_that_disconnects_mid_match_leaves_other_matches_alone() {
         .reset(pb::ResetRequest {
             match_id: m2.match_id.clone(),
             token: m2.home_token.clone(),
+            worlds: vec![],
         })
         .await
         .expect("reset");
@@ -519,6 +524,7 @@ async fn a_client_that_disconnects_mid_match_leaves_other_matches_alone() {
         gone.reset(pb::ResetRequest {
             match_id: m1.match_id.clone(),
             token: m1.home_token.clone(),
+            worlds: vec![],
         })
         .await
         .expect("reset");

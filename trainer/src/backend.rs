@@ -1,7 +1,34 @@
 //! The one trait through which the trainer sees environments: a batch of games. In-process is
-//! the default; the remote back-end (gRPC) implements the same trait.
+//! the default; `Remote` drives matches on one or more soccer.v1 servers. Both give the same
+//! trajectory for the same seed and actions (the end-to-end tests check it).
 
-use env_server::world::{Command, EnvBatch, EnvStep, SoccerEnv, WorldConfig, N_ROBOTS};
+use env_server::world::scripted::builtin_commands;
+use env_server::world::{
+    BuiltIn, Command, EnvBatch, EnvStep, SoccerEnv, TeamId, TeamStep, WorldConfig, N_ROBOTS,
+    OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM,
+};
+use rand_chacha::ChaCha8Rng;
+
+/// Observations and global state of one team in one game.
+pub type TeamObs = ([[f32; OBS_DIM]; ROBOTS_PER_TEAM], [f32; STATE_DIM]);
+
+/// Who plays the away team in a step.
+#[derive(Debug, Clone, Copy)]
+pub enum Away<'a> {
+    /// Commands chosen by the trainer (an agent opponent), one set per game.
+    Commands(&'a [[Command; ROBOTS_PER_TEAM]]),
+    /// A built-in team.
+    BuiltIn(BuiltIn),
+}
+
+/// What the learner team gets from one decision of one game.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    pub home: TeamStep,
+    pub frames: u32,
+    pub terminated: bool,
+    pub truncated: bool,
+}
 
 /// A batch of games the learner plays in.
 pub trait Backend: Send {
@@ -11,12 +38,31 @@ pub trait Backend: Send {
     fn is_empty(&self) -> bool {
         self.len() == 0
     }
-    /// Game `i` (its observations, world and snapshot).
-    fn env(&self, i: usize) -> &SoccerEnv;
+    /// Current observations of `team` in game `i`.
+    fn observe(&self, i: usize, team: TeamId) -> TeamObs;
+    /// Has game `i` ended (only `reset` continues it)?
+    fn game_over(&self, i: usize) -> bool;
     /// One decision in every game.
-    fn step(&mut self, cmds: &[[Command; N_ROBOTS]]) -> anyhow::Result<Vec<EnvStep>>;
+    fn step(
+        &mut self,
+        home: &[[Command; ROBOTS_PER_TEAM]],
+        away: Away<'_>,
+        rng: &mut ChaCha8Rng,
+    ) -> anyhow::Result<Vec<Outcome>>;
     /// Starts a new game in slot `i`.
     fn reset(&mut self, i: usize) -> anyhow::Result<()>;
+    /// The whole batch as bytes (checkpoints).
+    fn snapshot(&mut self) -> anyhow::Result<Vec<u8>>;
+}
+
+fn outcome(s: EnvStep) -> Outcome {
+    let [home, _] = s.teams;
+    Outcome {
+        home,
+        frames: s.frames,
+        terminated: s.terminated,
+        truncated: s.truncated,
+    }
 }
 
 /// Games stepped in this process, over the cores.
@@ -32,11 +78,22 @@ impl InProcess {
         })
     }
 
-    /// Games restored from snapshots (resume).
-    pub fn from_envs(envs: Vec<SoccerEnv>) -> InProcess {
-        InProcess {
+    /// Games restored from `snapshot`'s bytes (resume).
+    pub fn restore(bytes: &[u8]) -> anyhow::Result<InProcess> {
+        let worlds: Vec<Vec<u8>> =
+            bincode::deserialize(bytes).map_err(|e| anyhow::anyhow!("in-process games: {e}"))?;
+        let envs = worlds
+            .iter()
+            .map(|w| SoccerEnv::restore(w))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(InProcess {
             batch: EnvBatch::from_envs(envs),
-        }
+        })
+    }
+
+    /// Game `i`.
+    pub fn env(&self, i: usize) -> &SoccerEnv {
+        &self.batch.envs()[i]
     }
 }
 
@@ -45,16 +102,45 @@ impl Backend for InProcess {
         self.batch.len()
     }
 
-    fn env(&self, i: usize) -> &SoccerEnv {
-        &self.batch.envs()[i]
+    fn observe(&self, i: usize, team: TeamId) -> TeamObs {
+        let s = &self.batch.envs()[i].observe()[team.index()];
+        (s.obs, s.state)
     }
 
-    fn step(&mut self, cmds: &[[Command; N_ROBOTS]]) -> anyhow::Result<Vec<EnvStep>> {
-        Ok(self.batch.step(cmds)?)
+    fn game_over(&self, i: usize) -> bool {
+        self.batch.envs()[i].game_over()
+    }
+
+    fn step(
+        &mut self,
+        home: &[[Command; ROBOTS_PER_TEAM]],
+        away: Away<'_>,
+        rng: &mut ChaCha8Rng,
+    ) -> anyhow::Result<Vec<Outcome>> {
+        let cmds: Vec<[Command; N_ROBOTS]> = (0..self.len())
+            .map(|i| {
+                let a = match away {
+                    Away::Commands(c) => c[i],
+                    Away::BuiltIn(kind) => {
+                        builtin_commands(kind, self.batch.envs()[i].world(), TeamId::Away, rng)
+                    }
+                };
+                let mut c = [Command::STOP; N_ROBOTS];
+                c[..ROBOTS_PER_TEAM].copy_from_slice(&home[i]);
+                c[ROBOTS_PER_TEAM..].copy_from_slice(&a);
+                c
+            })
+            .collect();
+        Ok(self.batch.step(&cmds)?.into_iter().map(outcome).collect())
     }
 
     fn reset(&mut self, i: usize) -> anyhow::Result<()> {
         self.batch.envs_mut()[i].reset()?;
         Ok(())
+    }
+
+    fn snapshot(&mut self) -> anyhow::Result<Vec<u8>> {
+        let worlds: Vec<Vec<u8>> = self.batch.envs().iter().map(|e| e.snapshot()).collect();
+        Ok(bincode::serialize(&worlds)?)
     }
 }

@@ -14,5 +14,6 @@ pub mod learners;
 pub mod linalg;
 pub mod mixer;
 pub mod plot;
+pub mod remote;
 pub mod replay;
 pub mod runner;

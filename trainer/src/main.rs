@@ -7,7 +7,7 @@ use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 use trainer::agent_net::AgentKind;
 use trainer::config::{Algo, TrainConfig};
-use trainer::runner::Run;
+use trainer::runner::{Games, Run};
 
 #[derive(Parser)]
 #[command(
@@ -60,6 +60,9 @@ struct TrainArgs {
     /// Continue the run in --out from its last checkpoint.
     #[arg(long, requires = "out")]
     resume: bool,
+    /// Play the games on soccer.v1 servers (comma-separated host:port) instead of in process.
+    #[arg(long, value_delimiter = ',')]
+    server: Vec<String>,
     /// Device for the mixer and critic networks.
     #[arg(long, value_enum, default_value = "cpu")]
     device: DeviceArg,
@@ -75,9 +78,14 @@ fn device(d: DeviceArg) -> anyhow::Result<candle_core::Device> {
 
 fn train(a: TrainArgs) -> anyhow::Result<()> {
     let device = device(a.device)?;
+    let games = if a.server.is_empty() {
+        Games::InProcess
+    } else {
+        Games::Servers(a.server.clone())
+    };
     let mut run = if a.resume {
         let out = a.out.context("--resume needs --out")?;
-        Run::resume(&out, a.episodes, &device)?
+        Run::resume_on(&out, a.episodes, &device, &games)?
     } else {
         let path = a
             .config
@@ -107,7 +115,7 @@ fn train(a: TrainArgs) -> anyhow::Result<()> {
             PathBuf::from("runs").join(format!("{}__{}__{}", cfg.algo.name(), cfg.seed, ts))
         });
         println!("run directory: {}", out.display());
-        Run::new(cfg, &out, &device)?
+        Run::new_on(cfg, &out, &device, &games)?
     };
     let summary = run.run()?;
     if let Some(s) = summary {

@@ -12,19 +12,17 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use env_server::world::scripted::builtin_commands;
-use env_server::world::{
-    derive_seed, BuiltIn, Command, SoccerEnv, TeamId, N_ROBOTS, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM,
-};
+use env_server::world::{derive_seed, BuiltIn, Command, TeamId, ROBOTS_PER_TEAM};
 
 use crate::agents::{argmax, Actor, AgentSet};
-use crate::backend::{Backend, InProcess};
+use crate::backend::{Away, Backend, InProcess};
 use crate::checkpoint::{self, TensorDict};
 use crate::config::{OpponentSpec, TrainConfig, WarmupOpponent};
 use crate::evaluate::{play_games, Policy, Summary};
 use crate::learner::UpdateStats;
 use crate::learners::{agents_from, Learner};
 use crate::plot::{plot_panels, Series};
+use crate::remote::{Remote, RemoteAway};
 use crate::replay::{Episode, Replay};
 
 /// A frozen copy of the learner's networks.
@@ -75,7 +73,7 @@ struct RunState {
     next_snapshot: u64,
     rng_act: ChaCha8Rng,
     rng_sample: ChaCha8Rng,
-    envs: Vec<Vec<u8>>,
+    backend: Vec<u8>,
     actor: Actor,
     opp_actor: Actor,
     episodes: Vec<Episode>,
@@ -107,26 +105,68 @@ impl std::fmt::Debug for Run {
     }
 }
 
-fn obs_of(env: &SoccerEnv, team: TeamId) -> ([[f32; OBS_DIM]; ROBOTS_PER_TEAM], [f32; STATE_DIM]) {
-    let s = &env.observe()[team.index()];
-    (s.obs, s.state)
+/// Where the games run.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub enum Games {
+    /// In this process (the default).
+    #[default]
+    InProcess,
+    /// On soccer.v1 servers (`host:port` each).
+    Servers(Vec<String>),
+}
+
+/// Who drives the remote away team for this configuration.
+fn remote_away(cfg: &TrainConfig) -> anyhow::Result<RemoteAway> {
+    Ok(match &cfg.selfplay.opponent {
+        OpponentSpec::Scripted => RemoteAway::Server(BuiltIn::Scripted),
+        OpponentSpec::Random => RemoteAway::Server(BuiltIn::Random),
+        OpponentSpec::Idle => RemoteAway::Server(BuiltIn::Idle),
+        OpponentSpec::Checkpoint(_) => RemoteAway::Client,
+        OpponentSpec::SelfPlay => {
+            anyhow::ensure!(
+                cfg.selfplay.warmup_opponent == WarmupOpponent::Idle,
+                "--server with self-play needs selfplay.warmup_opponent = \"idle\": a remote match's away team is then this client's, and the scripted team runs only inside the server"
+            );
+            RemoteAway::Client
+        }
+    })
+}
+
+fn make_backend(cfg: &TrainConfig, games: &Games) -> anyhow::Result<Box<dyn Backend>> {
+    let seed = derive_seed(cfg.seed, 1);
+    Ok(match games {
+        Games::InProcess => Box::new(InProcess::new(&cfg.world, cfg.envs, seed)?),
+        Games::Servers(s) => Box::new(Remote::connect(
+            s,
+            &cfg.world,
+            cfg.envs,
+            seed,
+            remote_away(cfg)?,
+        )?),
+    })
 }
 
 impl Run {
     /// A fresh run of `cfg` writing into `dir`.
     pub fn new(cfg: TrainConfig, dir: &Path, device: &Device) -> anyhow::Result<Run> {
+        Self::new_on(cfg, dir, device, &Games::InProcess)
+    }
+
+    /// A fresh run whose games run on `games`.
+    pub fn new_on(
+        cfg: TrainConfig,
+        dir: &Path,
+        device: &Device,
+        games: &Games,
+    ) -> anyhow::Result<Run> {
         cfg.validate()?;
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         let learner = Learner::new(&cfg, device, &mut rng)?;
-        let backend: Box<dyn Backend> = Box::new(InProcess::new(
-            &cfg.world,
-            cfg.envs,
-            derive_seed(cfg.seed, 1),
-        )?);
+        let backend = make_backend(&cfg, games)?;
         let rnn = cfg.net.rnn;
         let episodes = (0..cfg.envs).map(|i| {
-            let (o, s) = obs_of(backend.env(i), TeamId::Home);
+            let (o, s) = backend.observe(i, TeamId::Home);
             Episode::start(&o, &s)
         });
         let st = RunState {
@@ -145,7 +185,7 @@ impl Run {
             next_snapshot: cfg.selfplay.snapshot_every,
             rng_act: ChaCha8Rng::seed_from_u64(derive_seed(cfg.seed, 2)),
             rng_sample: ChaCha8Rng::seed_from_u64(derive_seed(cfg.seed, 3)),
-            envs: Vec::new(),
+            backend: Vec::new(),
             actor: Actor::new(cfg.envs, rnn),
             opp_actor: Actor::new(cfg.envs, rnn),
             episodes: episodes.collect(),
@@ -177,6 +217,16 @@ impl Run {
 
     /// Continues the run whose last checkpoint is in `dir`; `episodes` may extend it.
     pub fn resume(dir: &Path, episodes: Option<u64>, device: &Device) -> anyhow::Result<Run> {
+        Self::resume_on(dir, episodes, device, &Games::InProcess)
+    }
+
+    /// Continues a run with its games on `games` (the same kind as when it was saved).
+    pub fn resume_on(
+        dir: &Path,
+        episodes: Option<u64>,
+        device: &Device,
+        games: &Games,
+    ) -> anyhow::Result<Run> {
         let loaded = checkpoint::load(dir)?;
         let mut st: RunState = bincode::deserialize(&loaded.state).map_err(|e| {
             anyhow::anyhow!(
@@ -192,19 +242,22 @@ impl Run {
         learner
             .load(&loaded.weights)
             .with_context(|| format!("checkpoint {} refused", loaded.dir.display()))?;
-        let envs = st
-            .envs
-            .iter()
-            .map(|b| SoccerEnv::restore(b))
-            .collect::<Result<Vec<_>, _>>()
-            .with_context(|| {
-                format!(
-                    "checkpoint {} refused: a game snapshot",
-                    loaded.dir.display()
-                )
-            })?;
-        let backend: Box<dyn Backend> = Box::new(InProcess::from_envs(envs));
-        st.envs.clear();
+        let refused = || format!("checkpoint {} refused: its games", loaded.dir.display());
+        let backend: Box<dyn Backend> = match games {
+            Games::InProcess => Box::new(InProcess::restore(&st.backend).with_context(refused)?),
+            Games::Servers(s) => {
+                let mut r = Remote::connect(
+                    s,
+                    &st.config.world,
+                    st.config.envs,
+                    derive_seed(st.config.seed, 1),
+                    remote_away(&st.config)?,
+                )?;
+                r.restore(&st.backend).with_context(refused)?;
+                Box::new(r)
+            }
+        };
+        st.backend.clear();
         // drop metrics lines written after the checkpoint: the run writes them again
         let metrics = dir.join("metrics.jsonl");
         if let Ok(text) = std::fs::read_to_string(&metrics) {
@@ -348,7 +401,7 @@ impl Run {
         let n = cfg.envs;
         let eps = cfg.explore.at(self.st.decisions);
         let home: Vec<_> = (0..n)
-            .map(|i| obs_of(self.backend.env(i), TeamId::Home).0)
+            .map(|i| self.backend.observe(i, TeamId::Home).0)
             .collect();
         let refs: Vec<_> = home.iter().collect();
         let q = self.st.actor.q_values(self.learner.agents(), &refs);
@@ -359,22 +412,25 @@ impl Run {
             }
             self.st.actor.record(i, &actions[i]);
         }
-        let away = self.opponent_commands(opponent)?;
-        let cmds: Vec<[Command; N_ROBOTS]> = (0..n)
-            .map(|i| {
-                let mut c = [Command::STOP; N_ROBOTS];
-                for s in 0..ROBOTS_PER_TEAM {
-                    c[s] = Command::from_action(actions[i][s] as u32).unwrap_or(Command::STOP);
-                }
-                c[ROBOTS_PER_TEAM..].copy_from_slice(&away[i]);
-                c
-            })
+        let home_cmds: Vec<[Command; ROBOTS_PER_TEAM]> = actions
+            .iter()
+            .map(|a| a.map(|u| Command::from_action(u as u32).unwrap_or(Command::STOP)))
             .collect();
-        let steps = self.backend.step(&cmds)?;
+        let steps = match opponent {
+            Policy::BuiltIn(kind) => {
+                self.backend
+                    .step(&home_cmds, Away::BuiltIn(*kind), &mut self.st.rng_act)?
+            }
+            Policy::Agents(agents) => {
+                let away = self.agent_commands(agents);
+                self.backend
+                    .step(&home_cmds, Away::Commands(&away), &mut self.st.rng_act)?
+            }
+        };
         self.st.decisions += n as u64;
         let mut finished = 0;
         for (i, s) in steps.iter().enumerate() {
-            let h = &s.teams[0];
+            let h = &s.home;
             self.st.frames += s.frames as u64;
             self.st.episodes[i].push(
                 &actions[i],
@@ -402,10 +458,10 @@ impl Run {
                 finished += 1;
                 self.st.actor.reset(i, cfg.net.rnn);
                 self.st.opp_actor.reset(i, cfg.net.rnn);
-                if self.backend.env(i).game_over() {
+                if self.backend.game_over(i) {
                     self.backend.reset(i)?;
                 }
-                let (o, st) = obs_of(self.backend.env(i), TeamId::Home);
+                let (o, st) = self.backend.observe(i, TeamId::Home);
                 self.st.episodes[i] = Episode::start(&o, &st);
             }
         }
@@ -446,38 +502,21 @@ impl Run {
         Ok(changed)
     }
 
-    fn opponent_commands(
-        &mut self,
-        opponent: &Policy,
-    ) -> anyhow::Result<Vec<[Command; ROBOTS_PER_TEAM]>> {
+    /// Greedy commands of an agent opponent for the away team of every game.
+    fn agent_commands(&mut self, agents: &AgentSet) -> Vec<[Command; ROBOTS_PER_TEAM]> {
         let n = self.st.config.envs;
-        Ok(match opponent {
-            Policy::BuiltIn(kind) => (0..n)
-                .map(|i| {
-                    builtin_commands(
-                        *kind,
-                        self.backend.env(i).world(),
-                        TeamId::Away,
-                        &mut self.st.rng_act,
-                    )
-                })
-                .collect(),
-            Policy::Agents(agents) => {
-                let away: Vec<_> = (0..n)
-                    .map(|i| obs_of(self.backend.env(i), TeamId::Away).0)
-                    .collect();
-                let refs: Vec<_> = away.iter().collect();
-                let q = self.st.opp_actor.q_values(agents, &refs);
-                (0..n)
-                    .map(|i| {
-                        let acts: [u8; ROBOTS_PER_TEAM] =
-                            std::array::from_fn(|s| argmax(&q[i][s]) as u8);
-                        self.st.opp_actor.record(i, &acts);
-                        acts.map(|a| Command::from_action(a as u32).unwrap_or(Command::STOP))
-                    })
-                    .collect()
-            }
-        })
+        let away: Vec<_> = (0..n)
+            .map(|i| self.backend.observe(i, TeamId::Away).0)
+            .collect();
+        let refs: Vec<_> = away.iter().collect();
+        let q = self.st.opp_actor.q_values(agents, &refs);
+        (0..n)
+            .map(|i| {
+                let acts: [u8; ROBOTS_PER_TEAM] = std::array::from_fn(|s| argmax(&q[i][s]) as u8);
+                self.st.opp_actor.record(i, &acts);
+                acts.map(|a| Command::from_action(a as u32).unwrap_or(Command::STOP))
+            })
+            .collect()
     }
 
     fn record_update(&mut self, s: &UpdateStats) {
@@ -615,11 +654,9 @@ impl Run {
     pub fn checkpoint(&mut self) -> anyhow::Result<()> {
         let mut d = TensorDict::default();
         self.learner.save(&mut d)?;
-        self.st.envs = (0..self.backend.len())
-            .map(|i| self.backend.env(i).snapshot())
-            .collect();
+        self.st.backend = self.backend.snapshot()?;
         let state = bincode::serialize(&self.st)?;
-        self.st.envs.clear();
+        self.st.backend.clear();
         checkpoint::save(
             &self.dir.join("checkpoint"),
             self.st.config.algo.name(),

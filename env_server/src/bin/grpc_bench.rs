@@ -38,6 +38,7 @@ async fn start_match(
     c.reset(pb::ResetRequest {
         match_id: m.match_id.clone(),
         token: m.home_token.clone(),
+        worlds: vec![],
     })
     .await
     .expect("reset");
@@ -65,6 +66,7 @@ async fn step(
         c.reset(pb::ResetRequest {
             match_id: id.into(),
             token: token.into(),
+            worlds: vec![],
         })
         .await?;
     }

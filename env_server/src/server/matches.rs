@@ -48,8 +48,6 @@ pub struct Match {
     drivers: [Driver; 2],
     pub envs: Vec<SoccerEnv>,
     pub global_state: bool,
-    seed: u64,
-    resets: u64,
     started: bool,
     pending: [Option<TeamCommands>; 2],
     generation: u64,
@@ -65,7 +63,6 @@ pub struct Match {
 #[derive(Serialize, Deserialize)]
 struct MatchState {
     worlds: Vec<Vec<u8>>,
-    resets: u64,
     started: bool,
     late: [u64; 2],
     rng: ChaCha8Rng,
@@ -104,13 +101,21 @@ impl Match {
         Ok(())
     }
 
-    /// Starts new games in every world.
-    pub fn reset(&mut self) -> Result<(), ServerError> {
+    /// Starts new games in `worlds` (every world when empty); the first Reset starts the games
+    /// the match was created with. Each world's next game is seeded as in process.
+    pub fn reset(&mut self, worlds: &[u32]) -> Result<(), ServerError> {
+        if let Some(w) = worlds.iter().find(|w| **w as usize >= self.envs.len()) {
+            return Err(ServerError::InvalidArgument(format!(
+                "match {}: Reset of world {w}, the match has {}",
+                self.id,
+                self.envs.len()
+            )));
+        }
         if self.started {
-            self.resets += 1;
-            let base = derive_seed(self.seed, 1_000_000 + self.resets);
             for (i, e) in self.envs.iter_mut().enumerate() {
-                e.reseed(derive_seed(base, i as u64))?;
+                if worlds.is_empty() || worlds.contains(&(i as u32)) {
+                    e.reset()?;
+                }
             }
         }
         self.started = true;
@@ -236,7 +241,6 @@ impl Match {
     pub fn snapshot(&self) -> Result<Vec<u8>, ServerError> {
         let st = MatchState {
             worlds: self.envs.iter().map(|e| e.snapshot()).collect(),
-            resets: self.resets,
             started: self.started,
             late: self.late,
             rng: self.rng.clone(),
@@ -277,7 +281,6 @@ impl Match {
             .collect::<Result<Vec<_>, _>>()
             .map_err(|e| bad(e.to_string()))?;
         self.envs = envs;
-        self.resets = st.resets;
         self.started = st.started;
         self.late = st.late;
         self.rng = st.rng;
@@ -348,8 +351,6 @@ impl Registry {
             drivers,
             envs,
             global_state,
-            seed,
-            resets: 0,
             started: false,
             pending: [None, None],
             generation: 0,

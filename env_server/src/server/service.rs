@@ -93,7 +93,7 @@ impl Soccer for SoccerService {
         let m = self.registry.get(&r.match_id)?;
         let mut m = m.lock().await;
         let team = m.team_of(&r.token)?;
-        m.reset()?;
+        m.reset(&r.worlds)?;
         let late = m.late[team.index()];
         Ok(Response::new(pb::StepResponse {
             worlds: view(&m, team, None),

@@ -1,0 +1,78 @@
+//! The trainer against a real server: the remote back-end gives the same run as in process.
+
+use std::path::PathBuf;
+
+use trainer::config::{OpponentSpec, TrainConfig};
+use trainer::runner::{read_metrics, Games, Run};
+
+use crate::support::TestServer;
+
+fn cfg() -> TrainConfig {
+    let mut c = TrainConfig::from_file(&PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../configs/quick.toml"
+    )))
+    .expect("quick preset");
+    c.episodes = 64;
+    c.envs = 4;
+    c.log_every = 16;
+    c.checkpoint_every = 32;
+    c.eval.every = 0;
+    c.eval.games = 1;
+    c.eval.minutes = 0.1;
+    c.selfplay.opponent = OpponentSpec::Scripted;
+    c
+}
+
+fn core(dir: &std::path::Path) -> Vec<String> {
+    read_metrics(&dir.join("metrics.jsonl"))
+        .expect("metrics")
+        .into_iter()
+        .map(|mut m| {
+            m.retain(|k, _| !k.starts_with("perf/"));
+            serde_json_line(&m)
+        })
+        .collect()
+}
+
+fn serde_json_line(m: &serde_json::Map<String, serde_json::Value>) -> String {
+    serde_json::to_string(m).expect("json")
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn remote_training_matches_in_process_training() {
+    let server = TestServer::default().await;
+    let addr = server.addr.to_string();
+    let base = std::env::temp_dir().join(format!("e2e-remote-{}", std::process::id()));
+    let (a, b) = (base.join("local"), base.join("remote"));
+    let _ = std::fs::remove_dir_all(&base);
+    let (wa, wb) = tokio::task::spawn_blocking(move || {
+        let mut local = Run::new(cfg(), &a, &candle_core::Device::Cpu)
+            .expect("run")
+            .quiet();
+        local.run().expect("trains in process");
+        let mut remote = Run::new_on(
+            cfg(),
+            &b,
+            &candle_core::Device::Cpu,
+            &Games::Servers(vec![addr]),
+        )
+        .expect("run")
+        .quiet();
+        remote.run().expect("trains over gRPC");
+        assert_eq!(core(&a), core(&b), "same metrics");
+        let w = |r: &Run| {
+            r.learner()
+                .agents()
+                .params
+                .iter()
+                .flat_map(|p| p.iter().map(|v| v.to_bits()))
+                .collect::<Vec<_>>()
+        };
+        (w(&local), w(&remote))
+    })
+    .await
+    .expect("join");
+    assert_eq!(wa, wb, "same weights, bit for bit");
+    server.stop().await;
+}

@@ -1,0 +1,500 @@
+//! `Remote`: the trainer's games as matches on one or more soccer.v1 servers. The worlds are
+//! split over the servers; every decision is one Step per server, sent concurrently. The home
+//! team is the learner; the away team is the server's built-in team or driven by this client.
+
+use anyhow::Context;
+use env_server::world::{
+    BuiltIn, Command, ResetReason, Rewards, TeamId, TeamStep, WorldConfig, OBS_DIM,
+    ROBOTS_PER_TEAM, STATE_DIM,
+};
+use rand_chacha::ChaCha8Rng;
+use soccer_proto::v1 as pb;
+use soccer_proto::v1::soccer_client::SoccerClient;
+use tonic::transport::Channel;
+
+use crate::backend::{Away, Backend, Outcome, TeamObs};
+
+/// Who drives the away team of the remote matches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RemoteAway {
+    /// The server's built-in team.
+    Server(BuiltIn),
+    /// This client, through the away token (agent opponents).
+    Client,
+}
+
+struct Conn {
+    client: SoccerClient<Channel>,
+    match_id: String,
+    home: String,
+    away: String,
+    worlds: usize,
+}
+
+/// Matches on soccer.v1 servers.
+pub struct Remote {
+    rt: tokio::runtime::Runtime,
+    conns: Vec<Conn>,
+    away: RemoteAway,
+    obs: Vec<[TeamObs; 2]>,
+    over: Vec<bool>,
+    frame: Vec<u32>,
+}
+
+impl std::fmt::Debug for Remote {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Remote")
+            .field("servers", &self.conns.len())
+            .field("games", &self.obs.len())
+            .finish()
+    }
+}
+
+fn driver(b: BuiltIn) -> pb::Driver {
+    match b {
+        BuiltIn::Idle => pb::Driver::Idle,
+        BuiltIn::Random => pb::Driver::Random,
+        BuiltIn::Scripted => pb::Driver::Scripted,
+    }
+}
+
+fn team_obs(w: &pb::WorldStep) -> anyhow::Result<TeamObs> {
+    if w.obs.len() != ROBOTS_PER_TEAM * OBS_DIM || w.state.len() != STATE_DIM {
+        anyhow::bail!(
+            "the server sent {} observation and {} state values; this trainer needs {} and {}",
+            w.obs.len(),
+            w.state.len(),
+            ROBOTS_PER_TEAM * OBS_DIM,
+            STATE_DIM
+        );
+    }
+    let mut obs = [[0.0; OBS_DIM]; ROBOTS_PER_TEAM];
+    for (s, o) in obs.iter_mut().enumerate() {
+        o.copy_from_slice(&w.obs[s * OBS_DIM..(s + 1) * OBS_DIM]);
+    }
+    let mut state = [0.0; STATE_DIM];
+    state.copy_from_slice(&w.state);
+    Ok((obs, state))
+}
+
+fn team_step(w: &pb::WorldStep) -> anyhow::Result<TeamStep> {
+    let (obs, state) = team_obs(w)?;
+    let mut rewards = Rewards {
+        team: w.team_reward,
+        total: w.total_reward,
+        ..Rewards::default()
+    };
+    rewards.robot.copy_from_slice(
+        w.robot_reward
+            .get(..ROBOTS_PER_TEAM)
+            .context("robot rewards")?,
+    );
+    rewards
+        .role
+        .copy_from_slice(w.role_reward.get(..3).context("role rewards")?);
+    let reason = match pb::ResetReason::try_from(w.reason).unwrap_or(pb::ResetReason::None) {
+        pb::ResetReason::None => ResetReason::None,
+        pb::ResetReason::GameStart => ResetReason::GameStart,
+        pb::ResetReason::ScoreMyteam => ResetReason::ScoreMyTeam,
+        pb::ResetReason::ScoreOpponent => ResetReason::ScoreOpponent,
+        pb::ResetReason::GameEnd => ResetReason::GameEnd,
+        pb::ResetReason::Deadlock => ResetReason::Deadlock,
+        pb::ResetReason::Goalkick => ResetReason::GoalKick,
+        pb::ResetReason::Cornerkick => ResetReason::CornerKick,
+        pb::ResetReason::Penaltykick => ResetReason::PenaltyKick,
+        pb::ResetReason::Halftime => ResetReason::HalfTime,
+        pb::ResetReason::EpisodeEnd => ResetReason::EpisodeEnd,
+    };
+    let mut active = [false; ROBOTS_PER_TEAM];
+    for (a, v) in active.iter_mut().zip(&w.active) {
+        *a = *v;
+    }
+    Ok(TeamStep {
+        obs,
+        state,
+        rewards,
+        reason,
+        score: [w.score_mine, w.score_theirs],
+        active,
+    })
+}
+
+fn discrete_or_raw(c: &[Command; ROBOTS_PER_TEAM]) -> pb::TeamActions {
+    pb::TeamActions {
+        discrete: Vec::new(),
+        raw: c
+            .iter()
+            .map(|c| pb::RawCommand {
+                left: c.left,
+                right: c.right,
+                kick_speed: c.kick_speed,
+                kick_angle: c.kick_angle,
+                jump: c.jump,
+                dribble: c.dribble,
+            })
+            .collect(),
+    }
+}
+
+impl Remote {
+    /// `n` games split over `servers` (`host:port`), world `i` of the run seeded as in process.
+    pub fn connect(
+        servers: &[String],
+        cfg: &WorldConfig,
+        n: usize,
+        seed: u64,
+        away: RemoteAway,
+    ) -> anyhow::Result<Remote> {
+        anyhow::ensure!(!servers.is_empty(), "--server needs at least one address");
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()?;
+        let per = n.div_ceil(servers.len());
+        let mut conns = Vec::new();
+        let mut offset = 0;
+        for addr in servers {
+            let worlds = per.min(n - offset);
+            if worlds == 0 {
+                break;
+            }
+            let url = if addr.starts_with("http") {
+                addr.clone()
+            } else {
+                format!("http://{addr}")
+            };
+            let mut client = rt
+                .block_on(SoccerClient::connect(url.clone()))
+                .with_context(|| format!("connecting to {url}"))?;
+            client = client
+                .max_decoding_message_size(256 << 20)
+                .max_encoding_message_size(256 << 20);
+            let req = pb::CreateMatchRequest {
+                // the server seeds world i with derive_seed(seed, i): offset the seed per server
+                // by creating worlds in order on one server, or fall back to per-server seeds
+                seed: if servers.len() == 1 {
+                    seed
+                } else {
+                    env_server::world::derive_seed(seed, 10_000 + offset as u64)
+                },
+                worlds: worlds as u32,
+                frame_skip: cfg.timing.frame_skip,
+                home: pb::Driver::Client as i32,
+                away: match away {
+                    RemoteAway::Server(b) => driver(b) as i32,
+                    RemoteAway::Client => pb::Driver::Client as i32,
+                },
+                global_state: true,
+                half_frames: cfg.timing.half_frames,
+                window_decisions: cfg.timing.window_decisions,
+                rules: Some(pb::Rules {
+                    kickoff: cfg.rules.kickoff,
+                    deadlock: cfg.rules.deadlock,
+                    out_of_play: cfg.rules.out_of_play,
+                    penalty_area_crowding: cfg.rules.penalty_area_crowding,
+                    reposition: cfg.rules.reposition,
+                    foul_zone: cfg.rules.foul_zone,
+                    no_kick_in_opponent_penalty_area: cfg.rules.no_kick_in_opponent_penalty_area,
+                    halves: cfg.rules.halves,
+                }),
+                reward: Some(pb::RewardCoefficients {
+                    target: cfg.reward.target,
+                    bearing: cfg.reward.bearing,
+                    approach: cfg.reward.approach,
+                    bonus: cfg.reward.bonus,
+                    team_ball_goal: cfg.reward.team_ball_goal,
+                    team_ball_speed: cfg.reward.team_ball_speed,
+                    score: cfg.reward.score,
+                    concede: cfg.reward.concede,
+                }),
+                deadline_ms: 0,
+            };
+            let m = rt
+                .block_on(client.create_match(req))
+                .with_context(|| format!("CreateMatch on {url}"))?
+                .into_inner();
+            conns.push(Conn {
+                client,
+                match_id: m.match_id,
+                home: m.home_token,
+                away: m.away_token,
+                worlds,
+            });
+            offset += worlds;
+        }
+        let mut remote = Remote {
+            rt,
+            conns,
+            away,
+            obs: Vec::new(),
+            over: Vec::new(),
+            frame: Vec::new(),
+        };
+        remote.reset_all()?;
+        Ok(remote)
+    }
+
+    fn reset_all(&mut self) -> anyhow::Result<()> {
+        self.obs.clear();
+        self.over.clear();
+        self.frame.clear();
+        for k in 0..self.conns.len() {
+            let views = self.reset_conn(k, Vec::new())?;
+            for v in views {
+                self.obs.push(v);
+                self.over.push(false);
+                self.frame.push(0);
+            }
+        }
+        Ok(())
+    }
+
+    fn reset_conn(&mut self, k: usize, worlds: Vec<u32>) -> anyhow::Result<Vec<[TeamObs; 2]>> {
+        let c = &mut self.conns[k];
+        let home = self
+            .rt
+            .block_on(c.client.reset(pb::ResetRequest {
+                match_id: c.match_id.clone(),
+                token: c.home.clone(),
+                worlds: worlds.clone(),
+            }))?
+            .into_inner();
+        let away = if c.away.is_empty() {
+            None
+        } else {
+            Some(
+                self.rt
+                    .block_on(c.client.observe(pb::ObserveRequest {
+                        match_id: c.match_id.clone(),
+                        token: c.away.clone(),
+                    }))?
+                    .into_inner(),
+            )
+        };
+        home.worlds
+            .iter()
+            .enumerate()
+            .map(|(i, h)| {
+                let a = match &away {
+                    Some(a) => team_obs(&a.worlds[i])?,
+                    None => team_obs(h)?,
+                };
+                Ok([team_obs(h)?, a])
+            })
+            .collect()
+    }
+
+    /// The server and world index of game `i`.
+    fn locate(&self, mut i: usize) -> (usize, usize) {
+        for (k, c) in self.conns.iter().enumerate() {
+            if i < c.worlds {
+                return (k, i);
+            }
+            i -= c.worlds;
+        }
+        (self.conns.len() - 1, i)
+    }
+
+    /// Snapshot bytes of every match, in order.
+    fn snapshots(&mut self) -> anyhow::Result<Vec<Vec<u8>>> {
+        let mut out = Vec::new();
+        for c in &mut self.conns {
+            out.push(
+                self.rt
+                    .block_on(c.client.snapshot(pb::SnapshotRequest {
+                        match_id: c.match_id.clone(),
+                        token: c.home.clone(),
+                    }))?
+                    .into_inner()
+                    .data,
+            );
+        }
+        Ok(out)
+    }
+
+    /// Puts the matches back to `snapshot`'s bytes (resume onto fresh matches).
+    pub fn restore(&mut self, bytes: &[u8]) -> anyhow::Result<()> {
+        let snaps: Vec<Vec<u8>> =
+            bincode::deserialize(bytes).map_err(|e| anyhow::anyhow!("remote matches: {e}"))?;
+        anyhow::ensure!(
+            snaps.len() == self.conns.len(),
+            "the checkpoint holds {} matches, --server names {} servers",
+            snaps.len(),
+            self.conns.len()
+        );
+        for (c, data) in self.conns.iter_mut().zip(snaps) {
+            self.rt.block_on(c.client.restore(pb::RestoreRequest {
+                match_id: c.match_id.clone(),
+                token: c.home.clone(),
+                data,
+            }))?;
+        }
+        let mut obs = Vec::new();
+        for k in 0..self.conns.len() {
+            let c = &mut self.conns[k];
+            let h = self
+                .rt
+                .block_on(c.client.observe(pb::ObserveRequest {
+                    match_id: c.match_id.clone(),
+                    token: c.home.clone(),
+                }))?
+                .into_inner();
+            let a = if c.away.is_empty() {
+                None
+            } else {
+                Some(
+                    self.rt
+                        .block_on(c.client.observe(pb::ObserveRequest {
+                            match_id: c.match_id.clone(),
+                            token: c.away.clone(),
+                        }))?
+                        .into_inner(),
+                )
+            };
+            for (i, w) in h.worlds.iter().enumerate() {
+                let away = match &a {
+                    Some(a) => team_obs(&a.worlds[i])?,
+                    None => team_obs(w)?,
+                };
+                obs.push(([team_obs(w)?, away], w.game_over, w.frame));
+            }
+        }
+        self.over = obs.iter().map(|o| o.1).collect();
+        self.frame = obs.iter().map(|o| o.2).collect();
+        self.obs = obs.into_iter().map(|o| o.0).collect();
+        Ok(())
+    }
+}
+
+impl Backend for Remote {
+    fn len(&self) -> usize {
+        self.obs.len()
+    }
+
+    fn observe(&self, i: usize, team: TeamId) -> TeamObs {
+        self.obs[i][team.index()]
+    }
+
+    fn game_over(&self, i: usize) -> bool {
+        self.over[i]
+    }
+
+    fn step(
+        &mut self,
+        home: &[[Command; ROBOTS_PER_TEAM]],
+        away: Away<'_>,
+        _rng: &mut ChaCha8Rng,
+    ) -> anyhow::Result<Vec<Outcome>> {
+        match (away, self.away) {
+            (Away::BuiltIn(b), RemoteAway::Server(s)) if b == s => {}
+            (Away::Commands(_), RemoteAway::Client) => {}
+            (a, r) => {
+                anyhow::bail!("the remote matches' away team is {r:?}, the trainer asked for {a:?}")
+            }
+        }
+        let mut reqs = Vec::new();
+        let mut offset = 0;
+        for c in &self.conns {
+            let worlds = (offset..offset + c.worlds)
+                .map(|i| discrete_or_raw(&home[i]))
+                .collect();
+            let (other_token, other_worlds) = match away {
+                Away::Commands(a) => (
+                    c.away.clone(),
+                    (offset..offset + c.worlds)
+                        .map(|i| discrete_or_raw(&a[i]))
+                        .collect(),
+                ),
+                Away::BuiltIn(_) => (String::new(), Vec::new()),
+            };
+            reqs.push(pb::StepRequest {
+                match_id: c.match_id.clone(),
+                token: c.home.clone(),
+                worlds,
+                other_token,
+                other_worlds,
+            });
+            offset += c.worlds;
+        }
+        let futures = self.conns.iter_mut().zip(reqs).map(|(c, r)| {
+            let mut client = c.client.clone();
+            async move { client.step(r).await }
+        });
+        let responses = self
+            .rt
+            .block_on(async { futures_join(futures.collect()).await });
+        let mut out = Vec::with_capacity(self.obs.len());
+        let mut i = 0;
+        for r in responses {
+            let r = r?.into_inner();
+            for (k, w) in r.worlds.iter().enumerate() {
+                let home = team_step(w)?;
+                let away_obs = match r.other_worlds.get(k) {
+                    Some(a) => team_obs(a)?,
+                    None => (home.obs, home.state),
+                };
+                self.obs[i] = [(home.obs, home.state), away_obs];
+                self.over[i] = w.game_over;
+                let frames = w.frame.saturating_sub(self.frame[i]);
+                self.frame[i] = w.frame;
+                out.push(Outcome {
+                    home,
+                    frames,
+                    terminated: w.terminated,
+                    truncated: w.truncated,
+                });
+                i += 1;
+            }
+        }
+        Ok(out)
+    }
+
+    fn reset(&mut self, i: usize) -> anyhow::Result<()> {
+        let (k, w) = self.locate(i);
+        let views = self.reset_conn(k, vec![w as u32])?;
+        let base = i - w;
+        for (j, v) in views.into_iter().enumerate() {
+            if j == w {
+                self.obs[base + j] = v;
+                self.over[base + j] = false;
+                self.frame[base + j] = 0;
+            }
+        }
+        Ok(())
+    }
+
+    fn snapshot(&mut self) -> anyhow::Result<Vec<u8>> {
+        Ok(bincode::serialize(&self.snapshots()?)?)
+    }
+}
+
+/// Awaits every future, in order.
+async fn futures_join<F: std::future::Future>(fs: Vec<F>) -> Vec<F::Output> {
+    let handles: Vec<_> = fs.into_iter().collect();
+    let mut out = Vec::with_capacity(handles.len());
+    // sequential awaits would serialise the servers: poll them together
+    let mut pinned: Vec<std::pin::Pin<Box<F>>> = handles.into_iter().map(Box::pin).collect();
+    let mut done: Vec<Option<F::Output>> = (0..pinned.len()).map(|_| None).collect();
+    std::future::poll_fn(|cx| {
+        let mut pending = false;
+        for (k, f) in pinned.iter_mut().enumerate() {
+            if done[k].is_none() {
+                match f.as_mut().poll(cx) {
+                    std::task::Poll::Ready(v) => done[k] = Some(v),
+                    std::task::Poll::Pending => pending = true,
+                }
+            }
+        }
+        if pending {
+            std::task::Poll::Pending
+        } else {
+            std::task::Poll::Ready(())
+        }
+    })
+    .await;
+    for d in done {
+        if let Some(v) = d {
+            out.push(v);
+        }
+    }
+    out
+}
