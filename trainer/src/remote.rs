@@ -491,10 +491,6 @@ async fn futures_join<F: std::future::Future>(fs: Vec<F>) -> Vec<F::Output> {
         }
     })
     .await;
-    for d in done {
-        if let Some(v) = d {
-            out.push(v);
-        }
-    }
+    out.extend(done.into_iter().flatten());
     out
 }

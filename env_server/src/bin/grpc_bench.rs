@@ -136,10 +136,7 @@ async fn main() {
     let t0 = Instant::now();
     for k in 0..calls {
         let cmds: Vec<_> = (0..worlds)
-            .map(|w| {
-                [Command::from_action((k as u32 + w as u32) % 20).unwrap_or(Command::STOP);
-                    N_ROBOTS]
-            })
+            .map(|w| [Command::from_action((k + w as u32) % 20).unwrap_or(Command::STOP); N_ROBOTS])
             .collect();
         batch.step(&cmds).expect("step");
     }
@@ -153,7 +150,6 @@ async fn main() {
     let t0 = Instant::now();
     let mut tasks = Vec::new();
     for _ in 0..clients {
-        let addr = addr;
         tasks.push(tokio::spawn(async move {
             let mut c = match SoccerClient::connect(format!("http://{addr}")).await {
                 Ok(c) => c,
