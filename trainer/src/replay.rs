@@ -64,6 +64,28 @@ impl Episode {
     }
 }
 
+impl Episode {
+    /// A window of `t` decisions of random numbers in the right shapes (benchmarks, tests).
+    pub fn random(rng: &mut impl Rng, t: usize) -> Episode {
+        Episode {
+            len: t,
+            obs: (0..(t + 1) * ROBOTS_PER_TEAM * OBS_DIM)
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect(),
+            state: (0..(t + 1) * STATE_DIM)
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect(),
+            actions: (0..t * ROBOTS_PER_TEAM)
+                .map(|_| rng.random_range(0..20))
+                .collect(),
+            role_reward: (0..t * 3).map(|_| rng.random_range(0.0..3.0)).collect(),
+            team_reward: (0..t).map(|_| rng.random_range(0.0..5.0)).collect(),
+            total_reward: (0..t).map(|_| rng.random_range(0.0..10.0)).collect(),
+            terminated: false,
+        }
+    }
+}
+
 /// A fixed-capacity FIFO of windows.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Replay {

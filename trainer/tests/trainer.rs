@@ -5,8 +5,8 @@
 use std::path::{Path, PathBuf};
 
 use candle_core::Device;
-use env_server::world::{BuiltIn, ROBOTS_PER_TEAM, STATE_DIM};
-use rand::{Rng, SeedableRng};
+use env_server::world::{BuiltIn, ROBOTS_PER_TEAM};
+use rand::SeedableRng;
 use trainer::agent_net::AgentKind;
 use trainer::agents::Actor;
 use trainer::batch::TrainBatch;
@@ -32,26 +32,6 @@ fn tmp(name: &str) -> PathBuf {
     d
 }
 
-fn random_episode(rng: &mut impl Rng, t: usize) -> Episode {
-    let obs = env_server::world::OBS_DIM;
-    Episode {
-        len: t,
-        obs: (0..(t + 1) * ROBOTS_PER_TEAM * obs)
-            .map(|_| rng.random_range(-1.0..1.0))
-            .collect(),
-        state: (0..(t + 1) * STATE_DIM)
-            .map(|_| rng.random_range(-1.0..1.0))
-            .collect(),
-        actions: (0..t * ROBOTS_PER_TEAM)
-            .map(|_| rng.random_range(0..20))
-            .collect(),
-        role_reward: (0..t * 3).map(|_| rng.random_range(0.0..3.0)).collect(),
-        team_reward: (0..t).map(|_| rng.random_range(0.0..5.0)).collect(),
-        total_reward: (0..t).map(|_| rng.random_range(0.0..10.0)).collect(),
-        terminated: false,
-    }
-}
-
 fn small_tshct() -> (VdLearner, TrainBatch) {
     let cfg = quick();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
@@ -64,7 +44,7 @@ fn small_tshct() -> (VdLearner, TrainBatch) {
         &mut rng,
     )
     .expect("learner");
-    let eps: Vec<Episode> = (0..4).map(|i| random_episode(&mut rng, 10 + i)).collect();
+    let eps: Vec<Episode> = (0..4).map(|i| Episode::random(&mut rng, 10 + i)).collect();
     let refs: Vec<&Episode> = eps.iter().collect();
     (l, TrainBatch::new(&refs, 2, 1.0))
 }

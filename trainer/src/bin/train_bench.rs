@@ -7,33 +7,12 @@
 use std::time::Instant;
 
 use candle_core::Device;
-use env_server::world::{ROBOTS_PER_TEAM, STATE_DIM};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use trainer::agent_net::AgentKind;
 use trainer::batch::TrainBatch;
 use trainer::config::{Algo, LearnConfig, NetConfig, TrainConfig};
 use trainer::learner::VdLearner;
 use trainer::replay::Episode;
-
-fn random_episode(rng: &mut impl Rng, t: usize) -> Episode {
-    let obs = env_server::world::OBS_DIM;
-    Episode {
-        len: t,
-        obs: (0..(t + 1) * ROBOTS_PER_TEAM * obs)
-            .map(|_| rng.random_range(-1.0..1.0))
-            .collect(),
-        state: (0..(t + 1) * STATE_DIM)
-            .map(|_| rng.random_range(-1.0..1.0))
-            .collect(),
-        actions: (0..t * ROBOTS_PER_TEAM)
-            .map(|_| rng.random_range(0..20))
-            .collect(),
-        role_reward: (0..t * 3).map(|_| rng.random_range(0.0..3.0)).collect(),
-        team_reward: (0..t).map(|_| rng.random_range(0.0..5.0)).collect(),
-        total_reward: (0..t).map(|_| rng.random_range(0.0..10.0)).collect(),
-        terminated: false,
-    }
-}
 
 fn time_updates(algo: Algo, updates: usize) -> f64 {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
@@ -47,7 +26,7 @@ fn time_updates(algo: Algo, updates: usize) -> f64 {
         &mut rng,
     )
     .expect("learner");
-    let eps: Vec<Episode> = (0..64).map(|_| random_episode(&mut rng, 40)).collect();
+    let eps: Vec<Episode> = (0..64).map(|_| Episode::random(&mut rng, 40)).collect();
     let refs: Vec<&Episode> = eps.iter().collect();
     learner.chunks = std::env::var("CHUNKS")
         .ok()
