@@ -1,1 +1,113 @@
-//! placeholder crate; filled by its issue.
+//! Evaluation: who plays (a checkpoint or a built-in team, from a SPEC string) and the paper's
+//! match table (Tables 1 and 2) as Markdown, CSV and JSON.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use env_server::world::BuiltIn;
+use trainer::checkpoint;
+use trainer::evaluate::{Policy, Summary};
+
+/// One side of a match, as the command line names it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Spec {
+    BuiltIn(BuiltIn),
+    Checkpoint(PathBuf),
+}
+
+impl Spec {
+    /// `scripted`, `random`, `idle`, or a checkpoint path (a run directory or its checkpoint/).
+    pub fn parse(s: &str) -> anyhow::Result<Spec> {
+        Ok(match s {
+            "scripted" => Spec::BuiltIn(BuiltIn::Scripted),
+            "random" => Spec::BuiltIn(BuiltIn::Random),
+            "idle" => Spec::BuiltIn(BuiltIn::Idle),
+            p if p.starts_with("remote:") => {
+                anyhow::bail!("{p}: remote opponents are not supported by eval yet")
+            }
+            p => Spec::Checkpoint(PathBuf::from(p)),
+        })
+    }
+
+    /// The policy that plays this side.
+    pub fn policy(&self) -> anyhow::Result<Policy> {
+        match self {
+            Spec::BuiltIn(b) => Ok(Policy::BuiltIn(*b)),
+            Spec::Checkpoint(path) => Ok(Policy::Agents(Box::new(load_agents(path)?))),
+        }
+    }
+
+    pub fn name(&self) -> String {
+        match self {
+            Spec::BuiltIn(b) => format!("{b:?}").to_lowercase(),
+            Spec::Checkpoint(p) => p.display().to_string(),
+        }
+    }
+}
+
+/// The acting networks of a checkpoint, with the shapes its own config gives.
+pub fn load_agents(path: &Path) -> anyhow::Result<trainer::agents::AgentSet> {
+    let loaded = checkpoint::load(path)?;
+    let cfg = trainer::runner::config_of(&loaded)
+        .with_context(|| format!("checkpoint {}", loaded.dir.display()))?;
+    let mut rng = <rand_chacha_shim::Rng as Default>::default();
+    let template = trainer::agents::AgentSet::new(cfg.agent, &cfg.net, &mut rng.0);
+    trainer::learners::agents_from(&loaded.weights, &template)
+        .with_context(|| format!("checkpoint {}", loaded.dir.display()))
+}
+
+mod rand_chacha_shim {
+    /// A fixed RNG for a network template whose weights are overwritten at once.
+    pub struct Rng(pub rand_chacha::ChaCha8Rng);
+    impl Default for Rng {
+        fn default() -> Self {
+            use rand::SeedableRng;
+            Rng(rand_chacha::ChaCha8Rng::seed_from_u64(0))
+        }
+    }
+}
+
+/// The paper's table for one pairing, home's point of view.
+pub fn table_markdown(home: &str, away: &str, s: &Summary) -> String {
+    format!(
+        "| home | away | games | score | concede | score diff | score-concede rate | win rate | draw rate |\n|---|---|---|---|---|---|---|---|---|\n| {home} | {away} | {} | {:.2} ± {:.2} | {:.2} ± {:.2} | {:+.2} | {:.3} | {:.2} | {:.2} |\n",
+        s.games, s.score_mean, s.score_std, s.concede_mean, s.concede_std, s.score_diff, s.score_concede_rate, s.win_rate, s.draw_rate
+    )
+}
+
+/// The same as CSV (header and one row).
+pub fn table_csv(home: &str, away: &str, s: &Summary) -> String {
+    format!(
+        "home,away,games,score_mean,score_std,concede_mean,concede_std,score_diff,score_concede_rate,win_rate,draw_rate\n{home},{away},{},{},{},{},{},{},{},{},{}\n",
+        s.games, s.score_mean, s.score_std, s.concede_mean, s.concede_std, s.score_diff, s.score_concede_rate, s.win_rate, s.draw_rate
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn specs_parse() {
+        assert_eq!(
+            Spec::parse("scripted").expect("ok"),
+            Spec::BuiltIn(BuiltIn::Scripted)
+        );
+        assert_eq!(
+            Spec::parse("runs/a").expect("ok"),
+            Spec::Checkpoint("runs/a".into())
+        );
+        assert!(Spec::parse("remote:127.0.0.1:1").is_err());
+    }
+
+    #[test]
+    fn table_has_the_paper_columns() {
+        let s = Summary::of(&[[3, 1], [0, 0], [1, 2]]);
+        let md = table_markdown("a", "b", &s);
+        assert!(
+            md.contains("| a | b | 3 | 1.33 ± 1.25 | 1.00 ± 0.82 | +0.33 | 0.571 | 0.33 | 0.33 |"),
+            "{md}"
+        );
+        assert_eq!(table_csv("a", "b", &s).lines().count(), 2);
+    }
+}

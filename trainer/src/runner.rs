@@ -676,6 +676,13 @@ impl Run {
     }
 }
 
+/// The configuration a checkpoint was trained with.
+pub fn config_of(loaded: &checkpoint::Loaded) -> anyhow::Result<TrainConfig> {
+    let st: RunState = bincode::deserialize(&loaded.state)
+        .map_err(|e| anyhow::anyhow!("state.bin is corrupt ({e})"))?;
+    Ok(st.config)
+}
+
 /// The metrics lines of a run.
 pub fn read_metrics(
     path: &Path,
