@@ -50,21 +50,11 @@ pub fn load_agents(path: &Path) -> anyhow::Result<trainer::agents::AgentSet> {
     let loaded = checkpoint::load(path)?;
     let cfg = trainer::runner::config_of(&loaded)
         .with_context(|| format!("checkpoint {}", loaded.dir.display()))?;
-    let mut rng = <rand_chacha_shim::Rng as Default>::default();
-    let template = trainer::agents::AgentSet::new(cfg.agent, &cfg.net, &mut rng.0);
+    // the template's weights are overwritten at once: any seed will do
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
+    let template = trainer::agents::AgentSet::new(cfg.agent, &cfg.net, &mut rng);
     trainer::learners::agents_from(&loaded.weights, &template)
         .with_context(|| format!("checkpoint {}", loaded.dir.display()))
-}
-
-mod rand_chacha_shim {
-    /// A fixed RNG for a network template whose weights are overwritten at once.
-    pub struct Rng(pub rand_chacha::ChaCha8Rng);
-    impl Default for Rng {
-        fn default() -> Self {
-            use rand::SeedableRng;
-            Rng(rand_chacha::ChaCha8Rng::seed_from_u64(0))
-        }
-    }
 }
 
 /// The paper's table for one pairing, home's point of view.
