@@ -11,9 +11,10 @@ use env_server::world::{N_ACTIONS, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM};
 use crate::agent_net::{Adam, AgentKind};
 use crate::agents::{AgentSet, INPUT_DIM};
 use crate::batch::{TrainBatch, Unroll};
-use crate::config::{LearnConfig, NetConfig, TargetUpdate};
+use crate::config::{LearnConfig, NetConfig};
 use crate::learner::{clip, UpdateStats};
 use crate::mixer::{copy_vars, seeded_init, sorted_vars, TensorAdam};
+use crate::target::follow_map;
 
 /// Critic input: state, the agent's observation, the other agents' actions (one-hot), agent id.
 pub const CRITIC_IN: usize =
@@ -306,13 +307,12 @@ impl ComaLearner {
             self.actor_opt[r].step(&mut self.actor.params[r], &agrads[r]);
         }
         self.updates += 1;
-        let copy = match self.cfg.target {
-            TargetUpdate::Hard { every } => self.updates.is_multiple_of(every),
-            TargetUpdate::Soft { .. } => true,
-        };
-        if copy {
-            copy_vars(&self.critic.map, &self.target_critic.map)?;
-        }
+        follow_map(
+            &self.target_critic.map,
+            &self.critic.map,
+            self.cfg.target,
+            self.updates,
+        )?;
         Ok(UpdateStats {
             team_loss: loss.to_scalar::<f32>()?,
             role_loss: [0.0; 3],

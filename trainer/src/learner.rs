@@ -11,8 +11,9 @@ use env_server::world::{N_ACTIONS, ROBOTS_PER_TEAM, STATE_DIM};
 use crate::agent_net::{Adam, AgentKind};
 use crate::agents::{argmax, AgentSet, SLOT_ROLE};
 use crate::batch::{TrainBatch, Unroll};
-use crate::config::{Algo, LearnConfig, NetConfig, TargetUpdate};
+use crate::config::{Algo, LearnConfig, NetConfig};
 use crate::mixer::{copy_vars, sorted_vars, MixerConfig, MixerNet, TensorAdam};
+use crate::target::{follow_map, follow_vec};
 
 /// What one update measured.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -399,31 +400,12 @@ impl VdLearner {
     }
 
     fn update_targets(&mut self) -> candle_core::Result<()> {
-        match self.cfg.target {
-            TargetUpdate::Hard { every } => {
-                if self.updates.is_multiple_of(every) {
-                    self.target = self.online.clone();
-                    if let (Some(m), Some(t)) = (&self.mixer, &self.target_mixer) {
-                        copy_vars(&m.map, &t.map)?;
-                    }
-                }
-            }
-            TargetUpdate::Soft { tau } => {
-                for r in 0..3 {
-                    for (t, o) in self.target.params[r].iter_mut().zip(&self.online.params[r]) {
-                        *t += tau * (o - *t);
-                    }
-                }
-                if let (Some(m), Some(t)) = (&self.mixer, &self.target_mixer) {
-                    for ((_, mv), (_, tv)) in
-                        sorted_vars(&m.map).iter().zip(sorted_vars(&t.map).iter())
-                    {
-                        let blended = ((mv.as_tensor() * tau as f64)?
-                            + (tv.as_tensor() * (1.0 - tau as f64))?)?;
-                        tv.set(&blended)?;
-                    }
-                }
-            }
+        let (rule, n) = (self.cfg.target, self.updates);
+        for r in 0..3 {
+            follow_vec(&mut self.target.params[r], &self.online.params[r], rule, n);
+        }
+        if let (Some(m), Some(t)) = (&self.mixer, &self.target_mixer) {
+            follow_map(&t.map, &m.map, rule, n)?;
         }
         Ok(())
     }

@@ -17,3 +17,4 @@ pub mod plot;
 pub mod remote;
 pub mod replay;
 pub mod runner;
+pub mod target;
