@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use env_server::world::scripted::builtin_commands;
 use env_server::world::{
-    BuiltIn, Command, EnvBatch, TeamId, WorldConfig, N_ROBOTS, ROBOTS_PER_TEAM,
+    BuiltIn, Command, EnvBatch, EnvStep, TeamId, WorldConfig, N_ROBOTS, ROBOTS_PER_TEAM,
 };
 
 use crate::agents::{argmax, Actor, AgentSet};
@@ -106,6 +106,68 @@ impl Side<'_> {
     }
 }
 
+/// Drives `home` against `away` in every game of `batch` until `finished` says a game is done;
+/// `finished` sees each decision's result. Agents' hidden states reset at window ends.
+fn drive(
+    home: &Policy,
+    away: &Policy,
+    batch: &mut EnvBatch,
+    seed: u64,
+    mut finished: impl FnMut(usize, &EnvStep, &EnvBatch) -> bool,
+) -> anyhow::Result<()> {
+    let n = batch.len();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let side = |p: &Policy| match p {
+        Policy::Agents(a) => (Some(Actor::new(n, a.net.shape.rnn)), a.net.shape.rnn),
+        Policy::BuiltIn(_) => (None, 0),
+    };
+    let ((ha, hr), (aa, ar)) = (side(home), side(away));
+    let mut sides = [
+        (
+            Side {
+                policy: home,
+                actor: ha,
+            },
+            hr,
+        ),
+        (
+            Side {
+                policy: away,
+                actor: aa,
+            },
+            ar,
+        ),
+    ];
+    let mut done = vec![false; n];
+    while done.iter().any(|d| !d) {
+        let h = sides[0].0.commands(batch, TeamId::Home, &mut rng);
+        let a = sides[1].0.commands(batch, TeamId::Away, &mut rng);
+        let cmds: Vec<[Command; N_ROBOTS]> = (0..n)
+            .map(|i| {
+                let mut c = [Command::STOP; N_ROBOTS];
+                c[..5].copy_from_slice(&h[i]);
+                c[5..].copy_from_slice(&a[i]);
+                c
+            })
+            .collect();
+        for (i, s) in step_unfinished(batch, &cmds, &done)?
+            .into_iter()
+            .enumerate()
+        {
+            let Some(s) = s else { continue };
+            if s.terminated || s.truncated {
+                for (side, rnn) in sides.iter_mut() {
+                    if let Some(actor) = side.actor.as_mut() {
+                        actor.reset(i, *rnn);
+                    }
+                }
+            }
+            done[i] = finished(i, &s, batch);
+        }
+    }
+    Ok(())
+}
+
 /// Plays `games` full games of `minutes` (two halves) between `home` and `away`; game `i` is
 /// seeded from `seed` and `i`. Returns `[home goals, away goals]` per game.
 pub fn play_games(
@@ -119,56 +181,9 @@ pub fn play_games(
     let mut cfg = world.clone();
     cfg.timing.half_frames = ((minutes * 60.0 * 20.0 / 2.0).round() as u32).max(20);
     let mut batch = EnvBatch::new(&cfg, games, seed)?;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xE7A1);
-    let mk = |p: &Policy| match p {
-        Policy::Agents(a) => Some(Actor::new(games, a.net.shape.rnn)),
-        Policy::BuiltIn(_) => None,
-    };
-    let mut sides = [
-        Side {
-            policy: home,
-            actor: mk(home),
-        },
-        Side {
-            policy: away,
-            actor: mk(away),
-        },
-    ];
-    let rnn = |p: &Policy| match p {
-        Policy::Agents(a) => a.net.shape.rnn,
-        Policy::BuiltIn(_) => 0,
-    };
-    let mut done = vec![false; games];
-    while done.iter().any(|d| !d) {
-        let h = sides[0].commands(&batch, TeamId::Home, &mut rng);
-        let a = sides[1].commands(&batch, TeamId::Away, &mut rng);
-        let cmds: Vec<[Command; N_ROBOTS]> = (0..games)
-            .map(|i| {
-                let mut c = [Command::STOP; N_ROBOTS];
-                if !done[i] {
-                    c[..5].copy_from_slice(&h[i]);
-                    c[5..].copy_from_slice(&a[i]);
-                }
-                c
-            })
-            .collect();
-        let steps = step_unfinished(&mut batch, &cmds, &done)?;
-        for (i, s) in steps.into_iter().enumerate() {
-            if let Some(s) = s {
-                if s.terminated || s.truncated {
-                    for (k, side) in sides.iter_mut().enumerate() {
-                        let r = rnn(if k == 0 { home } else { away });
-                        if let Some(actor) = side.actor.as_mut() {
-                            actor.reset(i, r);
-                        }
-                    }
-                }
-                if batch.envs()[i].game_over() {
-                    done[i] = true;
-                }
-            }
-        }
-    }
+    drive(home, away, &mut batch, seed ^ 0xE7A1, |i, _, b| {
+        b.envs()[i].game_over()
+    })?;
     Ok(batch
         .envs()
         .iter()
@@ -186,46 +201,11 @@ pub fn window_return(
     seed: u64,
 ) -> anyhow::Result<f64> {
     let mut batch = EnvBatch::new(world, windows, seed)?;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED);
-    let mk = |p: &Policy| match p {
-        Policy::Agents(a) => Some(Actor::new(windows, a.net.shape.rnn)),
-        Policy::BuiltIn(_) => None,
-    };
-    let mut sides = [
-        Side {
-            policy: home,
-            actor: mk(home),
-        },
-        Side {
-            policy: away,
-            actor: mk(away),
-        },
-    ];
-    let mut done = vec![false; windows];
     let mut total = 0.0f64;
-    while done.iter().any(|d| !d) {
-        let h = sides[0].commands(&batch, TeamId::Home, &mut rng);
-        let a = sides[1].commands(&batch, TeamId::Away, &mut rng);
-        let cmds: Vec<[Command; N_ROBOTS]> = (0..windows)
-            .map(|i| {
-                let mut c = [Command::STOP; N_ROBOTS];
-                c[..5].copy_from_slice(&h[i]);
-                c[5..].copy_from_slice(&a[i]);
-                c
-            })
-            .collect();
-        for (i, s) in step_unfinished(&mut batch, &cmds, &done)?
-            .into_iter()
-            .enumerate()
-        {
-            if let Some(s) = s {
-                total += s.teams[0].rewards.total as f64;
-                if s.terminated || s.truncated {
-                    done[i] = true;
-                }
-            }
-        }
-    }
+    drive(home, away, &mut batch, seed ^ 0x5EED, |_, s, _| {
+        total += s.teams[0].rewards.total as f64;
+        s.terminated || s.truncated
+    })?;
     Ok(total / windows.max(1) as f64)
 }
 
@@ -234,7 +214,7 @@ fn step_unfinished(
     batch: &mut EnvBatch,
     cmds: &[[Command; N_ROBOTS]],
     done: &[bool],
-) -> anyhow::Result<Vec<Option<env_server::world::EnvStep>>> {
+) -> anyhow::Result<Vec<Option<EnvStep>>> {
     use rayon::prelude::*;
     let out: Result<Vec<_>, _> = batch
         .envs_mut()
