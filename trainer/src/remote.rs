@@ -248,6 +248,19 @@ impl Remote {
         Ok(())
     }
 
+    /// The away team's current view of match `k`, when this client drives it.
+    fn away_view(&mut self, k: usize) -> anyhow::Result<Option<pb::StepResponse>> {
+        let c = &mut self.conns[k];
+        if c.away.is_empty() {
+            return Ok(None);
+        }
+        let req = pb::ObserveRequest {
+            match_id: c.match_id.clone(),
+            token: c.away.clone(),
+        };
+        Ok(Some(self.rt.block_on(c.client.observe(req))?.into_inner()))
+    }
+
     fn reset_conn(&mut self, k: usize, worlds: Vec<u32>) -> anyhow::Result<Vec<[TeamObs; 2]>> {
         let c = &mut self.conns[k];
         let home = self
@@ -258,18 +271,7 @@ impl Remote {
                 worlds: worlds.clone(),
             }))?
             .into_inner();
-        let away = if c.away.is_empty() {
-            None
-        } else {
-            Some(
-                self.rt
-                    .block_on(c.client.observe(pb::ObserveRequest {
-                        match_id: c.match_id.clone(),
-                        token: c.away.clone(),
-                    }))?
-                    .into_inner(),
-            )
-        };
+        let away = self.away_view(k)?;
         home.worlds
             .iter()
             .enumerate()
@@ -338,18 +340,7 @@ impl Remote {
                     token: c.home.clone(),
                 }))?
                 .into_inner();
-            let a = if c.away.is_empty() {
-                None
-            } else {
-                Some(
-                    self.rt
-                        .block_on(c.client.observe(pb::ObserveRequest {
-                            match_id: c.match_id.clone(),
-                            token: c.away.clone(),
-                        }))?
-                        .into_inner(),
-                )
-            };
+            let a = self.away_view(k)?;
             for (i, w) in h.worlds.iter().enumerate() {
                 let away = match &a {
                     Some(a) => team_obs(&a.worlds[i])?,

@@ -202,17 +202,7 @@ impl Run {
         let fixed_opponent = Self::load_fixed_opponent(&st.config, learner.agents())?;
         // a fresh run starts a fresh metrics file
         let _ = std::fs::remove_file(dir.join("metrics.jsonl"));
-        Ok(Run {
-            st,
-            learner,
-            backend,
-            fixed_opponent,
-            dir: dir.to_path_buf(),
-            started: Instant::now(),
-            frames_at_start: 0,
-            updates_at_start: 0,
-            quiet: false,
-        })
+        Ok(Run::assemble(st, learner, backend, fixed_opponent, dir))
     }
 
     /// Continues the run whose last checkpoint is in `dir`; `episodes` may extend it.
@@ -269,18 +259,29 @@ impl Run {
             checkpoint::write_atomic(&metrics, kept.as_bytes())?;
         }
         let fixed_opponent = Self::load_fixed_opponent(&st.config, learner.agents())?;
-        let (frames, updates) = (st.frames, learner.updates());
-        Ok(Run {
+        Ok(Run::assemble(st, learner, backend, fixed_opponent, dir))
+    }
+
+    /// A run around its parts; rates count from here (a resumed run's from its checkpoint).
+    fn assemble(
+        st: RunState,
+        learner: Learner,
+        backend: Box<dyn Backend>,
+        fixed_opponent: Option<AgentSet>,
+        dir: &Path,
+    ) -> Run {
+        let (frames_at_start, updates_at_start) = (st.frames, learner.updates());
+        Run {
             st,
             learner,
             backend,
             fixed_opponent,
             dir: dir.to_path_buf(),
             started: Instant::now(),
-            frames_at_start: frames,
-            updates_at_start: updates,
+            frames_at_start,
+            updates_at_start,
             quiet: false,
-        })
+        }
     }
 
     fn load_fixed_opponent(
