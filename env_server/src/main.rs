@@ -31,6 +31,9 @@ struct Args {
     /// Lockstep deadline in milliseconds for a late team (matches may set their own).
     #[arg(long, default_value_t = 1000)]
     deadline_ms: u64,
+    /// Seconds a decision waits for a client team's first Step (an opponent still joining).
+    #[arg(long, default_value_t = 60)]
+    join_timeout_s: u64,
     /// Largest request or response in MiB.
     #[arg(long, default_value_t = 64)]
     max_message_mib: usize,
@@ -61,6 +64,7 @@ async fn shutdown_signal() {
 #[tokio::main]
 async fn main() {
     tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
         )
@@ -76,6 +80,7 @@ async fn main() {
             max_worlds: args.max_worlds,
             idle_timeout: Duration::from_secs(args.idle_timeout_s),
             default_deadline: Duration::from_millis(args.deadline_ms),
+            default_join_timeout: Duration::from_secs(args.join_timeout_s),
         },
         auth_token: args.auth_token,
         max_message_bytes: args.max_message_mib << 20,
@@ -88,7 +93,12 @@ async fn main() {
             std::process::exit(1);
         }
     };
-    tracing::info!(addr = %args.bind, "soccer.v1 server listening");
+    let addr = listener.local_addr().unwrap_or(args.bind);
+    tracing::info!(%addr, "soccer.v1 server listening");
+    // on stdout too, for whoever started the server with port 0
+    println!("soccer.v1 listening on {addr}");
+    use std::io::Write;
+    let _ = std::io::stdout().flush();
     if let Err(e) = serve(listener, cfg, shutdown_signal()).await {
         eprintln!("error: {e:#}");
         std::process::exit(1);

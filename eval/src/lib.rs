@@ -1,5 +1,9 @@
-//! Evaluation: who plays (a checkpoint or a built-in team, from a SPEC string) and the paper's
-//! match table (Tables 1 and 2) as Markdown, CSV and JSON.
+//! Evaluation: who plays (a checkpoint, a built-in team or a remote client, from a SPEC string),
+//! matches, tournaments with Elo ratings, the paper's tables and plots, and replays.
+
+pub mod remote;
+pub mod replay;
+pub mod tournament;
 
 use std::path::{Path, PathBuf};
 
@@ -13,17 +17,25 @@ use trainer::evaluate::{Policy, Summary};
 pub enum Spec {
     BuiltIn(BuiltIn),
     Checkpoint(PathBuf),
+    /// A client that joins a team of a match on the server at this address.
+    Remote(String),
 }
 
 impl Spec {
-    /// `scripted`, `random`, `idle`, or a checkpoint path (a run directory or its checkpoint/).
+    /// `scripted`, `random`, `idle`, `remote:ADDR`, or a checkpoint path (a run directory or
+    /// its checkpoint/).
     pub fn parse(s: &str) -> anyhow::Result<Spec> {
         Ok(match s {
             "scripted" => Spec::BuiltIn(BuiltIn::Scripted),
             "random" => Spec::BuiltIn(BuiltIn::Random),
             "idle" => Spec::BuiltIn(BuiltIn::Idle),
             p if p.starts_with("remote:") => {
-                anyhow::bail!("{p}: remote opponents are not supported by eval yet")
+                let addr = &p["remote:".len()..];
+                anyhow::ensure!(
+                    !addr.is_empty(),
+                    "{p}: name the server, as in remote:127.0.0.1:50051"
+                );
+                Spec::Remote(addr.to_string())
             }
             p => Spec::Checkpoint(PathBuf::from(p)),
         })
@@ -34,6 +46,9 @@ impl Spec {
         match self {
             Spec::BuiltIn(b) => Ok(Policy::BuiltIn(*b)),
             Spec::Checkpoint(path) => Ok(Policy::Agents(Box::new(load_agents(path)?))),
+            Spec::Remote(addr) => {
+                anyhow::bail!("remote:{addr} plays through its server, not in this process")
+            }
         }
     }
 
@@ -41,6 +56,7 @@ impl Spec {
         match self {
             Spec::BuiltIn(b) => format!("{b:?}").to_lowercase(),
             Spec::Checkpoint(p) => p.display().to_string(),
+            Spec::Remote(a) => format!("remote:{a}"),
         }
     }
 }
@@ -87,7 +103,11 @@ mod tests {
             Spec::parse("runs/a").expect("ok"),
             Spec::Checkpoint("runs/a".into())
         );
-        assert!(Spec::parse("remote:127.0.0.1:1").is_err());
+        assert_eq!(
+            Spec::parse("remote:127.0.0.1:1").expect("ok"),
+            Spec::Remote("127.0.0.1:1".into())
+        );
+        assert!(Spec::parse("remote:").is_err());
     }
 
     #[test]

@@ -1,19 +1,24 @@
-//! `eval`: matches between checkpoints and built-in teams, with the paper's table.
+//! `eval`: matches, tournaments, training plots and replays.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command};
+use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use env_server::world::WorldConfig;
+use eval::remote::{play_remote, Seat};
+use eval::replay::{Header, Replay};
+use eval::tournament;
 use eval::{table_csv, table_markdown, Spec};
 use trainer::checkpoint::write_atomic;
-use trainer::evaluate::{play_games, Summary};
+use trainer::evaluate::{play_games_recorded, Summary};
 
 #[derive(Parser)]
 #[command(
     name = "eval",
     version,
-    about = "Robot soccer matches and their tables"
+    about = "Robot soccer matches, tournaments, training plots and replays"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -24,7 +29,8 @@ struct Cli {
 enum Cmd {
     /// Full games (two halves) between two sides; prints and writes the paper's table.
     Match {
-        /// `scripted`, `random`, `idle`, or a checkpoint (run directory).
+        /// `scripted`, `random`, `idle`, `remote:ADDR` (a client joins through the server at
+        /// ADDR) or a checkpoint (run directory).
         #[arg(long)]
         home: String,
         #[arg(long)]
@@ -39,6 +45,46 @@ enum Cmd {
         /// Where match.md, match.csv and match.json go.
         #[arg(long, default_value = "results")]
         out: PathBuf,
+        /// Store every frame of every game in this replay file (both sides in process).
+        #[arg(long)]
+        record: Option<PathBuf>,
+        /// A command that starts the remote client, run with `sh -c` once the match is open;
+        /// {addr}, {match}, {team} and {token} are replaced by its seat.
+        #[arg(long)]
+        join_cmd: Option<String>,
+    },
+    /// A round robin, every pairing both ways round: Elo ratings with their uncertainty and
+    /// the score-concede matrix (Markdown, CSV, JSON and a heat-map PNG).
+    Tournament {
+        /// `[NAME=]SPEC`, at least two (SPEC as for `match`, not remote).
+        #[arg(long = "entrant", required = true, num_args = 1)]
+        entrants: Vec<String>,
+        /// Games per pairing and way round.
+        #[arg(long, default_value_t = 4)]
+        games: usize,
+        #[arg(long, default_value_t = 10.0)]
+        minutes: f32,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value = "results/tournament")]
+        out: PathBuf,
+    },
+    /// The paper's figures from training runs (metrics.jsonl), runs overlaid: total reward, and
+    /// score, concede and score-concede rate against the fixed opponent, vs episodes.
+    Plot {
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        #[arg(long, default_value = "results/plots")]
+        out: PathBuf,
+    },
+    /// One self-contained HTML page that plays a recorded game.
+    Replay {
+        file: PathBuf,
+        #[arg(long)]
+        html: PathBuf,
+        /// Which game of the replay.
+        #[arg(long, default_value_t = 0)]
+        game: usize,
     },
 }
 
@@ -52,7 +98,29 @@ fn main() {
             minutes,
             seed,
             out,
-        } => run_match(&home, &away, games, minutes, seed, &out),
+            record,
+            join_cmd,
+        } => run_match(
+            &MatchArgs {
+                home,
+                away,
+                games,
+                minutes,
+                seed,
+                record,
+                join_cmd,
+            },
+            &out,
+        ),
+        Cmd::Tournament {
+            entrants,
+            games,
+            minutes,
+            seed,
+            out,
+        } => run_tournament(&entrants, games, minutes, seed, &out),
+        Cmd::Plot { runs, out } => run_plot(&runs, &out),
+        Cmd::Replay { file, html, game } => run_replay(&file, &html, game),
     };
     if let Err(e) = r {
         eprintln!("error: {e:#}");
@@ -60,36 +128,275 @@ fn main() {
     }
 }
 
-fn run_match(
-    home: &str,
-    away: &str,
+struct MatchArgs {
+    home: String,
+    away: String,
     games: usize,
     minutes: f32,
     seed: u64,
-    out: &std::path::Path,
-) -> anyhow::Result<()> {
-    let (h, a) = (Spec::parse(home)?, Spec::parse(away)?);
-    let results = play_games(
-        &h.policy()?,
-        &a.policy()?,
-        games,
-        minutes,
-        &WorldConfig::default(),
-        seed,
-    )?;
+    record: Option<PathBuf>,
+    join_cmd: Option<String>,
+}
+
+fn run_match(a: &MatchArgs, out: &Path) -> anyhow::Result<()> {
+    anyhow::ensure!(a.games > 0, "--games must be at least 1");
+    let (h, w) = (Spec::parse(&a.home)?, Spec::parse(&a.away)?);
+    let remote = matches!(h, Spec::Remote(_)) || matches!(w, Spec::Remote(_));
+    let world = WorldConfig::default();
+    let results = if remote {
+        anyhow::ensure!(
+            a.record.is_none(),
+            "--record needs both sides in this process (a remote match is played on its server)"
+        );
+        let mut children: Vec<Child> = Vec::new();
+        let r = play_remote(&h, &w, a.games, a.minutes, &world, a.seed, |seat| {
+            eprintln!(
+                "{} seat: --server {} --match {} --team {} --token {}",
+                seat.team, seat.addr, seat.match_id, seat.team, seat.token
+            );
+            if let Some(cmd) = &a.join_cmd {
+                children.push(spawn_join(cmd, seat)?);
+            }
+            Ok(())
+        });
+        for c in children {
+            finish(c);
+        }
+        r?
+    } else {
+        let (results, frames) = play_games_recorded(
+            &h.policy()?,
+            &w.policy()?,
+            a.games,
+            a.minutes,
+            &world,
+            a.seed,
+            a.record.is_some(),
+        )?;
+        if let Some(path) = &a.record {
+            let replay = Replay {
+                header: Header {
+                    home: h.name(),
+                    away: w.name(),
+                    seed: a.seed,
+                    minutes: a.minutes,
+                    fps: 1.0 / env_server::world::TimingConfig::FRAME_S,
+                    scores: results.clone(),
+                },
+                games: frames,
+            };
+            write_atomic(path, &replay.to_bytes()?)?;
+            eprintln!("replay: {}", path.display());
+        }
+        results
+    };
     let s = Summary::of(&results);
-    let md = table_markdown(&h.name(), &a.name(), &s);
+    let md = table_markdown(&h.name(), &w.name(), &s);
     print!("{md}");
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     write_atomic(&out.join("match.md"), md.as_bytes())?;
     write_atomic(
         &out.join("match.csv"),
-        table_csv(&h.name(), &a.name(), &s).as_bytes(),
+        table_csv(&h.name(), &w.name(), &s).as_bytes(),
     )?;
-    let json = serde_json::json!({ "home": h.name(), "away": a.name(), "seed": seed, "minutes": minutes, "results": results, "summary": s });
+    let json = serde_json::json!({ "home": h.name(), "away": w.name(), "seed": a.seed, "minutes": a.minutes, "results": results, "summary": s });
     write_atomic(
         &out.join("match.json"),
         serde_json::to_string_pretty(&json)?.as_bytes(),
     )?;
+    Ok(())
+}
+
+/// Starts `--join-cmd` for a seat.
+fn spawn_join(template: &str, seat: &Seat) -> anyhow::Result<Child> {
+    let cmd = template
+        .replace("{addr}", &seat.addr)
+        .replace("{match}", &seat.match_id)
+        .replace("{team}", seat.team)
+        .replace("{token}", &seat.token);
+    Command::new("sh")
+        .arg("-c")
+        .arg(&cmd)
+        .spawn()
+        .with_context(|| format!("starting --join-cmd {cmd}"))
+}
+
+/// Gives a join command a few seconds to end on its own after the match, then stops it.
+fn finish(mut c: Child) {
+    let until = Instant::now() + Duration::from_secs(10);
+    while Instant::now() < until {
+        if let Ok(Some(_)) = c.try_wait() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let _ = c.kill();
+    let _ = c.wait();
+}
+
+/// `NAME=SPEC` or `SPEC` (named after its last path component).
+fn entrant(s: &str) -> anyhow::Result<(String, Spec)> {
+    if let Some((name, spec)) = s.split_once('=') {
+        if !name.is_empty() && !name.contains(['/', ':']) {
+            return Ok((name.to_string(), Spec::parse(spec)?));
+        }
+    }
+    let spec = Spec::parse(s)?;
+    let name = match &spec {
+        Spec::Checkpoint(p) => p
+            .components()
+            .rev()
+            .map(|c| c.as_os_str().to_string_lossy().to_string())
+            .find(|c| c != "checkpoint" && c != "." && !c.is_empty())
+            .unwrap_or_else(|| spec.name()),
+        _ => spec.name(),
+    };
+    Ok((name, spec))
+}
+
+fn run_tournament(
+    entrants: &[String],
+    games: usize,
+    minutes: f32,
+    seed: u64,
+    out: &Path,
+) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        entrants.len() >= 2,
+        "a tournament needs at least two --entrant"
+    );
+    anyhow::ensure!(games > 0, "--games must be at least 1");
+    let parsed = entrants
+        .iter()
+        .map(|e| entrant(e))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let mut names: Vec<String> = Vec::new();
+    for (n, _) in &parsed {
+        anyhow::ensure!(
+            !names.contains(n),
+            "two entrants are named {n}: name them NAME=SPEC"
+        );
+        names.push(n.clone());
+    }
+    let policies = parsed
+        .iter()
+        .map(|(n, s)| {
+            anyhow::ensure!(
+                !matches!(s, Spec::Remote(_)),
+                "entrant {n}: remote entrants are not supported in tournaments (use eval match)"
+            );
+            s.policy().with_context(|| format!("entrant {n}"))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let pairs = tournament::schedule(names.len()).len();
+    let bar = indicatif::ProgressBar::new(pairs as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{spinner} pairings {pos}/{len} [{bar:30}] {elapsed_precise} eta {eta}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let pairings = tournament::play(
+        &policies,
+        games,
+        minutes,
+        &WorldConfig::default(),
+        seed,
+        || bar.inc(1),
+    )?;
+    bar.finish_and_clear();
+    let ratings = tournament::elo(names.len(), &tournament::outcomes(&pairings));
+    let md = tournament::markdown(&names, &ratings, &pairings);
+    print!("{md}");
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    write_atomic(&out.join("tournament.md"), md.as_bytes())?;
+    let mut csv = String::from("entrant,spec,elo,elo_sd\n");
+    for (i, (n, s)) in parsed.iter().enumerate() {
+        csv += &format!(
+            "{n},{},{:.1},{:.1}\n",
+            s.name(),
+            ratings[i].elo,
+            ratings[i].sd
+        );
+    }
+    write_atomic(&out.join("ratings.csv"), csv.as_bytes())?;
+    let m = tournament::matrix(names.len(), &pairings);
+    let mut mcsv = format!("entrant,{}\n", names.join(","));
+    for (i, row) in m.iter().enumerate() {
+        let cells: Vec<String> = row
+            .iter()
+            .map(|c| {
+                c.map(|s| format!("{:.4}", s.score_concede_rate))
+                    .unwrap_or_default()
+            })
+            .collect();
+        mcsv += &format!("{},{}\n", names[i], cells.join(","));
+    }
+    write_atomic(&out.join("matrix.csv"), mcsv.as_bytes())?;
+    let json = serde_json::json!({
+        "entrants": parsed.iter().map(|(n, s)| serde_json::json!({"name": n, "spec": s.name()})).collect::<Vec<_>>(),
+        "games": games, "minutes": minutes, "seed": seed,
+        "ratings": ratings, "pairings": pairings,
+    });
+    write_atomic(
+        &out.join("tournament.json"),
+        serde_json::to_string_pretty(&json)?.as_bytes(),
+    )?;
+    tournament::heatmap(&out.join("matrix.png"), &names, &pairings)?;
+    eprintln!("written to {}", out.display());
+    Ok(())
+}
+
+fn run_plot(runs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
+    let mut labelled = Vec::new();
+    for dir in runs {
+        let rows = trainer::runner::read_metrics(&dir.join("metrics.jsonl"))?;
+        anyhow::ensure!(
+            !rows.is_empty(),
+            "{}: metrics.jsonl has no lines",
+            dir.display()
+        );
+        let algo = trainer::checkpoint::load(&dir.join("checkpoint"))
+            .ok()
+            .and_then(|l| trainer::runner::config_of(&l).ok())
+            .map(|c| c.algo.name().to_string());
+        let label = match algo {
+            Some(a) => format!("{a} ({})", dir.display()),
+            None => dir.display().to_string(),
+        };
+        labelled.push((label, rows));
+    }
+    let panels = trainer::runner::metric_panels(&labelled);
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    for ext in ["png", "svg"] {
+        trainer::plot::plot_panels(
+            &out.join(format!("total_reward.{ext}")),
+            &panels[..1],
+            "episodes",
+        )?;
+        trainer::plot::plot_panels(
+            &out.join(format!("vs_opponent.{ext}")),
+            &panels[1..],
+            "episodes",
+        )?;
+    }
+    eprintln!(
+        "written: {}/total_reward.{{png,svg}}, {}/vs_opponent.{{png,svg}}",
+        out.display(),
+        out.display()
+    );
+    Ok(())
+}
+
+fn run_replay(file: &Path, html: &Path, game: usize) -> anyhow::Result<()> {
+    let replay = Replay::read(file)?;
+    let page = replay.html(game)?;
+    write_atomic(html, page.as_bytes())?;
+    eprintln!(
+        "{}: game {game} of {}, {} frames",
+        html.display(),
+        replay.games.len(),
+        replay.games[game].len()
+    );
     Ok(())
 }

@@ -49,7 +49,7 @@ async fn a_full_game_over_grpc_matches_the_in_process_world_bit_for_bit() {
     }
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     let mut decisions = 0;
-    loop {
+    let last = loop {
         let ids: Vec<[u32; 5]> = (0..2)
             .map(|_| std::array::from_fn(|_| rng.random_range(0..20)))
             .collect();
@@ -84,13 +84,20 @@ async fn a_full_game_over_grpc_matches_the_in_process_world_bit_for_bit() {
             assert_eq!((w.terminated, w.truncated), (s.terminated, s.truncated));
         }
         if r.worlds.iter().any(|w| w.game_over) {
-            break;
+            break r.worlds;
         }
-    }
+    };
     // two halves of 100 frames at frame skip 2; a goal cuts its decision short
     assert!((90..=100).contains(&decisions), "{decisions} decisions");
-    // stepping after the game: FAILED_PRECONDITION
-    let err = c
+    // a world whose game is over ignores its orders and stays over until Reset
+    let over: Vec<(usize, u32)> = last
+        .iter()
+        .enumerate()
+        .filter(|(_, w)| w.game_over)
+        .map(|(i, w)| (i, w.frame))
+        .collect();
+    assert!(!over.is_empty());
+    let after = c
         .step(pb::StepRequest {
             match_id: m.match_id.clone(),
             token: m.home_token.clone(),
@@ -98,9 +105,13 @@ async fn a_full_game_over_grpc_matches_the_in_process_world_bit_for_bit() {
             ..Default::default()
         })
         .await
-        .expect_err("over");
-    assert_eq!(err.code(), Code::FailedPrecondition, "{err}");
-    assert!(err.message().contains("Reset"), "{}", err.message());
+        .expect("a step after the game")
+        .into_inner();
+    for (i, frame) in over {
+        assert!(after.worlds[i].game_over);
+        assert_eq!(after.worlds[i].frame, frame, "world {i} did not move");
+        assert_eq!(after.worlds[i].total_reward, 0.0);
+    }
     server.stop().await;
 }
 

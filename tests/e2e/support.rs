@@ -69,7 +69,7 @@ pub fn limits(max_matches: usize, max_worlds: usize, idle: Duration) -> ServerCo
             max_matches,
             max_worlds,
             idle_timeout: idle,
-            default_deadline: Duration::from_millis(1000),
+            ..Limits::default()
         },
         reap_every: Duration::from_millis(50),
         ..ServerConfig::default()

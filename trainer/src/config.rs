@@ -270,6 +270,13 @@ pub enum ConfigError {
 
 impl TrainConfig {
     /// Reads a TOML preset; an unknown or mistyped key is named with its file.
+    /// The quick preset (`configs/quick.toml`, built in): the default of `trainer train`.
+    pub fn quick() -> TrainConfig {
+        let text = include_str!("../../configs/quick.toml");
+        // the preset is parsed by a unit test, so this cannot fail in a released binary
+        toml::from_str(text).unwrap_or_else(|e| panic!("configs/quick.toml: {e}"))
+    }
+
     pub fn from_file(path: &Path) -> Result<TrainConfig, ConfigError> {
         let text = std::fs::read_to_string(path).map_err(|e| ConfigError::File {
             path: path.into(),
@@ -349,6 +356,9 @@ mod tests {
                 .join(format!("{name}.toml"));
             TrainConfig::from_file(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
         }
+        TrainConfig::quick()
+            .validate()
+            .expect("the built-in quick preset");
     }
 
     #[test]

@@ -7,7 +7,8 @@ use serde::{Deserialize, Serialize};
 
 use env_server::world::scripted::builtin_commands;
 use env_server::world::{
-    BuiltIn, Command, EnvBatch, EnvStep, TeamId, WorldConfig, N_ROBOTS, ROBOTS_PER_TEAM,
+    BuiltIn, Command, EnvBatch, EnvStep, RecordedFrame, TeamId, WorldConfig, N_ROBOTS,
+    ROBOTS_PER_TEAM,
 };
 
 use crate::agents::{argmax, Actor, AgentSet};
@@ -168,6 +169,13 @@ fn drive(
     Ok(())
 }
 
+/// `world` with games of `minutes` (two halves of 20 frames a second).
+pub fn game_config(world: &WorldConfig, minutes: f32) -> WorldConfig {
+    let mut cfg = world.clone();
+    cfg.timing.half_frames = ((minutes * 60.0 * 20.0 / 2.0).round() as u32).max(20);
+    cfg
+}
+
 /// Plays `games` full games of `minutes` (two halves) between `home` and `away`; game `i` is
 /// seeded from `seed` and `i`. Returns `[home goals, away goals]` per game.
 pub fn play_games(
@@ -178,17 +186,42 @@ pub fn play_games(
     world: &WorldConfig,
     seed: u64,
 ) -> anyhow::Result<Vec<[u32; 2]>> {
-    let mut cfg = world.clone();
-    cfg.timing.half_frames = ((minutes * 60.0 * 20.0 / 2.0).round() as u32).max(20);
-    let mut batch = EnvBatch::new(&cfg, games, seed)?;
+    Ok(play_games_recorded(home, away, games, minutes, world, seed, false)?.0)
+}
+
+/// Every frame of each game of a match, game by game.
+pub type Recording = Vec<Vec<RecordedFrame>>;
+
+/// [`play_games`], and with `record` every frame of every game (for replays).
+pub fn play_games_recorded(
+    home: &Policy,
+    away: &Policy,
+    games: usize,
+    minutes: f32,
+    world: &WorldConfig,
+    seed: u64,
+    record: bool,
+) -> anyhow::Result<(Vec<[u32; 2]>, Recording)> {
+    let mut batch = EnvBatch::new(&game_config(world, minutes), games, seed)?;
+    if record {
+        for e in batch.envs_mut() {
+            e.record();
+        }
+    }
     drive(home, away, &mut batch, seed ^ 0xE7A1, |i, _, b| {
         b.envs()[i].game_over()
     })?;
-    Ok(batch
+    let scores = batch
         .envs()
         .iter()
         .map(|e| e.world().referee().score)
-        .collect())
+        .collect();
+    let frames = if record {
+        batch.envs().iter().map(|e| e.recorded().to_vec()).collect()
+    } else {
+        Vec::new()
+    };
+    Ok((scores, frames))
 }
 
 /// Mean total reward per window of `home` playing greedily against `away`: `windows` games,

@@ -42,7 +42,7 @@ struct TrainArgs {
     /// Agent network (overrides the config file).
     #[arg(long, value_enum)]
     agent: Option<AgentKind>,
-    /// TOML preset; default configs/quick.toml.
+    /// TOML preset; default configs/quick.toml (built into the binary).
     #[arg(long)]
     config: Option<PathBuf>,
     /// Run seed.
@@ -87,10 +87,10 @@ fn train(a: TrainArgs) -> anyhow::Result<()> {
         let out = a.out.context("--resume needs --out")?;
         Run::resume_on(&out, a.episodes, &device, &games)?
     } else {
-        let path = a
-            .config
-            .unwrap_or_else(|| PathBuf::from("configs/quick.toml"));
-        let mut cfg = TrainConfig::from_file(&path)?;
+        let mut cfg = match &a.config {
+            Some(path) => TrainConfig::from_file(path)?,
+            None => TrainConfig::quick(),
+        };
         if let Some(v) = a.algo {
             cfg.algo = v;
         }

@@ -12,7 +12,8 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
 }
 
-fn register_font() {
+/// Makes the embedded font the one plotters draws text with (once).
+pub fn register_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         // DejaVu Sans, embedded by the `dejavu` crate; failure leaves plots without text
@@ -120,6 +121,14 @@ where
                         .legend(move |(x, y)| {
                             PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
                         });
+                    // sparse curves (evaluations) show their points
+                    if s.points.len() <= 40 {
+                        chart
+                            .draw_series(
+                                s.points.iter().map(|p| Circle::new(*p, 3, color.filled())),
+                            )
+                            .map_err(|e| anyhow::anyhow!("{e}"))?;
+                    }
                 }
                 chart
                     .configure_series_labels()

@@ -50,7 +50,8 @@ impl std::fmt::Debug for Remote {
     }
 }
 
-fn driver(b: BuiltIn) -> pb::Driver {
+/// The server-side driver of a built-in team.
+pub fn driver(b: BuiltIn) -> pb::Driver {
     match b {
         BuiltIn::Idle => pb::Driver::Idle,
         BuiltIn::Random => pb::Driver::Random,
@@ -58,7 +59,8 @@ fn driver(b: BuiltIn) -> pb::Driver {
     }
 }
 
-fn team_obs(w: &pb::WorldStep) -> anyhow::Result<TeamObs> {
+/// One team's observations and the global state of a world step.
+pub fn team_obs(w: &pb::WorldStep) -> anyhow::Result<TeamObs> {
     if w.obs.len() != ROBOTS_PER_TEAM * OBS_DIM || w.state.len() != STATE_DIM {
         anyhow::bail!(
             "the server sent {} observation and {} state values; this trainer needs {} and {}",
@@ -157,57 +159,18 @@ impl Remote {
             if worlds == 0 {
                 break;
             }
-            let url = if addr.starts_with("http") {
-                addr.clone()
+            let (url, mut client) = rt.block_on(connect_client(addr))?;
+            // the server seeds world i with derive_seed(seed, i): offset the seed per server
+            let seed = if servers.len() == 1 {
+                seed
             } else {
-                format!("http://{addr}")
+                env_server::world::derive_seed(seed, 10_000 + offset as u64)
             };
-            let mut client = rt
-                .block_on(SoccerClient::connect(url.clone()))
-                .with_context(|| format!("connecting to {url}"))?;
-            client = client
-                .max_decoding_message_size(256 << 20)
-                .max_encoding_message_size(256 << 20);
-            let req = pb::CreateMatchRequest {
-                // the server seeds world i with derive_seed(seed, i): offset the seed per server
-                // by creating worlds in order on one server, or fall back to per-server seeds
-                seed: if servers.len() == 1 {
-                    seed
-                } else {
-                    env_server::world::derive_seed(seed, 10_000 + offset as u64)
-                },
-                worlds: worlds as u32,
-                frame_skip: cfg.timing.frame_skip,
-                home: pb::Driver::Client as i32,
-                away: match away {
-                    RemoteAway::Server(b) => driver(b) as i32,
-                    RemoteAway::Client => pb::Driver::Client as i32,
-                },
-                global_state: true,
-                half_frames: cfg.timing.half_frames,
-                window_decisions: cfg.timing.window_decisions,
-                rules: Some(pb::Rules {
-                    kickoff: cfg.rules.kickoff,
-                    deadlock: cfg.rules.deadlock,
-                    out_of_play: cfg.rules.out_of_play,
-                    penalty_area_crowding: cfg.rules.penalty_area_crowding,
-                    reposition: cfg.rules.reposition,
-                    foul_zone: cfg.rules.foul_zone,
-                    no_kick_in_opponent_penalty_area: cfg.rules.no_kick_in_opponent_penalty_area,
-                    halves: cfg.rules.halves,
-                }),
-                reward: Some(pb::RewardCoefficients {
-                    target: cfg.reward.target,
-                    bearing: cfg.reward.bearing,
-                    approach: cfg.reward.approach,
-                    bonus: cfg.reward.bonus,
-                    team_ball_goal: cfg.reward.team_ball_goal,
-                    team_ball_speed: cfg.reward.team_ball_speed,
-                    score: cfg.reward.score,
-                    concede: cfg.reward.concede,
-                }),
-                deadline_ms: 0,
+            let away_driver = match away {
+                RemoteAway::Server(b) => driver(b),
+                RemoteAway::Client => pb::Driver::Client,
             };
+            let req = create_request(cfg, seed, worlds, pb::Driver::Client, away_driver);
             let m = rt
                 .block_on(client.create_match(req))
                 .with_context(|| format!("CreateMatch on {url}"))?
@@ -484,4 +447,61 @@ async fn futures_join<F: std::future::Future>(fs: Vec<F>) -> Vec<F::Output> {
     .await;
     out.extend(done.into_iter().flatten());
     out
+}
+
+/// A client of the soccer server at `addr` (`host:port` or a URL), with large message limits.
+pub async fn connect_client(addr: &str) -> anyhow::Result<(String, SoccerClient<Channel>)> {
+    let url = if addr.starts_with("http") {
+        addr.to_string()
+    } else {
+        format!("http://{addr}")
+    };
+    let client = SoccerClient::connect(url.clone())
+        .await
+        .with_context(|| format!("connecting to {url}"))?
+        .max_decoding_message_size(256 << 20)
+        .max_encoding_message_size(256 << 20);
+    Ok((url, client))
+}
+
+/// The CreateMatch request that plays `worlds` games of `cfg` on a server, as in process.
+pub fn create_request(
+    cfg: &WorldConfig,
+    seed: u64,
+    worlds: usize,
+    home: pb::Driver,
+    away: pb::Driver,
+) -> pb::CreateMatchRequest {
+    pb::CreateMatchRequest {
+        seed,
+        worlds: worlds as u32,
+        frame_skip: cfg.timing.frame_skip,
+        home: home as i32,
+        away: away as i32,
+        global_state: true,
+        half_frames: cfg.timing.half_frames,
+        window_decisions: cfg.timing.window_decisions,
+        rules: Some(pb::Rules {
+            kickoff: cfg.rules.kickoff,
+            deadlock: cfg.rules.deadlock,
+            out_of_play: cfg.rules.out_of_play,
+            penalty_area_crowding: cfg.rules.penalty_area_crowding,
+            reposition: cfg.rules.reposition,
+            foul_zone: cfg.rules.foul_zone,
+            no_kick_in_opponent_penalty_area: cfg.rules.no_kick_in_opponent_penalty_area,
+            halves: cfg.rules.halves,
+        }),
+        reward: Some(pb::RewardCoefficients {
+            target: cfg.reward.target,
+            bearing: cfg.reward.bearing,
+            approach: cfg.reward.approach,
+            bonus: cfg.reward.bonus,
+            team_ball_goal: cfg.reward.team_ball_goal,
+            team_ball_speed: cfg.reward.team_ball_speed,
+            score: cfg.reward.score,
+            concede: cfg.reward.concede,
+        }),
+        deadline_ms: 0,
+        join_timeout_ms: 0,
+    }
 }

@@ -81,6 +81,9 @@ struct RunState {
     opponents: Opponents,
     recent: Recent,
     last_eval: Option<Summary>,
+    /// The last evaluation is in the metrics file already (each is logged once, at the
+    /// episode it was played).
+    eval_logged: bool,
 }
 
 /// A training run in `dir`.
@@ -197,6 +200,7 @@ impl Run {
             opponents: Opponents::default(),
             recent: Recent::default(),
             last_eval: None,
+            eval_logged: false,
             config: cfg,
         };
         let fixed_opponent = Self::load_fixed_opponent(&st.config, learner.agents())?;
@@ -350,6 +354,7 @@ impl Run {
         self.run_until(self.st.config.episodes)?;
         let summary = self.evaluate()?;
         self.st.last_eval = Some(summary);
+        self.st.eval_logged = false;
         self.log_line()?;
         self.checkpoint()?;
         self.plot()?;
@@ -491,6 +496,7 @@ impl Run {
         if self.st.windows >= self.st.next_eval {
             self.st.next_eval += cfg.eval.every;
             self.st.last_eval = Some(self.evaluate()?);
+            self.st.eval_logged = false;
         }
         if self.st.windows >= self.st.next_log {
             self.st.next_log += cfg.log_every;
@@ -627,11 +633,13 @@ impl Run {
             "charts/epsilon",
             (self.st.config.explore.at(self.st.decisions) as f64).into(),
         );
-        if let Some(s) = &self.st.last_eval {
+        if let Some(s) = self.st.last_eval.as_ref().filter(|_| !self.st.eval_logged) {
             put("charts/score", s.score_mean.into());
             put("charts/concede", s.concede_mean.into());
             put("charts/score_concede_rate", s.score_concede_rate.into());
+            put("charts/eval_games", (s.games as u64).into());
         }
+        self.st.eval_logged = true;
         put("perf/env_frames_per_s", self.frames_per_s().into());
         let el = self.started.elapsed().as_secs_f64().max(1e-9);
         put(

@@ -26,6 +26,8 @@ pub struct Limits {
     pub max_worlds: usize,
     pub idle_timeout: Duration,
     pub default_deadline: Duration,
+    /// How long a decision waits for a client team that has not sent its first Step yet.
+    pub default_join_timeout: Duration,
 }
 
 impl Default for Limits {
@@ -35,6 +37,7 @@ impl Default for Limits {
             max_worlds: 256,
             idle_timeout: Duration::from_secs(600),
             default_deadline: Duration::from_millis(1000),
+            default_join_timeout: Duration::from_secs(60),
         }
     }
 }
@@ -51,12 +54,25 @@ pub struct Match {
     started: bool,
     pending: [Option<TeamCommands>; 2],
     generation: u64,
-    last: Option<Arc<Vec<EnvStep>>>,
+    last: Option<Arc<Vec<Option<EnvStep>>>>,
     pub late: [u64; 2],
     rng: ChaCha8Rng,
     pub last_used: Instant,
     pub deadline: Duration,
+    pub join_timeout: Duration,
+    /// Teams that have sent a Step: until then the other team waits up to `join_timeout`.
+    joined: [bool; 2],
     tx: watch::Sender<u64>,
+}
+
+/// How a match is played, besides its worlds.
+#[derive(Debug, Clone, Copy)]
+pub struct MatchOptions {
+    pub seed: u64,
+    pub drivers: [Driver; 2],
+    pub global_state: bool,
+    pub deadline: Option<Duration>,
+    pub join_timeout: Option<Duration>,
 }
 
 /// What a Snapshot holds besides the worlds.
@@ -140,14 +156,6 @@ impl Match {
                 orders.len()
             )));
         }
-        for (i, e) in self.envs.iter().enumerate() {
-            if e.game_over() {
-                return Err(ServerError::FailedPrecondition(format!(
-                    "match {}: world {i}: the game is over; call Reset",
-                    self.id
-                )));
-            }
-        }
         orders
             .iter()
             .enumerate()
@@ -162,6 +170,7 @@ impl Match {
     /// Returns true when this call advanced the match.
     pub fn submit(&mut self, team: TeamId, cmds: TeamCommands) -> bool {
         self.pending[team.index()] = Some(cmds);
+        self.joined[team.index()] = true;
         self.last_used = Instant::now();
         if self.ready() {
             self.advance();
@@ -205,12 +214,13 @@ impl Match {
                 c
             })
             .collect();
-        // validated: no world is over, so stepping cannot fail; a failure is reported as None
-        let steps: Vec<EnvStep> = self
+        // a world whose game is over stays as it is until Reset (its orders are ignored); the
+        // commands are validated, so stepping a live world cannot fail
+        let steps: Vec<Option<EnvStep>> = self
             .envs
             .par_iter_mut()
             .zip(cmds.par_iter())
-            .filter_map(|(e, c)| e.step(c).ok())
+            .map(|(e, c)| if e.game_over() { None } else { e.step(c).ok() })
             .collect();
         self.last = Some(Arc::new(steps));
         self.generation += 1;
@@ -218,7 +228,7 @@ impl Match {
     }
 
     /// The result of the last decision.
-    pub fn last(&self) -> Option<Arc<Vec<EnvStep>>> {
+    pub fn last(&self) -> Option<Arc<Vec<Option<EnvStep>>>> {
         self.last.clone()
     }
 
@@ -228,6 +238,16 @@ impl Match {
 
     pub fn subscribe(&self) -> watch::Receiver<u64> {
         self.tx.subscribe()
+    }
+
+    /// How long `team`'s Step waits for the other team: the lockstep deadline, or the join
+    /// timeout while the other team has not sent a Step yet.
+    pub fn wait_for_other(&self, team: TeamId) -> Duration {
+        if self.joined[team.other().index()] {
+            self.deadline
+        } else {
+            self.join_timeout
+        }
     }
 
     /// After the deadline: the missing team plays stop.
@@ -325,10 +345,7 @@ impl Registry {
         &self,
         cfg: WorldConfig,
         worlds: usize,
-        seed: u64,
-        drivers: [Driver; 2],
-        global_state: bool,
-        deadline: Option<Duration>,
+        opts: MatchOptions,
     ) -> Result<(String, [Option<String>; 2]), ServerError> {
         if worlds == 0 || worlds > self.limits.max_worlds {
             return Err(ServerError::ResourceExhausted(format!(
@@ -337,10 +354,12 @@ impl Registry {
             )));
         }
         let envs = (0..worlds)
-            .map(|i| SoccerEnv::new(cfg.clone(), derive_seed(seed, i as u64)))
+            .map(|i| SoccerEnv::new(cfg.clone(), derive_seed(opts.seed, i as u64)))
             .collect::<Result<Vec<_>, _>>()?;
         let mut os = rand::rng();
-        let tokens = drivers.map(|d| (d == Driver::Client).then(|| new_token(&mut os)));
+        let tokens = opts
+            .drivers
+            .map(|d| (d == Driver::Client).then(|| new_token(&mut os)));
         let n = self
             .counter
             .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
@@ -348,17 +367,21 @@ impl Registry {
         let m = Match {
             id: id.clone(),
             tokens: tokens.clone(),
-            drivers,
+            drivers: opts.drivers,
             envs,
-            global_state,
+            global_state: opts.global_state,
             started: false,
             pending: [None, None],
             generation: 0,
             last: None,
             late: [0, 0],
-            rng: ChaCha8Rng::seed_from_u64(derive_seed(seed, 0xB111)),
+            rng: ChaCha8Rng::seed_from_u64(derive_seed(opts.seed, 0xB111)),
             last_used: Instant::now(),
-            deadline: deadline.unwrap_or(self.limits.default_deadline),
+            deadline: opts.deadline.unwrap_or(self.limits.default_deadline),
+            join_timeout: opts
+                .join_timeout
+                .unwrap_or(self.limits.default_join_timeout),
+            joined: [false; 2],
             tx: watch::channel(0).0,
         };
         let mut map = self.map();

@@ -11,7 +11,7 @@ use crate::world::{EnvStep, TeamAction, TeamId};
 
 use super::convert;
 use super::error::ServerError;
-use super::matches::{Match, Registry};
+use super::matches::{Match, MatchOptions, Registry};
 
 /// The soccer.v1 service.
 #[derive(Clone)]
@@ -19,13 +19,13 @@ pub struct SoccerService {
     pub registry: Arc<Registry>,
 }
 
-fn view(m: &Match, team: TeamId, steps: Option<&[EnvStep]>) -> Vec<pb::WorldStep> {
+fn view(m: &Match, team: TeamId, steps: Option<&[Option<EnvStep>]>) -> Vec<pb::WorldStep> {
     m.envs
         .iter()
         .enumerate()
         .map(|(i, e)| {
             let frame = e.world().referee().frame;
-            match steps.and_then(|s| s.get(i)) {
+            match steps.and_then(|s| s.get(i)).and_then(Option::as_ref) {
                 Some(s) => convert::world_step(
                     &s.teams[team.index()],
                     Some(s),
@@ -72,10 +72,15 @@ impl Soccer for SoccerService {
         let cfg = convert::world_config(&r)?;
         let drivers = [convert::driver(r.home)?, convert::driver(r.away)?];
         let worlds = r.worlds.max(1) as usize;
-        let deadline = (r.deadline_ms > 0).then(|| Duration::from_millis(r.deadline_ms as u64));
-        let (id, tokens) =
-            self.registry
-                .create(cfg, worlds, r.seed, drivers, r.global_state, deadline)?;
+        let ms = |v: u32| (v > 0).then(|| Duration::from_millis(v as u64));
+        let opts = MatchOptions {
+            seed: r.seed,
+            drivers,
+            global_state: r.global_state,
+            deadline: ms(r.deadline_ms),
+            join_timeout: ms(r.join_timeout_ms),
+        };
+        let (id, tokens) = self.registry.create(cfg, worlds, opts)?;
         tracing::info!(match_id = %id, worlds, ?drivers, "match created");
         let [home, away] = tokens;
         Ok(Response::new(pb::CreateMatchResponse {
@@ -132,8 +137,9 @@ impl Soccer for SoccerService {
         }
         advanced |= m.submit(team, mine);
         if !advanced {
-            // lockstep: wait for the other team, up to the deadline
-            let deadline = m.deadline;
+            // lockstep: wait for the other team, up to the deadline (or, before its first
+            // Step, the join timeout)
+            let deadline = m.wait_for_other(team);
             drop(m);
             let timed_out = tokio::time::timeout(deadline, rx.wait_for(|g| *g > generation))
                 .await

@@ -43,6 +43,21 @@ pub struct EnvStep {
     pub frames: u32,
 }
 
+/// What a replay keeps of one game frame: positions on the field (home's view: home attacks
+/// +x), robot headings, the ball's height, the score and who may move.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RecordedFrame {
+    pub frame: u32,
+    pub half: u32,
+    /// Home, away.
+    pub score: [u32; 2],
+    /// x, y, z in metres.
+    pub ball: [f32; 3],
+    /// x, y in metres and heading in radians, home GK..F2 then away GK..F2.
+    pub robots: [[f32; 3]; N_ROBOTS],
+    pub active: [bool; N_ROBOTS],
+}
+
 /// Counters that make a window (plain data, part of a snapshot).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 struct Progress {
@@ -59,6 +74,9 @@ pub struct SoccerEnv {
     progress: Progress,
     prev_ball_goal: [f32; 2],
     window_done: bool,
+    /// Every frame played since `record` was called, when recording.
+    #[serde(skip)]
+    recording: Option<Vec<RecordedFrame>>,
 }
 
 impl SoccerEnv {
@@ -76,6 +94,7 @@ impl SoccerEnv {
             },
             prev_ball_goal: [0.0; 2],
             window_done: false,
+            recording: None,
         };
         env.prev_ball_goal = env.ball_goal_distances();
         Ok(env)
@@ -147,6 +166,12 @@ impl SoccerEnv {
         for _ in 0..timing.frame_skip {
             let call = self.world.step_frame(cmds)?;
             frames += 1;
+            if self.recording.is_some() {
+                let f = self.recorded_frame();
+                if let Some(rec) = self.recording.as_mut() {
+                    rec.push(f);
+                }
+            }
             if call != Call::None {
                 last = call;
             }
@@ -259,7 +284,48 @@ impl SoccerEnv {
             progress,
             prev_ball_goal,
             window_done,
+            recording: None,
         })
+    }
+
+    /// Starts recording every frame (from the current one), forgetting any earlier recording.
+    pub fn record(&mut self) {
+        self.recording = Some(vec![self.recorded_frame()]);
+    }
+
+    /// The frames recorded so far; recording goes on.
+    pub fn recorded(&self) -> &[RecordedFrame] {
+        self.recording.as_deref().unwrap_or(&[])
+    }
+
+    fn recorded_frame(&self) -> RecordedFrame {
+        let f = self.world.field_state();
+        let r = self.world.referee();
+        let pos = |b: &super::world::BodyState| [b.pos.x, b.pos.y, b.pos.z];
+        let heading = |b: &super::world::BodyState| {
+            let q = b.rot;
+            (2.0 * (q.w * q.z + q.x * q.y)).atan2(1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        };
+        RecordedFrame {
+            frame: r.frame,
+            half: r.half,
+            score: r.score,
+            ball: pos(&f.ball),
+            robots: std::array::from_fn(|i| {
+                let p = pos(&f.robots[i]);
+                [p[0], p[1], heading(&f.robots[i])]
+            }),
+            active: std::array::from_fn(|i| {
+                r.active(RobotId {
+                    team: if i < ROBOTS_PER_TEAM {
+                        TeamId::Home
+                    } else {
+                        TeamId::Away
+                    },
+                    slot: i % ROBOTS_PER_TEAM,
+                })
+            }),
+        }
     }
 }
 

@@ -1,0 +1,57 @@
+"""Builds the package with its protobuf and gRPC modules generated from the repository's
+proto/soccer/v1/soccer.proto by grpcio-tools (never copied by hand).
+
+The proto is looked for in $SOCCER_PROTO_DIR, then ../../proto (this folder inside the
+repository). It is compiled as soccer_client/v1/soccer.proto so that the generated modules
+import each other inside this package; the protobuf package stays soccer.v1.
+"""
+
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+from setuptools import setup
+
+HERE = Path(__file__).resolve().parent
+
+
+def proto_file() -> Path:
+    roots = [os.environ.get("SOCCER_PROTO_DIR"), HERE.parent.parent / "proto"]
+    for root in roots:
+        if root and (Path(root) / "soccer" / "v1" / "soccer.proto").is_file():
+            return Path(root) / "soccer" / "v1" / "soccer.proto"
+    raise SystemExit(
+        "soccer.proto not found: build from the repository (clients/python) or set SOCCER_PROTO_DIR"
+    )
+
+
+def generate(out_dir: Path) -> None:
+    from grpc_tools import protoc  # a build requirement
+    import grpc_tools
+
+    src = proto_file()
+    with tempfile.TemporaryDirectory() as tmp:
+        staged = Path(tmp) / "soccer_client" / "v1"
+        staged.mkdir(parents=True)
+        shutil.copyfile(src, staged / "soccer.proto")
+        include = Path(grpc_tools.__file__).parent / "_proto"
+        args = [
+            "grpc_tools.protoc",
+            f"-I{tmp}",
+            f"-I{include}",
+            f"--python_out={out_dir}",
+            f"--pyi_out={out_dir}",
+            f"--grpc_python_out={out_dir}",
+            str(staged / "soccer.proto"),
+        ]
+        if protoc.main(args) != 0:
+            raise SystemExit(f"grpc_tools.protoc failed on {src}")
+    init = out_dir / "soccer_client" / "v1" / "__init__.py"
+    init.write_text('"""Generated from proto/soccer/v1/soccer.proto at build time."""\n')
+
+
+# every build step (metadata, wheel, editable) starts here: the modules are generated into
+# the source tree first, then packaged like any other module
+generate(HERE)
+setup()

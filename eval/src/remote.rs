@@ -1,0 +1,252 @@
+//! Matches with a remote side: a client in any language that joins a team of a match on a
+//! soccer.v1 server. Every game of the match is one world of one server match; the evaluator
+//! creates it, hands out the join tokens, drives a checkpoint side itself (built-in sides are
+//! played by the server) and reads the final scores.
+
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use env_server::world::{TeamId, WorldConfig, ROBOTS_PER_TEAM};
+use soccer_proto::v1 as pb;
+use soccer_proto::v1::soccer_client::SoccerClient;
+use tonic::transport::Channel;
+use trainer::agents::{argmax, Actor, AgentSet};
+use trainer::evaluate::game_config;
+use trainer::remote::{connect_client, create_request, driver, team_obs};
+
+use crate::Spec;
+
+/// A seat that a remote client takes: the team it joins and the token that drives it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Seat {
+    pub addr: String,
+    pub match_id: String,
+    /// `home` or `away`.
+    pub team: &'static str,
+    pub token: String,
+}
+
+/// Decisions in a row that a remote team may miss before the match is given up.
+const MAX_LATE_IN_A_ROW: u64 = 20;
+
+/// The one server address of the remote sides.
+fn server_of(home: &Spec, away: &Spec) -> anyhow::Result<String> {
+    match (home, away) {
+        (Spec::Remote(a), Spec::Remote(b)) if a != b => {
+            anyhow::bail!("both sides are remote but on different servers ({a}, {b}): a match lives on one server")
+        }
+        (Spec::Remote(a), _) | (_, Spec::Remote(a)) => Ok(a.clone()),
+        _ => anyhow::bail!("neither side is remote"),
+    }
+}
+
+/// Plays `games` full games of `minutes` on the server of the remote side(s); `joined` is
+/// called once per remote seat after the games start (print the seat, start the client).
+/// Returns `[home goals, away goals]` per game.
+pub fn play_remote(
+    home: &Spec,
+    away: &Spec,
+    games: usize,
+    minutes: f32,
+    world: &WorldConfig,
+    seed: u64,
+    joined: impl FnMut(&Seat) -> anyhow::Result<()>,
+) -> anyhow::Result<Vec<[u32; 2]>> {
+    let addr = server_of(home, away)?;
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    rt.block_on(play(home, away, games, minutes, world, seed, &addr, joined))
+}
+
+/// A side's server driver, and the agents when this process plays it.
+fn side(spec: &Spec) -> anyhow::Result<(pb::Driver, Option<AgentSet>)> {
+    Ok(match spec {
+        Spec::BuiltIn(b) => (driver(*b), None),
+        Spec::Checkpoint(p) => (pb::Driver::Client, Some(crate::load_agents(p)?)),
+        Spec::Remote(_) => (pb::Driver::Client, None),
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+async fn play(
+    home: &Spec,
+    away: &Spec,
+    games: usize,
+    minutes: f32,
+    world: &WorldConfig,
+    seed: u64,
+    addr: &str,
+    mut joined: impl FnMut(&Seat) -> anyhow::Result<()>,
+) -> anyhow::Result<Vec<[u32; 2]>> {
+    let (hd, h_agents) = side(home)?;
+    let (ad, a_agents) = side(away)?;
+    let cfg = game_config(world, minutes);
+    let (url, mut client) = connect_client(addr).await?;
+    let m = client
+        .create_match(create_request(&cfg, seed, games, hd, ad))
+        .await
+        .with_context(|| format!("CreateMatch on {url}"))?
+        .into_inner();
+    let tokens = [m.home_token.clone(), m.away_token.clone()];
+    let any = TeamId::BOTH
+        .into_iter()
+        .find(|t| !tokens[t.index()].is_empty())
+        .context("a remote match has a client-driven team")?;
+    client
+        .reset(pb::ResetRequest {
+            match_id: m.match_id.clone(),
+            token: tokens[any.index()].clone(),
+            worlds: Vec::new(),
+        })
+        .await
+        .with_context(|| format!("Reset on {url}"))?;
+    for (t, spec) in [(TeamId::Home, home), (TeamId::Away, away)] {
+        if matches!(spec, Spec::Remote(_)) {
+            joined(&Seat {
+                addr: addr.to_string(),
+                match_id: m.match_id.clone(),
+                team: if t == TeamId::Home { "home" } else { "away" },
+                token: tokens[t.index()].clone(),
+            })?;
+        }
+    }
+    let mut game = Game {
+        client: client.clone(),
+        match_id: m.match_id.clone(),
+        tokens: tokens.clone(),
+    };
+    let played = match (h_agents, a_agents) {
+        (Some(agents), _) => game.drive(TeamId::Home, &agents, games).await,
+        (None, Some(agents)) => game.drive(TeamId::Away, &agents, games).await,
+        (None, None) => game.watch(any).await,
+    };
+    let scores = match played {
+        Ok(()) => game.scores(any).await,
+        Err(e) => Err(e),
+    };
+    // the match is closed whatever happened, so that the server does not keep it
+    let _ = client
+        .close_match(pb::CloseMatchRequest {
+            match_id: m.match_id,
+            token: tokens[any.index()].clone(),
+        })
+        .await;
+    scores
+}
+
+struct Game {
+    client: SoccerClient<Channel>,
+    match_id: String,
+    tokens: [String; 2],
+}
+
+impl Game {
+    async fn observe(&mut self, team: TeamId) -> anyhow::Result<pb::StepResponse> {
+        Ok(self
+            .client
+            .observe(pb::ObserveRequest {
+                match_id: self.match_id.clone(),
+                token: self.tokens[team.index()].clone(),
+            })
+            .await
+            .context("Observe")?
+            .into_inner())
+    }
+
+    /// Plays `team` with `agents` (greedy) until every game is over; gives up when the other
+    /// team, a client, misses many decisions in a row.
+    async fn drive(&mut self, team: TeamId, agents: &AgentSet, games: usize) -> anyhow::Result<()> {
+        let rnn = agents.net.shape.rnn;
+        let mut actor = Actor::new(games, rnn);
+        let mut view = self.observe(team).await?;
+        let other = team.other();
+        let mut late_since = None;
+        let mut other_late_at = 0;
+        while !view.worlds.iter().all(|w| w.game_over) {
+            let obs = view
+                .worlds
+                .iter()
+                .map(|w| team_obs(w).map(|o| o.0))
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            let refs: Vec<_> = obs.iter().collect();
+            let q = actor.q_values(agents, &refs);
+            let worlds = q
+                .iter()
+                .enumerate()
+                .map(|(i, qs)| {
+                    let acts: [u8; ROBOTS_PER_TEAM] = std::array::from_fn(|s| argmax(&qs[s]) as u8);
+                    actor.record(i, &acts);
+                    pb::TeamActions {
+                        discrete: acts.iter().map(|a| *a as u32).collect(),
+                        raw: Vec::new(),
+                    }
+                })
+                .collect();
+            view = self
+                .client
+                .step(pb::StepRequest {
+                    match_id: self.match_id.clone(),
+                    token: self.tokens[team.index()].clone(),
+                    worlds,
+                    ..Default::default()
+                })
+                .await
+                .context("Step")?
+                .into_inner();
+            for (i, w) in view.worlds.iter().enumerate() {
+                if w.terminated || w.truncated {
+                    actor.reset(i, rnn);
+                }
+            }
+            if !self.tokens[other.index()].is_empty() {
+                let late = self.observe(other).await?.late_decisions;
+                if late > other_late_at {
+                    let since = *late_since.get_or_insert(other_late_at);
+                    if late - since >= MAX_LATE_IN_A_ROW {
+                        anyhow::bail!(
+                            "the remote {} team missed {MAX_LATE_IN_A_ROW} decisions in a row: it is not playing",
+                            if other == TeamId::Home { "home" } else { "away" }
+                        );
+                    }
+                } else {
+                    late_since = None;
+                }
+                other_late_at = late;
+            }
+        }
+        Ok(())
+    }
+
+    /// Waits, watching with `team`'s token, until every game is over (the server plays the
+    /// built-in side, the remote client its own); gives up when nothing moves for a minute.
+    async fn watch(&mut self, team: TeamId) -> anyhow::Result<()> {
+        let mut last = (Instant::now(), Vec::new());
+        loop {
+            let view = self.observe(team).await?;
+            if view.worlds.iter().all(|w| w.game_over) {
+                return Ok(());
+            }
+            let frames: Vec<u32> = view.worlds.iter().map(|w| w.frame).collect();
+            if frames != last.1 {
+                last = (Instant::now(), frames);
+            } else if last.0.elapsed() > Duration::from_secs(60) {
+                anyhow::bail!("no decision was played for 60 s: the remote team is not playing");
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    }
+
+    /// `[home goals, away goals]` per game, read with `team`'s token.
+    async fn scores(&mut self, team: TeamId) -> anyhow::Result<Vec<[u32; 2]>> {
+        let view = self.observe(team).await?;
+        Ok(view
+            .worlds
+            .iter()
+            .map(|w| match team {
+                TeamId::Home => [w.score_mine, w.score_theirs],
+                TeamId::Away => [w.score_theirs, w.score_mine],
+            })
+            .collect())
+    }
+}

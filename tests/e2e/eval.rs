@@ -1,0 +1,330 @@
+//! The evaluator: matches with a remote side through a real server, tournaments, and the replay
+//! page in a real headless browser.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use env_server::world::{BuiltIn, WorldConfig};
+use eval::remote::{play_remote, Seat};
+use eval::replay::{Header, Replay};
+use eval::{tournament, Spec};
+use soccer_proto::v1 as pb;
+use trainer::evaluate::{play_games, play_games_recorded, Policy};
+
+use crate::support::TestServer;
+
+/// A remote team in its own thread and runtime: joins `seat` and stops every robot every
+/// decision (raw zero commands: the idle team's) until all games are over. Returns the
+/// decisions it played.
+fn stopping_client(seat: &Seat) -> std::thread::JoinHandle<u64> {
+    let seat = seat.clone();
+    std::thread::spawn(move || {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .expect("runtime");
+        rt.block_on(async move {
+            let (_, mut c) = trainer::remote::connect_client(&seat.addr)
+                .await
+                .expect("connect");
+            let first = c
+                .observe(pb::ObserveRequest {
+                    match_id: seat.match_id.clone(),
+                    token: seat.token.clone(),
+                })
+                .await
+                .expect("observe")
+                .into_inner();
+            let worlds = first.worlds.len();
+            let mut decisions = 0;
+            loop {
+                let r = c
+                    .step(pb::StepRequest {
+                        match_id: seat.match_id.clone(),
+                        token: seat.token.clone(),
+                        worlds: vec![
+                            pb::TeamActions {
+                                discrete: Vec::new(),
+                                raw: vec![pb::RawCommand::default(); 5],
+                            };
+                            worlds
+                        ],
+                        ..Default::default()
+                    })
+                    .await
+                    .expect("step")
+                    .into_inner();
+                decisions += 1;
+                if r.worlds.iter().all(|w| w.game_over) {
+                    return decisions;
+                }
+            }
+        })
+    })
+}
+
+fn remote_vs_in_process(home: Spec, home_policy: Policy, addr: String) {
+    let (games, minutes, seed) = (2, 0.5, 3);
+    let world = WorldConfig::default();
+    let mut client = None;
+    let remote = play_remote(
+        &home,
+        &Spec::Remote(addr),
+        games,
+        minutes,
+        &world,
+        seed,
+        |seat| {
+            assert_eq!(seat.team, "away");
+            client = Some(stopping_client(seat));
+            Ok(())
+        },
+    )
+    .expect("remote match");
+    let decisions = client.expect("joined").join().expect("client thread");
+    assert!(decisions >= 300, "the client played the games: {decisions}");
+    let local = play_games(
+        &home_policy,
+        &Policy::BuiltIn(BuiltIn::Idle),
+        games,
+        minutes,
+        &world,
+        seed,
+    )
+    .expect("in process");
+    assert_eq!(
+        remote, local,
+        "a client that stops every robot plays as the idle team"
+    );
+}
+
+#[test]
+fn the_built_in_team_scores_against_idle_with_the_remote_test_seed() {
+    // keeps the remote-match tests meaningful: their games are not all 0-0
+    let r = play_games(
+        &Policy::BuiltIn(BuiltIn::Scripted),
+        &Policy::BuiltIn(BuiltIn::Idle),
+        2,
+        0.5,
+        &WorldConfig::default(),
+        3,
+    )
+    .expect("games");
+    assert!(r.iter().map(|g| g[0]).sum::<u32>() > 0, "{r:?}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_remote_client_plays_a_match_against_a_built_in_team() {
+    let server = TestServer::default().await;
+    let addr = server.addr.to_string();
+    tokio::task::spawn_blocking(move || {
+        remote_vs_in_process(
+            Spec::BuiltIn(BuiltIn::Scripted),
+            Policy::BuiltIn(BuiltIn::Scripted),
+            addr,
+        )
+    })
+    .await
+    .expect("join");
+    server.stop().await;
+}
+
+/// A small trained checkpoint (16 windows of the quick preset).
+pub fn small_checkpoint(dir: &Path) -> PathBuf {
+    let mut c = trainer::config::TrainConfig::from_file(&PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../configs/quick.toml"
+    )))
+    .expect("quick preset");
+    c.episodes = 16;
+    c.envs = 4;
+    c.eval.every = 0;
+    let _ = std::fs::remove_dir_all(dir);
+    let mut run = trainer::runner::Run::new(c, dir, &candle_core::Device::Cpu)
+        .expect("run")
+        .quiet();
+    run.run().expect("trains");
+    dir.to_path_buf()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_remote_client_plays_a_match_against_a_checkpoint() {
+    let server = TestServer::default().await;
+    let addr = server.addr.to_string();
+    tokio::task::spawn_blocking(move || {
+        let dir = std::env::temp_dir().join(format!("e2e-eval-ckpt-{}", std::process::id()));
+        let ckpt = small_checkpoint(&dir);
+        let agents = eval::load_agents(&ckpt).expect("agents");
+        remote_vs_in_process(
+            Spec::Checkpoint(ckpt),
+            Policy::Agents(Box::new(agents)),
+            addr,
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    })
+    .await
+    .expect("join");
+    server.stop().await;
+}
+
+#[test]
+fn scripted_outrates_random_in_a_seeded_tournament() {
+    let policies = [
+        Policy::BuiltIn(BuiltIn::Scripted),
+        Policy::BuiltIn(BuiltIn::Random),
+    ];
+    let world = WorldConfig::default();
+    let play = || tournament::play(&policies, 3, 1.0, &world, 5, || {}).expect("tournament");
+    let pairings = play();
+    assert_eq!(pairings.len(), 2, "both ways round");
+    assert_eq!(pairings, play(), "the same seed gives the same games");
+    let r = tournament::elo(2, &tournament::outcomes(&pairings));
+    assert!(
+        r[0].elo > r[1].elo,
+        "scripted {:?} vs random {:?}",
+        r[0],
+        r[1]
+    );
+    let m = tournament::matrix(2, &pairings);
+    assert!(m[0][1].expect("pair").score_concede_rate > 0.5);
+    let dir = std::env::temp_dir().join(format!("e2e-heatmap-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let png = dir.join("m.png");
+    tournament::heatmap(&png, &["scripted".into(), "random".into()], &pairings).expect("heat-map");
+    assert!(std::fs::metadata(&png).expect("png").len() > 1000);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn chromium() -> PathBuf {
+    let path = std::env::var_os("CHROMIUM")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("/usr/bin/chromium"));
+    assert!(
+        path.exists(),
+        "{} not found: the README's test command installs Debian's chromium (or set CHROMIUM)",
+        path.display()
+    );
+    path
+}
+
+fn headless(page: &Path, extra: &[String]) -> std::process::Output {
+    let profile = std::env::temp_dir().join(format!("e2e-chromium-{}", std::process::id()));
+    Command::new(chromium())
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--window-size=1000,760",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .args(extra)
+        .output()
+        .unwrap_or_else(|e| panic!("running chromium on {}: {e}", page.display()))
+}
+
+fn body_attr(dom: &str, name: &str) -> String {
+    let key = format!("{name}=\"");
+    let at = dom
+        .find(&key)
+        .unwrap_or_else(|| panic!("no {name} in the page's body"))
+        + key.len();
+    dom[at..].split('"').next().unwrap_or_default().to_string()
+}
+
+#[test]
+fn the_replay_page_plays_in_headless_chromium() {
+    let world = WorldConfig::default();
+    let (scores, games) = play_games_recorded(
+        &Policy::BuiltIn(BuiltIn::Scripted),
+        &Policy::BuiltIn(BuiltIn::Random),
+        1,
+        1.0,
+        &world,
+        3,
+        true,
+    )
+    .expect("recorded game");
+    assert_eq!(
+        games[0].len(),
+        1201,
+        "every frame of two 30 s halves, and the first"
+    );
+    let replay = Replay {
+        header: Header {
+            home: "scripted".into(),
+            away: "random".into(),
+            seed: 3,
+            minutes: 1.0,
+            fps: 20.0,
+            scores,
+        },
+        games,
+    };
+    let bytes = replay.to_bytes().expect("encode");
+    assert_eq!(
+        Replay::from_bytes(&bytes).expect("decode").games[0].len(),
+        1201
+    );
+    let dir = PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../target/test-artifacts"
+    ));
+    std::fs::create_dir_all(&dir).expect("artifacts dir");
+    let page = dir.join("replay.html");
+    let html = replay.html(0).expect("page");
+    assert!(
+        !html.contains("http://") && !html.contains("https://"),
+        "no network"
+    );
+    std::fs::write(&page, html).expect("write page");
+    let url = format!("file://{}", page.display());
+    // playing: after 3 s of virtual time the page has drawn and advanced ~60 frames
+    let out = headless(
+        &page,
+        &[
+            "--virtual-time-budget=3000".into(),
+            "--dump-dom".into(),
+            url.clone(),
+        ],
+    );
+    let dom = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(body_attr(&dom, "data-status"), "ok", "{dom}");
+    let frame: u32 = body_attr(&dom, "data-frame").parse().expect("frame");
+    assert!(
+        (20..=200).contains(&frame),
+        "advanced at about 20 frames/s: {frame}"
+    );
+    // paused and moved to frame 600 (the scrub bar's effect): it stays there
+    let out = headless(
+        &page,
+        &[
+            "--virtual-time-budget=2000".into(),
+            "--dump-dom".into(),
+            format!("{url}?paused&at=600"),
+        ],
+    );
+    let dom = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(body_attr(&dom, "data-frame"), "600", "{dom}");
+    // a screenshot as the test's artifact
+    let shot = dir.join("replay.png");
+    let _ = std::fs::remove_file(&shot);
+    headless(
+        &page,
+        &[
+            "--virtual-time-budget=5000".into(),
+            format!("--screenshot={}", shot.display()),
+            url,
+        ],
+    );
+    let png = std::fs::read(&shot).expect("screenshot written");
+    assert!(
+        png.starts_with(b"\x89PNG") && png.len() > 10_000,
+        "{} bytes",
+        png.len()
+    );
+}
