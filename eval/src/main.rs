@@ -1,13 +1,12 @@
 //! `eval`: matches, tournaments, training plots and replays.
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command};
-use std::time::{Duration, Instant};
+use std::process::Child;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use env_server::world::WorldConfig;
-use eval::remote::{play_remote, Seat};
+use eval::remote::play_remote;
 use eval::replay::{Header, Replay};
 use eval::tournament;
 use eval::{table_csv, table_markdown, Spec};
@@ -155,12 +154,12 @@ fn run_match(a: &MatchArgs, out: &Path) -> anyhow::Result<()> {
                 seat.team, seat.addr, seat.match_id, seat.team, seat.token
             );
             if let Some(cmd) = &a.join_cmd {
-                children.push(spawn_join(cmd, seat)?);
+                children.push(trainer::remote::spawn_join(cmd, seat)?);
             }
             Ok(())
         });
         for c in children {
-            finish(c);
+            trainer::remote::finish_join(c);
         }
         r?
     } else {
@@ -205,33 +204,6 @@ fn run_match(a: &MatchArgs, out: &Path) -> anyhow::Result<()> {
         serde_json::to_string_pretty(&json)?.as_bytes(),
     )?;
     Ok(())
-}
-
-/// Starts `--join-cmd` for a seat.
-fn spawn_join(template: &str, seat: &Seat) -> anyhow::Result<Child> {
-    let cmd = template
-        .replace("{addr}", &seat.addr)
-        .replace("{match}", &seat.match_id)
-        .replace("{team}", seat.team)
-        .replace("{token}", &seat.token);
-    Command::new("sh")
-        .arg("-c")
-        .arg(&cmd)
-        .spawn()
-        .with_context(|| format!("starting --join-cmd {cmd}"))
-}
-
-/// Gives a join command a few seconds to end on its own after the match, then stops it.
-fn finish(mut c: Child) {
-    let until = Instant::now() + Duration::from_secs(10);
-    while Instant::now() < until {
-        if let Ok(Some(_)) = c.try_wait() {
-            return;
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    let _ = c.kill();
-    let _ = c.wait();
 }
 
 /// `NAME=SPEC` or `SPEC` (named after its last path component).

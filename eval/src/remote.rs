@@ -12,19 +12,10 @@ use soccer_proto::v1::soccer_client::SoccerClient;
 use tonic::transport::Channel;
 use trainer::agents::{argmax, Actor, AgentSet};
 use trainer::evaluate::game_config;
+pub use trainer::remote::Seat;
 use trainer::remote::{connect_client, create_request, driver, team_obs};
 
 use crate::Spec;
-
-/// A seat that a remote client takes: the team it joins and the token that drives it.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Seat {
-    pub addr: String,
-    pub match_id: String,
-    /// `home` or `away`.
-    pub team: &'static str,
-    pub token: String,
-}
 
 /// Decisions in a row that a remote team may miss before the match is given up.
 const MAX_LATE_IN_A_ROW: u64 = 20;

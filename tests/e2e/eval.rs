@@ -5,63 +5,12 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use env_server::world::{BuiltIn, WorldConfig};
-use eval::remote::{play_remote, Seat};
+use eval::remote::play_remote;
 use eval::replay::{Header, Replay};
 use eval::{tournament, Spec};
-use soccer_proto::v1 as pb;
 use trainer::evaluate::{play_games, play_games_recorded, Policy};
 
-use crate::support::TestServer;
-
-/// A remote team in its own thread and runtime: joins `seat` and stops every robot every
-/// decision (raw zero commands: the idle team's) until all games are over. Returns the
-/// decisions it played.
-fn stopping_client(seat: &Seat) -> std::thread::JoinHandle<u64> {
-    let seat = seat.clone();
-    std::thread::spawn(move || {
-        let rt = tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build()
-            .expect("runtime");
-        rt.block_on(async move {
-            let (_, mut c) = trainer::remote::connect_client(&seat.addr)
-                .await
-                .expect("connect");
-            let first = c
-                .observe(pb::ObserveRequest {
-                    match_id: seat.match_id.clone(),
-                    token: seat.token.clone(),
-                })
-                .await
-                .expect("observe")
-                .into_inner();
-            let worlds = first.worlds.len();
-            let mut decisions = 0;
-            loop {
-                let r = c
-                    .step(pb::StepRequest {
-                        match_id: seat.match_id.clone(),
-                        token: seat.token.clone(),
-                        worlds: vec![
-                            pb::TeamActions {
-                                discrete: Vec::new(),
-                                raw: vec![pb::RawCommand::default(); 5],
-                            };
-                            worlds
-                        ],
-                        ..Default::default()
-                    })
-                    .await
-                    .expect("step")
-                    .into_inner();
-                decisions += 1;
-                if r.worlds.iter().all(|w| w.game_over) {
-                    return decisions;
-                }
-            }
-        })
-    })
-}
+use crate::support::{stopping_client, TestServer};
 
 fn remote_vs_in_process(home: Spec, home_policy: Policy, addr: String) {
     let (games, minutes, seed) = (2, 0.5, 3);
@@ -76,7 +25,7 @@ fn remote_vs_in_process(home: Spec, home_policy: Policy, addr: String) {
         seed,
         |seat| {
             assert_eq!(seat.team, "away");
-            client = Some(stopping_client(seat));
+            client = Some(stopping_client(seat, false));
             Ok(())
         },
     )

@@ -7,6 +7,7 @@ use env_server::server::{serve, Limits, ServerConfig};
 use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_client::SoccerClient;
 use tonic::transport::Channel;
+use trainer::remote::Seat;
 
 pub struct TestServer {
     pub addr: SocketAddr,
@@ -99,4 +100,59 @@ pub fn create(
         global_state: true,
         ..Default::default()
     }
+}
+
+/// A remote team in its own thread and runtime: joins `seat` and stops every robot every
+/// decision (raw zero commands: the idle team's) until all games are over, or with
+/// `until_closed` until the match is closed (NOT_FOUND). Returns the decisions it played.
+pub fn stopping_client(seat: &Seat, until_closed: bool) -> std::thread::JoinHandle<u64> {
+    let seat = seat.clone();
+    std::thread::spawn(move || {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .expect("runtime");
+        rt.block_on(async move {
+            let (_, mut c) = trainer::remote::connect_client(&seat.addr)
+                .await
+                .expect("connect");
+            let first = c
+                .observe(pb::ObserveRequest {
+                    match_id: seat.match_id.clone(),
+                    token: seat.token.clone(),
+                })
+                .await
+                .expect("observe")
+                .into_inner();
+            let worlds = first.worlds.len();
+            let mut decisions = 0;
+            loop {
+                let r = c
+                    .step(pb::StepRequest {
+                        match_id: seat.match_id.clone(),
+                        token: seat.token.clone(),
+                        worlds: vec![
+                            pb::TeamActions {
+                                discrete: Vec::new(),
+                                raw: vec![pb::RawCommand::default(); 5],
+                            };
+                            worlds
+                        ],
+                        ..Default::default()
+                    })
+                    .await;
+                let r = match r {
+                    Ok(r) => r.into_inner(),
+                    Err(e) if until_closed && e.code() == tonic::Code::NotFound => {
+                        return decisions
+                    }
+                    Err(e) => panic!("step: {e}"),
+                };
+                decisions += 1;
+                if !until_closed && r.worlds.iter().all(|w| w.game_over) {
+                    return decisions;
+                }
+            }
+        })
+    })
 }

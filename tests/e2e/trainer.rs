@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use trainer::config::{OpponentSpec, TrainConfig};
 use trainer::runner::{read_metrics, Games, Run};
 
-use crate::support::TestServer;
+use crate::support::{stopping_client, TestServer};
 
 fn cfg() -> TrainConfig {
     let mut c = TrainConfig::from_file(&PathBuf::from(concat!(
@@ -74,5 +74,51 @@ async fn remote_training_matches_in_process_training() {
     .await
     .expect("join");
     assert_eq!(wa, wb, "same weights, bit for bit");
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn training_against_a_joined_remote_opponent() {
+    let server = TestServer::default().await;
+    let addr = server.addr.to_string();
+    let base = std::env::temp_dir().join(format!("e2e-joined-{}", std::process::id()));
+    let (a, b) = (base.join("idle"), base.join("joined"));
+    let _ = std::fs::remove_dir_all(&base);
+    tokio::task::spawn_blocking(move || {
+        let mut c = cfg();
+        c.episodes = 32;
+        c.selfplay.opponent = OpponentSpec::Idle;
+        let mut local = Run::new(c.clone(), &a, &candle_core::Device::Cpu)
+            .expect("run")
+            .quiet();
+        local.run().expect("trains in process against idle");
+        c.selfplay.opponent = OpponentSpec::Remote;
+        assert!(
+            Run::new(c.clone(), &b, &candle_core::Device::Cpu).is_err(),
+            "a remote opponent needs --server"
+        );
+        let mut remote = Run::new_on(
+            c,
+            &b,
+            &candle_core::Device::Cpu,
+            &Games::Servers(vec![addr]),
+        )
+        .expect("run")
+        .quiet();
+        let seats = remote.seats();
+        assert_eq!(seats.len(), 1);
+        let client = stopping_client(&seats[0], true);
+        remote.run().expect("trains against the joined client");
+        drop(remote); // closes the match: the client sees NOT_FOUND and ends
+        let decisions = client.join().expect("client thread");
+        assert!(
+            decisions > 32 * 4,
+            "the client played: {decisions} decisions"
+        );
+        // the client stops every robot, as the idle team does: the same run
+        assert_eq!(core(&a), core(&b), "same metrics");
+    })
+    .await
+    .expect("join");
     server.stop().await;
 }

@@ -19,6 +19,8 @@ pub enum Away<'a> {
     Commands(&'a [[Command; ROBOTS_PER_TEAM]]),
     /// A built-in team.
     BuiltIn(BuiltIn),
+    /// A client that joined the matches plays it (remote games only).
+    Joined,
 }
 
 /// What the learner team gets from one decision of one game.
@@ -53,6 +55,10 @@ pub trait Backend: Send {
     fn reset(&mut self, i: usize) -> anyhow::Result<()>;
     /// The whole batch as bytes (checkpoints).
     fn snapshot(&mut self) -> anyhow::Result<Vec<u8>>;
+    /// The seats a remote opponent joins (remote games with a joined away team).
+    fn seats(&self) -> Vec<crate::remote::Seat> {
+        Vec::new()
+    }
 }
 
 fn outcome(s: EnvStep) -> Outcome {
@@ -117,6 +123,10 @@ impl Backend for InProcess {
         away: Away<'_>,
         rng: &mut ChaCha8Rng,
     ) -> anyhow::Result<Vec<Outcome>> {
+        anyhow::ensure!(
+            !matches!(away, Away::Joined),
+            "a joined (remote) opponent needs the games on a server: train with --server"
+        );
         let cmds: Vec<[Command; N_ROBOTS]> = (0..self.len())
             .map(|i| {
                 let a = match away {
@@ -124,6 +134,7 @@ impl Backend for InProcess {
                     Away::BuiltIn(kind) => {
                         builtin_commands(kind, self.batch.envs()[i].world(), TeamId::Away, rng)
                     }
+                    Away::Joined => [Command::STOP; ROBOTS_PER_TEAM],
                 };
                 let mut c = [Command::STOP; N_ROBOTS];
                 c[..ROBOTS_PER_TEAM].copy_from_slice(&home[i]);

@@ -153,6 +153,9 @@ pub enum OpponentSpec {
     Idle,
     /// A saved checkpoint of any algorithm.
     Checkpoint(PathBuf),
+    /// A client in any language that joins the away team of the matches on the servers
+    /// (`--server` only; the trainer prints the seats, `--join-cmd` can start the client).
+    Remote,
 }
 
 /// Self-play: snapshot and opponent-swap schedule (DESIGN §7).

@@ -6,7 +6,8 @@ use std::time::{SystemTime, UNIX_EPOCH};
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
 use trainer::agent_net::AgentKind;
-use trainer::config::{Algo, TrainConfig};
+use trainer::config::{Algo, OpponentSpec, TrainConfig};
+use trainer::remote::{finish_join, spawn_join};
 use trainer::runner::{Games, Run};
 
 #[derive(Parser)]
@@ -63,6 +64,14 @@ struct TrainArgs {
     /// Play the games on soccer.v1 servers (comma-separated host:port) instead of in process.
     #[arg(long, value_delimiter = ',')]
     server: Vec<String>,
+    /// The opponent (overrides the config file): selfplay, scripted, random, idle, remote (a
+    /// client that joins through --server), or a checkpoint directory.
+    #[arg(long)]
+    opponent: Option<String>,
+    /// With `--opponent remote`: a command that starts the remote client, run with `sh -c`
+    /// for each seat; {addr}, {match}, {team} and {token} are replaced by the seat's.
+    #[arg(long)]
+    join_cmd: Option<String>,
     /// Device for the mixer and critic networks.
     #[arg(long, value_enum, default_value = "cpu")]
     device: DeviceArg,
@@ -106,6 +115,16 @@ fn train(a: TrainArgs) -> anyhow::Result<()> {
         if let Some(v) = a.envs {
             cfg.envs = v;
         }
+        if let Some(v) = &a.opponent {
+            cfg.selfplay.opponent = match v.as_str() {
+                "selfplay" => OpponentSpec::SelfPlay,
+                "scripted" => OpponentSpec::Scripted,
+                "random" => OpponentSpec::Random,
+                "idle" => OpponentSpec::Idle,
+                "remote" => OpponentSpec::Remote,
+                path => OpponentSpec::Checkpoint(PathBuf::from(path)),
+            };
+        }
         cfg.validate()?;
         let out = a.out.unwrap_or_else(|| {
             let ts = SystemTime::now()
@@ -117,7 +136,23 @@ fn train(a: TrainArgs) -> anyhow::Result<()> {
         println!("run directory: {}", out.display());
         Run::new_on(cfg, &out, &device, &games)?
     };
-    let summary = run.run()?;
+    let mut joined = Vec::new();
+    for seat in run.seats() {
+        eprintln!(
+            "{} seat: --server {} --match {} --team {} --token {}",
+            seat.team, seat.addr, seat.match_id, seat.team, seat.token
+        );
+        if let Some(cmd) = &a.join_cmd {
+            joined.push(spawn_join(cmd, &seat)?);
+        }
+    }
+    let summary = run.run();
+    // closing the matches tells the joined clients that training is over
+    drop(run);
+    for c in joined {
+        finish_join(c);
+    }
+    let summary = summary?;
     if let Some(s) = summary {
         println!(
             "final evaluation vs scripted: score {:.2} ± {:.2}, concede {:.2} ± {:.2}, score-concede rate {:.3}, win rate {:.2}",

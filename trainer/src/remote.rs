@@ -21,9 +21,54 @@ pub enum RemoteAway {
     Server(BuiltIn),
     /// This client, through the away token (agent opponents).
     Client,
+    /// Another client that joins with the away token (a remote opponent, any language).
+    Joined,
+}
+
+/// A seat that a remote client takes: the team it joins and the token that drives it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Seat {
+    pub addr: String,
+    pub match_id: String,
+    /// `home` or `away`.
+    pub team: &'static str,
+    pub token: String,
+}
+
+/// How long a decision waits for a joined opponent, and it for the learner (which pauses to
+/// learn between decisions).
+const JOINED_DEADLINE_MS: u32 = 120_000;
+
+/// Starts `template` with `sh -c` for a seat; {addr}, {match}, {team} and {token} are
+/// replaced by the seat's.
+pub fn spawn_join(template: &str, seat: &Seat) -> anyhow::Result<std::process::Child> {
+    let cmd = template
+        .replace("{addr}", &seat.addr)
+        .replace("{match}", &seat.match_id)
+        .replace("{team}", seat.team)
+        .replace("{token}", &seat.token);
+    std::process::Command::new("sh")
+        .arg("-c")
+        .arg(&cmd)
+        .spawn()
+        .with_context(|| format!("starting the join command {cmd}"))
+}
+
+/// Gives a joined client a few seconds to end by itself after its match, then stops it.
+pub fn finish_join(mut c: std::process::Child) {
+    let until = std::time::Instant::now() + std::time::Duration::from_secs(10);
+    while std::time::Instant::now() < until {
+        if let Ok(Some(_)) = c.try_wait() {
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let _ = c.kill();
+    let _ = c.wait();
 }
 
 struct Conn {
+    addr: String,
     client: SoccerClient<Channel>,
     match_id: String,
     home: String,
@@ -168,14 +213,18 @@ impl Remote {
             };
             let away_driver = match away {
                 RemoteAway::Server(b) => driver(b),
-                RemoteAway::Client => pb::Driver::Client,
+                RemoteAway::Client | RemoteAway::Joined => pb::Driver::Client,
             };
-            let req = create_request(cfg, seed, worlds, pb::Driver::Client, away_driver);
+            let mut req = create_request(cfg, seed, worlds, pb::Driver::Client, away_driver);
+            if away == RemoteAway::Joined {
+                req.deadline_ms = JOINED_DEADLINE_MS;
+            }
             let m = rt
                 .block_on(client.create_match(req))
                 .with_context(|| format!("CreateMatch on {url}"))?
                 .into_inner();
             conns.push(Conn {
+                addr: addr.clone(),
                 client,
                 match_id: m.match_id,
                 home: m.home_token,
@@ -214,7 +263,7 @@ impl Remote {
     /// The away team's current view of match `k`, when this client drives it.
     fn away_view(&mut self, k: usize) -> anyhow::Result<Option<pb::StepResponse>> {
         let c = &mut self.conns[k];
-        if c.away.is_empty() {
+        if self.away != RemoteAway::Client {
             return Ok(None);
         }
         let req = pb::ObserveRequest {
@@ -341,6 +390,7 @@ impl Backend for Remote {
         match (away, self.away) {
             (Away::BuiltIn(b), RemoteAway::Server(s)) if b == s => {}
             (Away::Commands(_), RemoteAway::Client) => {}
+            (Away::Joined, RemoteAway::Joined) => {}
             (a, r) => {
                 anyhow::bail!("the remote matches' away team is {r:?}, the trainer asked for {a:?}")
             }
@@ -358,7 +408,7 @@ impl Backend for Remote {
                         .map(|i| discrete_or_raw(&a[i]))
                         .collect(),
                 ),
-                Away::BuiltIn(_) => (String::new(), Vec::new()),
+                Away::BuiltIn(_) | Away::Joined => (String::new(), Vec::new()),
             };
             reqs.push(pb::StepRequest {
                 match_id: c.match_id.clone(),
@@ -418,6 +468,37 @@ impl Backend for Remote {
 
     fn snapshot(&mut self) -> anyhow::Result<Vec<u8>> {
         Ok(bincode::serialize(&self.snapshots()?)?)
+    }
+
+    fn seats(&self) -> Vec<Seat> {
+        if self.away != RemoteAway::Joined {
+            return Vec::new();
+        }
+        self.conns
+            .iter()
+            .map(|c| Seat {
+                addr: c.addr.clone(),
+                match_id: c.match_id.clone(),
+                team: "away",
+                token: c.away.clone(),
+            })
+            .collect()
+    }
+}
+
+impl Drop for Remote {
+    /// Closes the matches, so that the servers free them and joined clients see the end.
+    fn drop(&mut self) {
+        for c in &mut self.conns {
+            let req = pb::CloseMatchRequest {
+                match_id: c.match_id.clone(),
+                token: c.home.clone(),
+            };
+            let _ = self.rt.block_on(async {
+                tokio::time::timeout(std::time::Duration::from_secs(5), c.client.close_match(req))
+                    .await
+            });
+        }
     }
 }
 

@@ -125,6 +125,7 @@ fn remote_away(cfg: &TrainConfig) -> anyhow::Result<RemoteAway> {
         OpponentSpec::Random => RemoteAway::Server(BuiltIn::Random),
         OpponentSpec::Idle => RemoteAway::Server(BuiltIn::Idle),
         OpponentSpec::Checkpoint(_) => RemoteAway::Client,
+        OpponentSpec::Remote => RemoteAway::Joined,
         OpponentSpec::SelfPlay => {
             anyhow::ensure!(
                 cfg.selfplay.warmup_opponent == WarmupOpponent::Idle,
@@ -138,7 +139,13 @@ fn remote_away(cfg: &TrainConfig) -> anyhow::Result<RemoteAway> {
 fn make_backend(cfg: &TrainConfig, games: &Games) -> anyhow::Result<Box<dyn Backend>> {
     let seed = derive_seed(cfg.seed, 1);
     Ok(match games {
-        Games::InProcess => Box::new(InProcess::new(&cfg.world, cfg.envs, seed)?),
+        Games::InProcess => {
+            anyhow::ensure!(
+                cfg.selfplay.opponent != OpponentSpec::Remote,
+                "selfplay.opponent = \"remote\" needs the games on a server: train with --server ADDR"
+            );
+            Box::new(InProcess::new(&cfg.world, cfg.envs, seed)?)
+        }
         Games::Servers(s) => Box::new(Remote::connect(
             s,
             &cfg.world,
@@ -314,6 +321,11 @@ impl Run {
         &self.learner
     }
 
+    /// The seats a remote opponent joins (`selfplay.opponent = "remote"`), one per server.
+    pub fn seats(&self) -> Vec<crate::remote::Seat> {
+        self.backend.seats()
+    }
+
     /// Windows collected so far.
     pub fn windows(&self) -> u64 {
         self.st.windows
@@ -326,6 +338,8 @@ impl Run {
             OpponentSpec::Scripted => Policy::BuiltIn(BuiltIn::Scripted),
             OpponentSpec::Random => Policy::BuiltIn(BuiltIn::Random),
             OpponentSpec::Idle => Policy::BuiltIn(BuiltIn::Idle),
+            // not used to act: the joined client plays (see `step`)
+            OpponentSpec::Remote => Policy::BuiltIn(BuiltIn::Idle),
             OpponentSpec::Checkpoint(_) => match &self.fixed_opponent {
                 Some(a) => Policy::Agents(Box::new(a.clone())),
                 None => Policy::BuiltIn(BuiltIn::Idle),
@@ -423,6 +437,10 @@ impl Run {
             .map(|a| a.map(|u| Command::from_action(u as u32).unwrap_or(Command::STOP)))
             .collect();
         let steps = match opponent {
+            _ if cfg.selfplay.opponent == OpponentSpec::Remote => {
+                self.backend
+                    .step(&home_cmds, Away::Joined, &mut self.st.rng_act)?
+            }
             Policy::BuiltIn(kind) => {
                 self.backend
                     .step(&home_cmds, Away::BuiltIn(*kind), &mut self.st.rng_act)?

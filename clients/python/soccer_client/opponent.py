@@ -2,7 +2,8 @@
 
     python -m soccer_client.opponent --server ADDR --match ID --team away --token T
 
-It plays every world of the match until all its games are over: forwards chase the ball and
+It plays every world of the match until all its games are over (with --until-closed: until
+the match is closed, as a trainer's opponent): forwards chase the ball and
 kick toward the goal, defenders and the goalkeeper hold their role's position until the ball
 comes near. It reads the observation layout by name from GetSpec, so it needs nothing but the
 server. Exits 0 after the last game, 1 with the server's words when a call is refused.
@@ -13,6 +14,8 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+
+import grpc
 
 from soccer_client.client import SoccerClient, SoccerError
 
@@ -64,15 +67,20 @@ class ScriptedTeam:
         return [self.robot(o[s * self.obs_dim:(s + 1) * self.obs_dim], s) for s in range(self.n)]
 
 
-def play(server: str, match_id: str, token: str, auth_token=None) -> tuple:
-    """Plays until every game of the match is over; returns (decisions, [(mine, theirs)])."""
+def play(server: str, match_id: str, token: str, auth_token=None, until_closed=False) -> tuple:
+    """Plays until every game of the match is over (or, `until_closed`, until the match is
+    closed: a trainer starts new games); returns (decisions, [(mine, theirs)])."""
     with SoccerClient(server, auth_token=auth_token) as c:
         team = ScriptedTeam(c.spec())
         view = c.observe(match_id, token)
         decisions = 0
-        while not all(w.game_over for w in view.worlds):
-            view = c.step(match_id, token, [team.team(w) for w in view.worlds])
-            decisions += 1
+        try:
+            while until_closed or not all(w.game_over for w in view.worlds):
+                view = c.step(match_id, token, [team.team(w) for w in view.worlds])
+                decisions += 1
+        except SoccerError as e:
+            if not (until_closed and e.code == grpc.StatusCode.NOT_FOUND):
+                raise
         return decisions, [(w.score_mine, w.score_theirs) for w in view.worlds]
 
 
@@ -83,9 +91,14 @@ def main(argv=None) -> int:
     p.add_argument("--team", required=True, choices=["home", "away"], help="the team the token drives")
     p.add_argument("--token", required=True, help="the team's join token")
     p.add_argument("--auth-token", default=None, help="the server's bearer token, if it needs one")
+    p.add_argument(
+        "--until-closed",
+        action="store_true",
+        help="keep playing new games until the match is closed (an opponent for training)",
+    )
     a = p.parse_args(argv)
     try:
-        decisions, scores = play(a.server, a.match, a.token, a.auth_token)
+        decisions, scores = play(a.server, a.match, a.token, a.auth_token, a.until_closed)
     except SoccerError as e:
         print(f"opponent ({a.team}): {e}", file=sys.stderr)
         return 1

@@ -46,3 +46,26 @@ def test_python_opponent_against_a_trainer_checkpoint(server, python, tmp_path):
     assert t.returncode == 0, t.stderr
     m = match(server, str(run), python, tmp_path)
     assert m["home"] == str(run) and len(m["results"]) == 1
+
+
+def test_python_opponent_as_the_trainers_opponent(server, python, tmp_path):
+    run = tmp_path / "run"
+    join = (
+        f"{python} -m soccer_client.opponent --server {{addr}} --match {{match}} "
+        "--team {team} --token {token} --until-closed"
+    )
+    t = subprocess.run(
+        [
+            str(binary("trainer")), "train", "--episodes", "16", "--out", str(run),
+            "--server", server, "--opponent", "remote", "--join-cmd", join,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert t.returncode == 0, t.stderr
+    assert "away seat: --server" in t.stderr
+    # the opponent played until the trainer closed the match, and said so
+    assert "opponent (away):" in t.stdout, t.stdout
+    lines = (run / "metrics.jsonl").read_text().splitlines()
+    assert lines and '"episode":16' in lines[-1]

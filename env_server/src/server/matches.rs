@@ -62,6 +62,8 @@ pub struct Match {
     pub join_timeout: Duration,
     /// Teams that have sent a Step: until then the other team waits up to `join_timeout`.
     joined: [bool; 2],
+    /// Closed (CloseMatch or reaped): a Step waiting in lockstep returns NOT_FOUND at once.
+    pub closed: bool,
     tx: watch::Sender<u64>,
 }
 
@@ -118,7 +120,8 @@ impl Match {
     }
 
     /// Starts new games in `worlds` (every world when empty); the first Reset starts the games
-    /// the match was created with. Each world's next game is seeded as in process.
+    /// the match was created with. Each world's next game is seeded as in process. Orders a
+    /// team has sent for the next decision stay pending.
     pub fn reset(&mut self, worlds: &[u32]) -> Result<(), ServerError> {
         if let Some(w) = worlds.iter().find(|w| **w as usize >= self.envs.len()) {
             return Err(ServerError::InvalidArgument(format!(
@@ -135,7 +138,8 @@ impl Match {
             }
         }
         self.started = true;
-        self.pending = [None, None];
+        // orders already sent stay pending: a team waiting in lockstep while the other resets
+        // some worlds plays them in the next decision
         self.last = None;
         self.last_used = Instant::now();
         Ok(())
@@ -248,6 +252,12 @@ impl Match {
         } else {
             self.join_timeout
         }
+    }
+
+    /// Marks the match closed and wakes every Step waiting on it.
+    pub fn close(&mut self) {
+        self.closed = true;
+        self.tx.send_replace(u64::MAX);
     }
 
     /// After the deadline: the missing team plays stop.
@@ -382,6 +392,7 @@ impl Registry {
                 .join_timeout
                 .unwrap_or(self.limits.default_join_timeout),
             joined: [false; 2],
+            closed: false,
             tx: watch::channel(0).0,
         };
         let mut map = self.map();
@@ -413,7 +424,13 @@ impl Registry {
         let mut map = self.map();
         let before = map.len();
         map.retain(|_, m| match m.try_lock() {
-            Ok(m) => now.duration_since(m.last_used) < self.limits.idle_timeout,
+            Ok(mut m) => {
+                let keep = now.duration_since(m.last_used) < self.limits.idle_timeout;
+                if !keep {
+                    m.close();
+                }
+                keep
+            }
             Err(_) => true, // in use
         });
         before - map.len()

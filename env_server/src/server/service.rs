@@ -145,6 +145,13 @@ impl Soccer for SoccerService {
                 .await
                 .is_err();
             m = arc.lock().await;
+            if m.closed {
+                return Err(ServerError::NotFound(format!(
+                    "match {} was closed while this Step waited for the other team",
+                    m.id
+                ))
+                .into());
+            }
             if timed_out {
                 tracing::warn!(match_id = %m.id, ?team, "the other team missed the deadline: it plays stop");
                 m.force(generation);
@@ -211,7 +218,11 @@ impl Soccer for SoccerService {
     ) -> Result<Response<pb::CloseMatchResponse>, Status> {
         let r = req.into_inner();
         let arc = self.registry.get(&r.match_id)?;
-        arc.lock().await.team_of(&r.token)?;
+        {
+            let mut m = arc.lock().await;
+            m.team_of(&r.token)?;
+            m.close();
+        }
         self.registry.remove(&r.match_id);
         tracing::info!(match_id = %r.match_id, "match closed");
         Ok(Response::new(pb::CloseMatchResponse {}))
