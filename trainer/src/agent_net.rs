@@ -11,7 +11,7 @@
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::linalg::{add_bias, add_col_sums, matmul, relu, relu_backward, sigmoid};
+use crate::linalg::{add_bias, add_col_sums, matmul, relu, relu_backward, sigmoid, tanh};
 
 /// Which agent network.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -37,23 +37,23 @@ pub struct NetShape {
 
 /// A dense layer's place in the flat parameter vector: weight `(inp, out)` row-major, then bias.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct Dense {
-    w: usize,
-    b: usize,
-    inp: usize,
-    out: usize,
+pub(crate) struct Dense {
+    pub(crate) w: usize,
+    pub(crate) b: usize,
+    pub(crate) inp: usize,
+    pub(crate) out: usize,
 }
 
 impl Dense {
-    fn w<'a>(&self, p: &'a [f32]) -> &'a [f32] {
+    pub(crate) fn w<'a>(&self, p: &'a [f32]) -> &'a [f32] {
         &p[self.w..self.w + self.inp * self.out]
     }
-    fn b<'a>(&self, p: &'a [f32]) -> &'a [f32] {
+    pub(crate) fn b<'a>(&self, p: &'a [f32]) -> &'a [f32] {
         &p[self.b..self.b + self.out]
     }
 
     /// `y = x·W + b` for `rows` rows.
-    fn forward(&self, p: &[f32], x: &[f32], rows: usize, y: &mut [f32]) {
+    pub(crate) fn forward(&self, p: &[f32], x: &[f32], rows: usize, y: &mut [f32]) {
         matmul(
             y,
             rows,
@@ -69,7 +69,7 @@ impl Dense {
     }
 
     /// Accumulates dW, db into `g`; writes dx when asked.
-    fn backward(
+    pub(crate) fn backward(
         &self,
         p: &[f32],
         g: &mut [f32],
@@ -490,7 +490,7 @@ fn gru_cell(
     }
     ghn.copy_from_slice(gh_n);
     for k in 0..hr {
-        nn[k] = (gi_n[k] + r[k] * gh_n[k]).tanh();
+        nn[k] = tanh(gi_n[k] + r[k] * gh_n[k]);
         hnext[k] = (1.0 - z[k]) * nn[k] + z[k] * h[k];
     }
 }

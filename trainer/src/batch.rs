@@ -138,6 +138,9 @@ impl Unroll {
                 jobs.push((r, c, q, tape));
             }
         }
+        // largest first (two robots a role before the goalkeeper's one), so the cores finish
+        // together
+        jobs.sort_by_key(|j| std::cmp::Reverse(batch.rows(j.0, j.1)));
         jobs.into_par_iter()
             .with_min_len(1)
             .for_each(|(r, c, q, tape)| {
@@ -181,6 +184,7 @@ impl Unroll {
                 jobs.push((r, c, tape));
             }
         }
+        jobs.sort_by_key(|j| std::cmp::Reverse(batch.rows(j.0, j.1)));
         let parts: Vec<(usize, Vec<f32>)> = jobs
             .into_par_iter()
             .with_min_len(1)

@@ -2,7 +2,6 @@
 //! (hypernetwork mixer over the five agents) and TSHCT (stage 1: one optimizer per role on
 //! the role target; stage 2: the mixer over the three role values on the team target).
 
-use candle_core::backprop::GradStore;
 use candle_core::{Device, Tensor, Var};
 use rand::Rng;
 
@@ -12,6 +11,7 @@ use crate::agent_net::{Adam, AgentKind};
 use crate::agents::{argmax, AgentSet, SLOT_ROLE};
 use crate::batch::{TrainBatch, Unroll};
 use crate::config::{Algo, LearnConfig, NetConfig};
+use crate::flat_mixer::{FlatMixer, MixTape};
 use crate::mixer::{copy_vars, sorted_vars, MixerConfig, MixerNet, TensorAdam};
 use crate::target::{follow_map, follow_vec};
 
@@ -51,7 +51,6 @@ pub struct VdLearner {
     pub role_opt: [Adam; 3],
     pub updates: u64,
     pub chunks: usize,
-    device: Device,
     on: Unroll,
     tg: Unroll,
 }
@@ -120,7 +119,6 @@ impl VdLearner {
             role_opt: std::array::from_fn(|_| Adam::new(n_params, cfg.lr)),
             updates: 0,
             chunks: rayon::current_num_threads().max(1),
-            device: device.clone(),
             on: Unroll::default(),
             tg: Unroll::default(),
         })
@@ -172,8 +170,8 @@ impl VdLearner {
         dq
     }
 
-    /// States s_t and s_{t+1} for every (b, t) as tensors.
-    fn states(&self, batch: &TrainBatch) -> candle_core::Result<(Tensor, Tensor)> {
+    /// States s_t and s_{t+1} for every (b, t), rows of STATE_DIM.
+    fn states(&self, batch: &TrainBatch) -> (Vec<f32>, Vec<f32>) {
         let (b, t) = (batch.b, batch.t);
         let mut now = Vec::with_capacity(b * t * STATE_DIM);
         let mut nxt = Vec::with_capacity(b * t * STATE_DIM);
@@ -182,10 +180,7 @@ impl VdLearner {
             now.extend_from_slice(&batch.state[base..base + t * STATE_DIM]);
             nxt.extend_from_slice(&batch.state[base + STATE_DIM..base + (t + 1) * STATE_DIM]);
         }
-        Ok((
-            Tensor::from_vec(now, (b * t, STATE_DIM), &self.device)?,
-            Tensor::from_vec(nxt, (b * t, STATE_DIM), &self.device)?,
-        ))
+        (now, nxt)
     }
 
     /// One training iteration on `batch`: (TSHCT) stage 1 then the team stage, in series.
@@ -237,11 +232,9 @@ impl VdLearner {
             .flat_map(|g| g.iter())
             .map(|v| (*v as f64) * (*v as f64))
             .sum();
-        if let Some((vars, store)) = &mixer_grads {
-            for v in vars {
-                if let Some(g) = store.get(v.as_tensor()) {
-                    sq += g.sqr()?.sum_all()?.to_scalar::<f32>()? as f64;
-                }
+        if let Some((_, gs)) = &mixer_grads {
+            for g in gs {
+                sq += g.sqr()?.sum_all()?.to_scalar::<f32>()? as f64;
             }
         }
         let norm = sq.sqrt() as f32;
@@ -257,14 +250,7 @@ impl VdLearner {
             }
             self.team_opt[r].step(&mut self.online.params[r], &grads[r]);
         }
-        if let (Some((vars, store)), Some(opt)) = (mixer_grads, self.mixer_opt.as_mut()) {
-            let gs = vars
-                .iter()
-                .map(|v| match store.get(v.as_tensor()) {
-                    Some(g) => Ok(g.clone()),
-                    None => v.as_tensor().zeros_like(),
-                })
-                .collect::<candle_core::Result<Vec<_>>>()?;
+        if let (Some((vars, gs)), Some(opt)) = (mixer_grads, self.mixer_opt.as_mut()) {
             opt.step(&vars, &gs, scale as f64)?;
         }
         Ok(())
@@ -313,7 +299,7 @@ impl VdLearner {
         &self,
         batch: &TrainBatch,
         g: &Gathered,
-    ) -> candle_core::Result<(f32, f32, Vec<f32>, Option<(Vec<Var>, GradStore)>)> {
+    ) -> candle_core::Result<(f32, f32, Vec<f32>, Option<(Vec<Var>, Vec<Tensor>)>)> {
         let bt = batch.b * batch.t;
         let n_mask: f32 = batch.mask.iter().sum::<f32>().max(1.0);
         let gamma = self.cfg.gamma;
@@ -335,7 +321,8 @@ impl VdLearner {
                     (Some(m), Some(t)) => (m, t),
                     _ => unreachable!("a hyper mixer exists"),
                 };
-                let n_in = mixer.mixer.cfg.n_agents;
+                let flat = FlatMixer::new(mixer.mixer.cfg);
+                let n_in = flat.cfg.n_agents;
                 // inputs: the five agents (QMIX) or the three role sums (TSHCT)
                 let fold = |v: &[f32]| -> Vec<f32> {
                     if n_in == ROBOTS_PER_TEAM {
@@ -349,31 +336,24 @@ impl VdLearner {
                     }
                     out
                 };
-                let (s_now, s_next) = self.states(batch)?;
-                let q_in = Var::from_tensor(&Tensor::from_vec(
-                    fold(&g.chosen),
-                    (bt, n_in),
-                    &self.device,
-                )?)?;
-                let nq_in = Tensor::from_vec(fold(&g.next), (bt, n_in), &self.device)?;
-                let q_tot = mixer.mixer.forward(q_in.as_tensor(), &s_now)?;
-                let nq_tot = target_mixer.mixer.forward(&nq_in, &s_next)?.detach();
-                let r = Tensor::from_vec(batch.total_reward.clone(), bt, &self.device)?;
-                let not_term = Tensor::from_vec(
-                    batch.terminal.iter().map(|x| 1.0 - x).collect::<Vec<f32>>(),
-                    bt,
-                    &self.device,
-                )?;
-                let mask = Tensor::from_vec(batch.mask.clone(), bt, &self.device)?;
-                let y = (r + (not_term * nq_tot)?.affine(gamma as f64, 0.0)?)?;
-                let delta = ((&q_tot - y)? * &mask)?;
-                let loss = (delta.sqr()?.sum_all()? / n_mask as f64)?;
-                let q_mean = ((&q_tot * &mask)?.sum_all()? / n_mask as f64)?.to_scalar::<f32>()?;
-                let grads = loss.backward()?;
-                let dq_in: Vec<f32> = match grads.get(q_in.as_tensor()) {
-                    Some(d) => d.flatten_all()?.to_vec1()?,
-                    None => vec![0.0; bt * n_in],
-                };
+                let (s_now, s_next) = self.states(batch);
+                let (p, p_target) = (flat.pack(&mixer.map)?, flat.pack(&target_mixer.map)?);
+                let (q_in, nq_in) = (fold(&g.chosen), fold(&g.next));
+                let mut tape = MixTape::default();
+                let q_tot = flat.forward(&p, &q_in, &s_now, bt, &mut tape);
+                let nq_tot = flat.forward(&p_target, &nq_in, &s_next, bt, &mut MixTape::default());
+                // L = Σ mask·(Q_tot − y)² / n, y = r + γ (1 − terminal) Q̂_tot(next)
+                let (mut loss, mut q_mean) = (0.0f64, 0.0f64);
+                let mut dq_tot = vec![0.0; bt];
+                for i in 0..bt {
+                    let m = batch.mask[i];
+                    let y = batch.total_reward[i] + gamma * (1.0 - batch.terminal[i]) * nq_tot[i];
+                    let delta = (q_tot[i] - y) * m;
+                    loss += (delta * delta) as f64;
+                    q_mean += (q_tot[i] * m) as f64;
+                    dq_tot[i] = 2.0 * delta * m / n_mask;
+                }
+                let (gp, dq_in) = flat.backward(&p, &q_in, &s_now, &mut tape, &dq_tot);
                 let dchosen = if n_in == ROBOTS_PER_TEAM {
                     dq_in
                 } else {
@@ -385,15 +365,13 @@ impl VdLearner {
                     }
                     out
                 };
-                let vars: Vec<Var> = sorted_vars(&mixer.map)
-                    .into_iter()
-                    .map(|(_, v)| v)
-                    .collect();
+                let vars = sorted_vars(&mixer.map);
+                let grads = flat.unpack(&gp, &vars)?;
                 Ok((
-                    loss.to_scalar::<f32>()?,
-                    q_mean,
+                    (loss / n_mask as f64) as f32,
+                    (q_mean / n_mask as f64) as f32,
                     dchosen,
-                    Some((vars, grads)),
+                    Some((vars.into_iter().map(|(_, v)| v).collect(), grads)),
                 ))
             }
         }

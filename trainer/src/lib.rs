@@ -9,6 +9,7 @@ pub mod checkpoint;
 pub mod coma;
 pub mod config;
 pub mod evaluate;
+pub mod flat_mixer;
 pub mod learner;
 pub mod learners;
 pub mod linalg;

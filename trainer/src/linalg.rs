@@ -93,18 +93,37 @@ pub fn relu(x: &mut [f32]) {
     }
 }
 
-/// Zeroes the gradient where the ReLU output was zero.
+/// Zeroes the gradient where the ReLU output was zero (a select, so that it vectorises).
 pub fn relu_backward(grad: &mut [f32], out: &[f32]) {
     for (g, o) in grad.iter_mut().zip(out) {
-        if *o <= 0.0 {
-            *g = 0.0;
-        }
+        *g = if *o > 0.0 { *g } else { 0.0 };
     }
 }
 
-#[inline]
+/// tanh by a [13/6] rational minimax approximation on [-7.9, 7.9] (saturated outside):
+/// branch-free, so that loops over it vectorise; absolute error below 5e-7.
+#[inline(always)]
+pub fn tanh(x: f32) -> f32 {
+    let x = x.clamp(-7.905_311, 7.905_311);
+    let x2 = x * x;
+    let mut p = -2.760_768_5e-16f32;
+    p = p * x2 + 2.000_188e-13;
+    p = p * x2 - 8.604_672e-11;
+    p = p * x2 + 5.122_297e-8;
+    p = p * x2 + 1.485_722_4e-5;
+    p = p * x2 + 6.372_619_3e-4;
+    p = p * x2 + 4.893_524_6e-3;
+    let mut q = 1.198_258_4e-6f32;
+    q = q * x2 + 1.185_347_1e-4;
+    q = q * x2 + 2.268_434_6e-3;
+    q = q * x2 + 4.893_525e-3;
+    x * p / q
+}
+
+/// The logistic function through [`tanh`]: σ(x) = (1 + tanh(x/2)) / 2.
+#[inline(always)]
 pub fn sigmoid(x: f32) -> f32 {
-    1.0 / (1.0 + (-x).exp())
+    0.5 + 0.5 * tanh(0.5 * x)
 }
 
 #[cfg(test)]
@@ -125,6 +144,21 @@ mod tests {
             }
         }
         out
+    }
+
+    #[test]
+    fn fast_tanh_and_sigmoid_are_accurate() {
+        let mut worst = (0.0f64, 0.0f64);
+        for i in -200_000..=200_000 {
+            let x = i as f32 * 1e-4;
+            let t = (tanh(x) as f64 - (x as f64).tanh()).abs();
+            let s = (sigmoid(x) as f64 - 1.0 / (1.0 + (-(x as f64)).exp())).abs();
+            worst = (worst.0.max(t), worst.1.max(s));
+        }
+        assert!(worst.0 < 5e-7 && worst.1 < 5e-7, "{worst:?}");
+        assert_eq!(tanh(100.0), tanh(8.0));
+        assert!(tanh(-100.0) < -0.999_999 && sigmoid(-100.0) < 1e-6);
+        assert_eq!(tanh(0.0), 0.0);
     }
 
     #[test]

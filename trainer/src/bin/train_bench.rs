@@ -64,12 +64,8 @@ fn main() {
     let threads = rayon::current_num_threads();
     let qmix = time_updates(Algo::Qmix, updates);
     let tshct = time_updates(Algo::Tshct, updates);
-    let frames = trainer::runner::bench_frames_per_s(
-        &TrainConfig::from_file(std::path::Path::new("configs/quick.toml"))
-            .expect("configs/quick.toml"),
-        10.0,
-    )
-    .expect("training run");
+    let frames =
+        trainer::runner::bench_frames_per_s(&TrainConfig::quick(), 10.0).expect("training run");
     println!(
         "{{\"qmix_update_ms\": {qmix:.1}, \"tshct_update_ms\": {tshct:.1}, \"train_frames_per_s\": {frames:.0}, \"threads\": {threads}, \"batch\": 64, \"decisions\": 40}}"
     );
