@@ -47,7 +47,8 @@ pub fn play_remote(
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;
-    rt.block_on(play(home, away, games, minutes, world, seed, &addr, joined))
+    let cfg = game_config(world, minutes);
+    rt.block_on(play(home, away, games, &cfg, seed, &addr, joined))
 }
 
 /// A side's server driver, and the agents when this process plays it.
@@ -59,23 +60,21 @@ fn side(spec: &Spec) -> anyhow::Result<(pb::Driver, Option<AgentSet>)> {
     })
 }
 
-#[allow(clippy::too_many_arguments)]
+/// `play_remote` on its runtime, with the games' config `cfg`.
 async fn play(
     home: &Spec,
     away: &Spec,
     games: usize,
-    minutes: f32,
-    world: &WorldConfig,
+    cfg: &WorldConfig,
     seed: u64,
     addr: &str,
     mut joined: impl FnMut(&Seat) -> anyhow::Result<()>,
 ) -> anyhow::Result<Vec<[u32; 2]>> {
     let (hd, h_agents) = side(home)?;
     let (ad, a_agents) = side(away)?;
-    let cfg = game_config(world, minutes);
     let (url, mut client) = connect_client(addr).await?;
     let m = client
-        .create_match(create_request(&cfg, seed, games, hd, ad))
+        .create_match(create_request(cfg, seed, games, hd, ad))
         .await
         .with_context(|| format!("CreateMatch on {url}"))?
         .into_inner();

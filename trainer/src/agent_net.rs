@@ -44,6 +44,26 @@ pub(crate) struct Dense {
     pub(crate) out: usize,
 }
 
+/// Places dense layers one after another in a flat parameter vector.
+#[derive(Debug, Default)]
+pub(crate) struct Packer {
+    pub(crate) len: usize,
+}
+
+impl Packer {
+    /// The next layer, `inp → out`.
+    pub(crate) fn dense(&mut self, inp: usize, out: usize) -> Dense {
+        let d = Dense {
+            w: self.len,
+            b: self.len + inp * out,
+            inp,
+            out,
+        };
+        self.len += inp * out + out;
+        d
+    }
+}
+
 impl Dense {
     pub(crate) fn w<'a>(&self, p: &'a [f32]) -> &'a [f32] {
         &p[self.w..self.w + self.inp * self.out]
@@ -119,17 +139,8 @@ struct Layout {
 
 impl Layout {
     fn new(s: &NetShape) -> Layout {
-        let mut len = 0;
-        let mut dense = |inp: usize, out: usize| {
-            let d = Dense {
-                w: len,
-                b: len + inp * out,
-                inp,
-                out,
-            };
-            len += inp * out + out;
-            d
-        };
+        let mut packer = Packer::default();
+        let mut dense = |inp: usize, out: usize| packer.dense(inp, out);
         let trunk = match s.kind {
             AgentKind::Drqn => vec![dense(s.input, s.hidden), dense(s.hidden, s.hidden)],
             AgentKind::Dueling => vec![dense(s.input, s.hidden)],
@@ -150,7 +161,7 @@ impl Layout {
             gru_i,
             gru_h,
             head,
-            len,
+            len: packer.len,
         }
     }
 }

@@ -91,6 +91,9 @@ pub struct LearnConfig {
     pub td_lambda: f32,
     /// COMA: critic learning rate.
     pub critic_lr: f32,
+    /// Off-policy learners: an update runs while the games go on with the policy from before
+    /// it (both cores busy); off: collect, then learn, in turn.
+    pub overlap: bool,
 }
 
 impl Default for LearnConfig {
@@ -109,6 +112,7 @@ impl Default for LearnConfig {
             reward_scale: 1.0,
             td_lambda: 0.8,
             critic_lr: 5e-4,
+            overlap: true,
         }
     }
 }

@@ -6,7 +6,7 @@
 use candle_core::{Result, Tensor, Var};
 use candle_nn::VarMap;
 
-use crate::agent_net::Dense;
+use crate::agent_net::{Dense, Packer};
 use crate::linalg::relu;
 use crate::mixer::{sorted_vars, MixerConfig};
 
@@ -47,21 +47,12 @@ impl FlatMixer {
     pub fn new(cfg: MixerConfig) -> FlatMixer {
         let (s, h, e, n) = (cfg.state_dim, cfg.hyper_hidden, cfg.embed, cfg.n_agents);
         let dims = [(s, h), (h, e * n), (s, h), (h, e), (s, e), (s, e), (e, 1)];
-        let mut at = 0;
-        let layers = dims.map(|(inp, out)| {
-            let d = Dense {
-                w: at,
-                b: at + inp * out,
-                inp,
-                out,
-            };
-            at += inp * out + out;
-            d
-        });
+        let mut packer = Packer::default();
+        let layers = dims.map(|(inp, out)| packer.dense(inp, out));
         FlatMixer {
             cfg,
             layers,
-            len: at,
+            len: packer.len,
         }
     }
 

@@ -76,6 +76,25 @@ fn load_map(d: &TensorDict, name: &str, map: &candle_nn::VarMap) -> anyhow::Resu
 }
 
 /// Saves an agent set's three role networks under `name`.
+/// An action from an agent's network output: ε-greedy on Q values, or (`on_policy`, COMA) a
+/// sample of the policy mixed with ε of uniform.
+pub fn act(on_policy: bool, out: &[f32], eps: f32, rng: &mut impl Rng) -> u8 {
+    if !on_policy {
+        return epsilon_greedy(out, eps, rng);
+    }
+    let mut p = [0.0; N_ACTIONS];
+    softmax(out, &mut p);
+    let x: f32 = rng.random();
+    let mut acc = 0.0;
+    for (k, pk) in p.iter().enumerate() {
+        acc += (1.0 - eps) * pk + eps / N_ACTIONS as f32;
+        if x < acc {
+            return k as u8;
+        }
+    }
+    (N_ACTIONS - 1) as u8
+}
+
 pub fn save_agents(d: &mut TensorDict, name: &str, a: &AgentSet) -> anyhow::Result<()> {
     for r in 0..3 {
         d.put_vec(format!("{name}.{}", AgentSet::role_name(r)), &a.params[r])?;
@@ -131,28 +150,11 @@ impl Learner {
         matches!(self, Learner::Coma(_))
     }
 
-    /// An action from an agent's network output: ε-greedy on Q values, or a sample of the
-    /// policy mixed with ε of uniform (COMA).
+    /// An action from an agent's network output (see [`act`]).
     pub fn act(&self, out: &[f32], eps: f32, rng: &mut impl Rng) -> u8 {
-        match self {
-            Learner::Vd(_) => epsilon_greedy(out, eps, rng),
-            Learner::Coma(_) => {
-                let mut p = [0.0; N_ACTIONS];
-                softmax(out, &mut p);
-                let x: f32 = rng.random();
-                let mut acc = 0.0;
-                for (k, pk) in p.iter().enumerate() {
-                    acc += (1.0 - eps) * pk + eps / N_ACTIONS as f32;
-                    if x < acc {
-                        return k as u8;
-                    }
-                }
-                (N_ACTIONS - 1) as u8
-            }
-        }
+        act(self.on_policy(), out, eps, rng)
     }
 
-    /// One update from `replay` (sampled, or its latest windows for COMA).
     pub fn update(
         &mut self,
         replay: &Replay,

@@ -20,7 +20,7 @@ use crate::checkpoint::{self, TensorDict};
 use crate::config::{OpponentSpec, TrainConfig, WarmupOpponent};
 use crate::evaluate::{play_games, Policy, Summary};
 use crate::learner::UpdateStats;
-use crate::learners::{agents_from, Learner};
+use crate::learners::{act, agents_from, Learner};
 use crate::plot::{plot_panels, Series};
 use crate::remote::{Remote, RemoteAway};
 use crate::replay::{Episode, Replay};
@@ -390,7 +390,7 @@ impl Run {
         bar.set_position(self.st.windows);
         let mut opponent = self.opponent();
         while self.st.windows < total {
-            let changed = self.step(&opponent)?;
+            let changed = self.step(&opponent, total)?;
             if changed {
                 opponent = self.opponent();
                 self.st.opp_actor.reset_all(self.st.config.net.rnn);
@@ -414,97 +414,84 @@ impl Run {
             / self.started.elapsed().as_secs_f64().max(1e-9)
     }
 
-    /// One decision in every game, then whatever falls due. Returns true when the opponent
-    /// changed.
-    fn step(&mut self, opponent: &Policy) -> anyhow::Result<bool> {
+    /// Decisions in every game and the updates that fall due, then whatever else falls due
+    /// (snapshots, evaluation, metrics, checkpoints). Returns true when the opponent changed.
+    ///
+    /// With `learn.overlap` (off-policy learners), an update runs on one core while the games
+    /// go on with the policy from before it on the other: the games play decisions until the
+    /// next update is due (or `total` windows), and their finished windows join the replay
+    /// after the update. Both sides are deterministic, so the run is too.
+    fn step(&mut self, opponent: &Policy, total: u64) -> anyhow::Result<bool> {
         let cfg = self.st.config.clone();
-        let n = cfg.envs;
-        let eps = cfg.explore.at(self.st.decisions);
-        let home: Vec<_> = (0..n)
-            .map(|i| self.backend.observe(i, TeamId::Home).0)
-            .collect();
-        let refs: Vec<_> = home.iter().collect();
-        let q = self.st.actor.q_values(self.learner.agents(), &refs);
-        let mut actions = vec![[0u8; ROBOTS_PER_TEAM]; n];
-        for i in 0..n {
-            for s in 0..ROBOTS_PER_TEAM {
-                actions[i][s] = self.learner.act(&q[i][s], eps, &mut self.st.rng_act);
-            }
-            self.st.actor.record(i, &actions[i]);
-        }
-        let home_cmds: Vec<[Command; ROBOTS_PER_TEAM]> = actions
-            .iter()
-            .map(|a| a.map(|u| Command::from_action(u as u32).unwrap_or(Command::STOP)))
-            .collect();
-        let steps = match opponent {
-            _ if cfg.selfplay.opponent == OpponentSpec::Remote => {
-                self.backend
-                    .step(&home_cmds, Away::Joined, &mut self.st.rng_act)?
-            }
-            Policy::BuiltIn(kind) => {
-                self.backend
-                    .step(&home_cmds, Away::BuiltIn(*kind), &mut self.st.rng_act)?
-            }
-            Policy::Agents(agents) => {
-                let away = self.agent_commands(agents);
-                self.backend
-                    .step(&home_cmds, Away::Commands(&away), &mut self.st.rng_act)?
-            }
-        };
-        self.st.decisions += n as u64;
-        let mut finished = 0;
-        for (i, s) in steps.iter().enumerate() {
-            let h = &s.home;
-            self.st.frames += s.frames as u64;
-            self.st.episodes[i].push(
-                &actions[i],
-                h.rewards.role,
-                h.rewards.team,
-                h.rewards.total,
-                &h.obs,
-                &h.state,
-            );
-            let r = &mut self.st.recent;
-            r.decisions += 1;
-            if s.terminated || s.truncated {
-                let ep = std::mem::take(&mut self.st.episodes[i]);
-                r.windows += 1;
-                r.total += ep.return_total() as f64;
-                r.team += ep.team_reward.iter().sum::<f32>() as f64;
-                for k in 0..3 {
-                    r.role[k] += (0..ep.len).map(|t| ep.role_reward[t * 3 + k]).sum::<f32>() as f64;
-                }
-                let mut ep = ep;
-                ep.terminated = s.terminated;
-                if ep.len >= cfg.learn.min_window {
-                    self.st.replay.push(ep);
-                }
-                finished += 1;
-                self.st.actor.reset(i, cfg.net.rnn);
-                self.st.opp_actor.reset(i, cfg.net.rnn);
-                if self.backend.game_over(i) {
-                    self.backend.reset(i)?;
-                }
-                let (o, st) = self.backend.observe(i, TeamId::Home);
-                self.st.episodes[i] = Episode::start(&o, &st);
-            }
-        }
-        self.st.windows += finished;
-        self.st.since_update += finished;
         let every = if self.learner.on_policy() {
             cfg.learn.batch as u64
         } else {
             cfg.learn.update_every.max(1)
         };
-        while self.st.since_update >= every && self.st.replay.len() >= cfg.learn.batch {
-            let stats = self.learner.update(
-                &self.st.replay,
-                cfg.learn.batch,
-                cfg.learn.reward_scale,
-                &mut self.st.rng_sample,
-            )?;
+        let on_policy = self.learner.on_policy();
+        let due = |st: &RunState| st.since_update >= every && st.replay.len() >= cfg.learn.batch;
+        if cfg.learn.overlap && !on_policy && due(&self.st) {
+            let agents = self.learner.agents().clone();
+            let st = &mut self.st;
+            let (replay, rng_sample) = (&st.replay, &mut st.rng_sample);
+            let mut acting = Acting {
+                cfg: &cfg,
+                backend: self.backend.as_mut(),
+                actor: &mut st.actor,
+                opp_actor: &mut st.opp_actor,
+                episodes: &mut st.episodes,
+                rng: &mut st.rng_act,
+                recent: &mut st.recent,
+                decisions: &mut st.decisions,
+                frames: &mut st.frames,
+                finished: Vec::new(),
+            };
+            let learner = &mut self.learner;
+            let (stats, acted) = rayon::join(
+                || learner.update(replay, cfg.learn.batch, cfg.learn.reward_scale, rng_sample),
+                || -> anyhow::Result<()> {
+                    let start = st.windows;
+                    let mut since = st.since_update - every;
+                    while since < every && start + (acting.finished.len() as u64) < total {
+                        let before = acting.finished.len();
+                        acting.decide(&agents, opponent, on_policy)?;
+                        since += (acting.finished.len() - before) as u64;
+                    }
+                    Ok(())
+                },
+            );
+            let stats = stats?;
+            acted?;
+            let finished = std::mem::take(&mut acting.finished);
             self.record_update(&stats);
             self.st.since_update -= every;
+            self.finish_windows(finished);
+        } else {
+            let mut acting = Acting {
+                cfg: &cfg,
+                backend: self.backend.as_mut(),
+                actor: &mut self.st.actor,
+                opp_actor: &mut self.st.opp_actor,
+                episodes: &mut self.st.episodes,
+                rng: &mut self.st.rng_act,
+                recent: &mut self.st.recent,
+                decisions: &mut self.st.decisions,
+                frames: &mut self.st.frames,
+                finished: Vec::new(),
+            };
+            acting.decide(self.learner.agents(), opponent, on_policy)?;
+            let finished = std::mem::take(&mut acting.finished);
+            self.finish_windows(finished);
+            while due(&self.st) {
+                let stats = self.learner.update(
+                    &self.st.replay,
+                    cfg.learn.batch,
+                    cfg.learn.reward_scale,
+                    &mut self.st.rng_sample,
+                )?;
+                self.record_update(&stats);
+                self.st.since_update -= every;
+            }
         }
         let mut changed = false;
         if self.st.windows >= self.st.next_snapshot {
@@ -527,21 +514,16 @@ impl Run {
         Ok(changed)
     }
 
-    /// Greedy commands of an agent opponent for the away team of every game.
-    fn agent_commands(&mut self, agents: &AgentSet) -> Vec<[Command; ROBOTS_PER_TEAM]> {
-        let n = self.st.config.envs;
-        let away: Vec<_> = (0..n)
-            .map(|i| self.backend.observe(i, TeamId::Away).0)
-            .collect();
-        let refs: Vec<_> = away.iter().collect();
-        let q = self.st.opp_actor.q_values(agents, &refs);
-        (0..n)
-            .map(|i| {
-                let acts: [u8; ROBOTS_PER_TEAM] = std::array::from_fn(|s| argmax(&q[i][s]) as u8);
-                self.st.opp_actor.record(i, &acts);
-                acts.map(|a| Command::from_action(a as u32).unwrap_or(Command::STOP))
-            })
-            .collect()
+    /// Counts finished windows and keeps those long enough for the replay.
+    fn finish_windows(&mut self, finished: Vec<Episode>) {
+        let n = finished.len() as u64;
+        for ep in finished {
+            if ep.len >= self.st.config.learn.min_window {
+                self.st.replay.push(ep);
+            }
+        }
+        self.st.windows += n;
+        self.st.since_update += n;
     }
 
     fn record_update(&mut self, s: &UpdateStats) {
@@ -703,6 +685,117 @@ impl Run {
     }
 }
 
+/// What one decision in every game touches: the games, the acting state and the counters.
+struct Acting<'a> {
+    cfg: &'a TrainConfig,
+    backend: &'a mut dyn Backend,
+    actor: &'a mut Actor,
+    opp_actor: &'a mut Actor,
+    episodes: &'a mut Vec<Episode>,
+    rng: &'a mut ChaCha8Rng,
+    recent: &'a mut Recent,
+    decisions: &'a mut u64,
+    frames: &'a mut u64,
+    /// Windows that ended, in order (for the replay).
+    finished: Vec<Episode>,
+}
+
+impl Acting<'_> {
+    /// One decision in every game: the learner team acts with `agents` (ε-greedy, or the
+    /// policy's samples when on-policy), the opponent as `opponent` says.
+    fn decide(
+        &mut self,
+        agents: &AgentSet,
+        opponent: &Policy,
+        on_policy: bool,
+    ) -> anyhow::Result<()> {
+        let cfg = self.cfg;
+        let n = cfg.envs;
+        let eps = cfg.explore.at(*self.decisions);
+        let home: Vec<_> = (0..n)
+            .map(|i| self.backend.observe(i, TeamId::Home).0)
+            .collect();
+        let refs: Vec<_> = home.iter().collect();
+        let q = self.actor.q_values(agents, &refs);
+        let mut actions = vec![[0u8; ROBOTS_PER_TEAM]; n];
+        for i in 0..n {
+            for s in 0..ROBOTS_PER_TEAM {
+                actions[i][s] = act(on_policy, &q[i][s], eps, self.rng);
+            }
+            self.actor.record(i, &actions[i]);
+        }
+        let home_cmds: Vec<[Command; ROBOTS_PER_TEAM]> = actions
+            .iter()
+            .map(|a| a.map(|u| Command::from_action(u as u32).unwrap_or(Command::STOP)))
+            .collect();
+        let steps = match opponent {
+            _ if cfg.selfplay.opponent == OpponentSpec::Remote => {
+                self.backend.step(&home_cmds, Away::Joined, self.rng)?
+            }
+            Policy::BuiltIn(kind) => {
+                self.backend
+                    .step(&home_cmds, Away::BuiltIn(*kind), self.rng)?
+            }
+            Policy::Agents(agents) => {
+                let away = self.agent_commands(agents);
+                self.backend
+                    .step(&home_cmds, Away::Commands(&away), self.rng)?
+            }
+        };
+        *self.decisions += n as u64;
+        for (i, s) in steps.iter().enumerate() {
+            let h = &s.home;
+            *self.frames += s.frames as u64;
+            self.episodes[i].push(
+                &actions[i],
+                h.rewards.role,
+                h.rewards.team,
+                h.rewards.total,
+                &h.obs,
+                &h.state,
+            );
+            let r = &mut *self.recent;
+            r.decisions += 1;
+            if s.terminated || s.truncated {
+                let mut ep = std::mem::take(&mut self.episodes[i]);
+                r.windows += 1;
+                r.total += ep.return_total() as f64;
+                r.team += ep.team_reward.iter().sum::<f32>() as f64;
+                for k in 0..3 {
+                    r.role[k] += (0..ep.len).map(|t| ep.role_reward[t * 3 + k]).sum::<f32>() as f64;
+                }
+                ep.terminated = s.terminated;
+                self.finished.push(ep);
+                self.actor.reset(i, cfg.net.rnn);
+                self.opp_actor.reset(i, cfg.net.rnn);
+                if self.backend.game_over(i) {
+                    self.backend.reset(i)?;
+                }
+                let (o, st) = self.backend.observe(i, TeamId::Home);
+                self.episodes[i] = Episode::start(&o, &st);
+            }
+        }
+        Ok(())
+    }
+
+    /// Greedy commands of an agent opponent for the away team of every game.
+    fn agent_commands(&mut self, agents: &AgentSet) -> Vec<[Command; ROBOTS_PER_TEAM]> {
+        let n = self.cfg.envs;
+        let away: Vec<_> = (0..n)
+            .map(|i| self.backend.observe(i, TeamId::Away).0)
+            .collect();
+        let refs: Vec<_> = away.iter().collect();
+        let q = self.opp_actor.q_values(agents, &refs);
+        (0..n)
+            .map(|i| {
+                let acts: [u8; ROBOTS_PER_TEAM] = std::array::from_fn(|s| argmax(&q[i][s]) as u8);
+                self.opp_actor.record(i, &acts);
+                acts.map(|a| Command::from_action(a as u32).unwrap_or(Command::STOP))
+            })
+            .collect()
+    }
+}
+
 /// The configuration a checkpoint was trained with.
 pub fn config_of(loaded: &checkpoint::Loaded) -> anyhow::Result<TrainConfig> {
     let st: RunState = bincode::deserialize(&loaded.state)
@@ -777,7 +870,7 @@ pub fn bench_frames_per_s(cfg: &TrainConfig, seconds: f64) -> anyhow::Result<f64
     let opponent = run.opponent();
     let t0 = Instant::now();
     while t0.elapsed().as_secs_f64() < seconds {
-        run.step(&opponent)?;
+        run.step(&opponent, u64::MAX)?;
     }
     let fps = run.st.frames as f64 / t0.elapsed().as_secs_f64();
     let _ = std::fs::remove_dir_all(&dir);

@@ -64,9 +64,15 @@ fn main() {
     let threads = rayon::current_num_threads();
     let qmix = time_updates(Algo::Qmix, updates);
     let tshct = time_updates(Algo::Tshct, updates);
-    let frames =
-        trainer::runner::bench_frames_per_s(&TrainConfig::quick(), 10.0).expect("training run");
+    let quick = TrainConfig::quick();
+    let frames = trainer::runner::bench_frames_per_s(&quick, 10.0).expect("training run");
+    let mut serial = quick.clone();
+    serial.learn.overlap = false;
+    let frames_serial = trainer::runner::bench_frames_per_s(&serial, 10.0).expect("training run");
+    eprintln!(
+        "training frames/s: {frames:.0} with acting and learning overlapped, {frames_serial:.0} in turn"
+    );
     println!(
-        "{{\"qmix_update_ms\": {qmix:.1}, \"tshct_update_ms\": {tshct:.1}, \"train_frames_per_s\": {frames:.0}, \"threads\": {threads}, \"batch\": 64, \"decisions\": 40}}"
+        "{{\"qmix_update_ms\": {qmix:.1}, \"tshct_update_ms\": {tshct:.1}, \"train_frames_per_s\": {frames:.0}, \"train_frames_per_s_serial\": {frames_serial:.0}, \"threads\": {threads}, \"batch\": 64, \"decisions\": 40}}"
     );
 }
