@@ -482,7 +482,8 @@ impl Run {
             acting.decide(self.learner.agents(), opponent, on_policy)?;
             let finished = std::mem::take(&mut acting.finished);
             self.finish_windows(finished);
-            while due(&self.st) {
+            // overlapped, a due update waits for the next step, which runs it beside the games
+            while (on_policy || !cfg.learn.overlap) && due(&self.st) {
                 let stats = self.learner.update(
                     &self.st.replay,
                     cfg.learn.batch,
