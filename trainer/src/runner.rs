@@ -417,8 +417,8 @@ impl Run {
     /// Decisions in every game and the updates that fall due, then whatever else falls due
     /// (snapshots, evaluation, metrics, checkpoints). Returns true when the opponent changed.
     ///
-    /// With `learn.overlap` (off-policy learners), an update runs on one core while the games
-    /// go on with the policy from before it on the other: the games play decisions until the
+    /// With `learn.overlap` (off-policy learners), an update runs while the games go on, on a
+    /// thread of their own, with the policy from before it: the games play decisions until the
     /// next update is due (or `total` windows), and their finished windows join the replay
     /// after the update. Both sides are deterministic, so the run is too.
     fn step(&mut self, opponent: &Policy, total: u64) -> anyhow::Result<bool> {
@@ -447,19 +447,28 @@ impl Run {
                 finished: Vec::new(),
             };
             let learner = &mut self.learner;
-            let (stats, acted) = rayon::join(
-                || learner.update(replay, cfg.learn.batch, cfg.learn.reward_scale, rng_sample),
-                || -> anyhow::Result<()> {
-                    let start = st.windows;
-                    let mut since = st.since_update - every;
-                    while since < every && start + (acting.finished.len() as u64) < total {
+            let windows = st.windows;
+            let since_update = st.since_update;
+            // the games on a thread of their own, not a rayon worker: a remote back-end blocks
+            // there on the network, and a server in this process needs the rayon workers to
+            // answer (tests run one so)
+            let (stats, acted) = std::thread::scope(|scope| {
+                let games = scope.spawn(|| -> anyhow::Result<()> {
+                    let mut since = since_update - every;
+                    while since < every && windows + (acting.finished.len() as u64) < total {
                         let before = acting.finished.len();
                         acting.decide(&agents, opponent, on_policy)?;
                         since += (acting.finished.len() - before) as u64;
                     }
                     Ok(())
-                },
-            );
+                });
+                let stats =
+                    learner.update(replay, cfg.learn.batch, cfg.learn.reward_scale, rng_sample);
+                let acted = games
+                    .join()
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("the games' thread panicked")));
+                (stats, acted)
+            });
             let stats = stats?;
             acted?;
             let finished = std::mem::take(&mut acting.finished);
