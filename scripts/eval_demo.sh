@@ -3,7 +3,7 @@
 # runs (TSHCT, QMIX, VDN; configs/quick.toml, seed 1), their curves overlaid (eval plot), a
 # round-robin tournament of the three with the scripted and random teams (eval tournament),
 # and one recorded match with its replay page (eval match --record, eval replay --html).
-# Writes into results/demo (or $1). About 5 minutes on a 2-core machine.
+# Writes into results/demo (or $1). About 2–4 minutes on a 2-core machine.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out="${1:-results/demo}"

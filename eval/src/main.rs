@@ -181,6 +181,7 @@ fn run_match(a: &MatchArgs, out: &Path) -> anyhow::Result<()> {
                     minutes: a.minutes,
                     fps: 1.0 / env_server::world::TimingConfig::FRAME_S,
                     scores: results.clone(),
+                    halves: world.rules.halves,
                 },
                 games: frames,
             };

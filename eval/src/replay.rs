@@ -27,6 +27,13 @@ pub struct Header {
     /// Game frames per second.
     pub fps: f32,
     pub scores: Vec<[u32; 2]>,
+    /// The teams change ends at half time (the rule switch `halves`).
+    #[serde(default = "yes")]
+    pub halves: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// A match's games, frame by frame.
@@ -173,6 +180,7 @@ impl Replay {
             "seed": self.header.seed,
             "game": game,
             "fps": self.header.fps,
+            "halves": self.header.halves,
             "frameBytes": FRAME_BYTES,
             "robotsPerTeam": ROBOTS_PER_TEAM,
             "slots": env_server::world::ids::SLOT_NAMES,
@@ -250,6 +258,7 @@ mod tests {
                 minutes: 1.0,
                 fps: 20.0,
                 scores: vec![[1, 2]],
+                halves: true,
             },
             games: vec![vec![frame(0), frame(1)], vec![frame(5)]],
         };

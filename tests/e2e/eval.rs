@@ -211,6 +211,7 @@ fn the_replay_page_plays_in_headless_chromium() {
             minutes: 1.0,
             fps: 20.0,
             scores,
+            halves: true,
         },
         games,
     };
