@@ -1,4 +1,5 @@
-"""The Python opponent plays full matches through `eval match --away remote:ADDR`."""
+"""The Python opponent plays full matches through `eval match --away remote:ADDR`, and trains
+against the trainer through `trainer train --opponent remote`."""
 
 import json
 import subprocess
@@ -6,23 +7,31 @@ import subprocess
 from conftest import binary
 
 
-def match(server, home, python, tmp_path, games=1, minutes=0.5):
-    out = tmp_path / "results"
-    join = (
-        f"{python} -m soccer_client.opponent --server {{addr}} --match {{match}} "
-        "--team {team} --token {token}"
-    )
+def run(name, *args):
+    """Runs one of the repository's binaries; fails the test with its stderr if it fails."""
     r = subprocess.run(
-        [
-            str(binary("eval")), "match", "--home", home, "--away", f"remote:{server}",
-            "--games", str(games), "--minutes", str(minutes), "--seed", "2",
-            "--out", str(out), "--join-cmd", join,
-        ],
-        capture_output=True,
-        text=True,
-        timeout=600,
+        [str(binary(name)), *map(str, args)], capture_output=True, text=True, timeout=600
     )
     assert r.returncode == 0, r.stderr
+    return r
+
+
+def join_cmd(python, *extra):
+    return " ".join(
+        [
+            f"{python} -m soccer_client.opponent --server {{addr}} --match {{match}}",
+            "--team {team} --token {token}",
+            *extra,
+        ]
+    )
+
+
+def match(server, home, python, tmp_path, games=1, minutes=0.5):
+    out = tmp_path / "results"
+    r = run(
+        "eval", "match", "--home", home, "--away", f"remote:{server}", "--games", games,
+        "--minutes", minutes, "--seed", 2, "--out", out, "--join-cmd", join_cmd(python),
+    )
     assert "away seat: --server" in r.stderr
     assert "opponent (away):" in r.stdout, r.stdout
     return json.loads((out / "match.json").read_text())
@@ -36,36 +45,20 @@ def test_python_opponent_against_the_rust_scripted_team(server, python, tmp_path
 
 
 def test_python_opponent_against_a_trainer_checkpoint(server, python, tmp_path):
-    run = tmp_path / "run"
-    t = subprocess.run(
-        [str(binary("trainer")), "train", "--episodes", "16", "--out", str(run)],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert t.returncode == 0, t.stderr
-    m = match(server, str(run), python, tmp_path)
-    assert m["home"] == str(run) and len(m["results"]) == 1
+    ckpt = tmp_path / "run"
+    run("trainer", "train", "--episodes", 16, "--out", ckpt)
+    m = match(server, str(ckpt), python, tmp_path)
+    assert m["home"] == str(ckpt) and len(m["results"]) == 1
 
 
 def test_python_opponent_as_the_trainers_opponent(server, python, tmp_path):
-    run = tmp_path / "run"
-    join = (
-        f"{python} -m soccer_client.opponent --server {{addr}} --match {{match}} "
-        "--team {team} --token {token} --until-closed"
+    out = tmp_path / "run"
+    t = run(
+        "trainer", "train", "--episodes", 16, "--out", out, "--server", server,
+        "--opponent", "remote", "--join-cmd", join_cmd(python, "--until-closed"),
     )
-    t = subprocess.run(
-        [
-            str(binary("trainer")), "train", "--episodes", "16", "--out", str(run),
-            "--server", server, "--opponent", "remote", "--join-cmd", join,
-        ],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert t.returncode == 0, t.stderr
     assert "away seat: --server" in t.stderr
     # the opponent played until the trainer closed the match, and said so
     assert "opponent (away):" in t.stdout, t.stdout
-    lines = (run / "metrics.jsonl").read_text().splitlines()
+    lines = (out / "metrics.jsonl").read_text().splitlines()
     assert lines and '"episode":16' in lines[-1]
