@@ -151,8 +151,8 @@ impl Game {
         let mut actor = Actor::new(games, rnn);
         let mut view = self.observe(team).await?;
         let other = team.other();
-        let mut late_since = None;
-        let mut other_late_at = 0;
+        // the other team's late count, looked at every MAX_LATE_IN_A_ROW decisions
+        let (mut decisions, mut late_at) = (0u64, 0u64);
         while !view.worlds.iter().all(|w| w.game_over) {
             let obs = view
                 .worlds
@@ -189,20 +189,16 @@ impl Game {
                     actor.reset(i, rnn);
                 }
             }
-            if !self.tokens[other.index()].is_empty() {
+            decisions += 1;
+            if decisions % MAX_LATE_IN_A_ROW == 0 && !self.tokens[other.index()].is_empty() {
                 let late = self.observe(other).await?.late_decisions;
-                if late > other_late_at {
-                    let since = *late_since.get_or_insert(other_late_at);
-                    if late - since >= MAX_LATE_IN_A_ROW {
-                        anyhow::bail!(
-                            "the remote {} team missed {MAX_LATE_IN_A_ROW} decisions in a row: it is not playing",
-                            if other == TeamId::Home { "home" } else { "away" }
-                        );
-                    }
-                } else {
-                    late_since = None;
+                if late - late_at >= MAX_LATE_IN_A_ROW {
+                    anyhow::bail!(
+                        "the remote {} team missed {MAX_LATE_IN_A_ROW} decisions in a row: it is not playing",
+                        if other == TeamId::Home { "home" } else { "away" }
+                    );
                 }
-                other_late_at = late;
+                late_at = late;
             }
         }
         Ok(())

@@ -278,3 +278,38 @@ fn the_replay_page_plays_in_headless_chromium() {
         png.len()
     );
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_remote_client_that_stops_playing_is_given_up() {
+    // short waits, so that a client that never joins is found out in a fraction of a second:
+    // the first decision waits the join timeout, the next 20 the deadline each
+    let mut cfg = env_server::server::ServerConfig::default();
+    cfg.limits.default_deadline = std::time::Duration::from_millis(20);
+    cfg.limits.default_join_timeout = std::time::Duration::from_millis(200);
+    let server = TestServer::start(cfg).await;
+    let addr = server.addr.to_string();
+    tokio::task::spawn_blocking(move || {
+        let dir = std::env::temp_dir().join(format!("e2e-eval-quit-{}", std::process::id()));
+        let ckpt = small_checkpoint(&dir);
+        let mut seat = None;
+        let err = play_remote(
+            &Spec::Checkpoint(ckpt),
+            &Spec::Remote(addr),
+            1,
+            1.0,
+            &WorldConfig::default(),
+            1,
+            |s| {
+                seat = Some(s.clone());
+                Ok(())
+            },
+        )
+        .expect_err("a team that never plays is given up");
+        assert!(err.to_string().contains("not playing"), "{err:#}");
+        assert!(seat.is_some());
+        let _ = std::fs::remove_dir_all(&dir);
+    })
+    .await
+    .expect("join");
+    server.stop().await;
+}

@@ -260,9 +260,16 @@ impl Match {
         self.tx.send_replace(u64::MAX);
     }
 
-    /// After the deadline: the missing team plays stop.
+    /// After the deadline (or the join timeout): the missing team plays stop.
     pub fn force(&mut self, generation: u64) {
         if self.generation == generation {
+            // a team that let the join timeout pass is now simply late: the next decisions
+            // wait for it only up to the deadline
+            for t in TeamId::BOTH {
+                if self.pending[t.index()].is_none() {
+                    self.joined[t.index()] = true;
+                }
+            }
             self.advance();
         }
     }
