@@ -150,11 +150,6 @@ impl Learner {
         matches!(self, Learner::Coma(_))
     }
 
-    /// An action from an agent's network output (see [`act`]).
-    pub fn act(&self, out: &[f32], eps: f32, rng: &mut impl Rng) -> u8 {
-        act(self.on_policy(), out, eps, rng)
-    }
-
     pub fn update(
         &mut self,
         replay: &Replay,
