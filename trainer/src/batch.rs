@@ -127,23 +127,29 @@ pub struct Unroll {
 impl Unroll {
     /// Runs every (role, chunk) forward in parallel.
     pub fn forward(&mut self, agents: &AgentSet, batch: &TrainBatch) {
+        Unroll::forward_all(&mut [(self, agents)], batch);
+    }
+
+    /// Forward of several unrolls (each with its networks) over one batch, their (role, chunk)
+    /// jobs balanced over the threads together.
+    pub fn forward_all(sets: &mut [(&mut Unroll, &AgentSet)], batch: &TrainBatch) {
         let steps = batch.t + 1;
-        for r in 0..3 {
-            self.q[r].resize(batch.chunks, Vec::new());
-            self.tapes[r].resize(batch.chunks, Tape::default());
-        }
-        let mut jobs: Vec<(usize, usize, &mut Vec<f32>, &mut Tape)> = Vec::new();
-        for (r, (qs, tapes)) in self.q.iter_mut().zip(self.tapes.iter_mut()).enumerate() {
-            for (c, (q, tape)) in qs.iter_mut().zip(tapes.iter_mut()).enumerate() {
-                jobs.push((r, c, q, tape));
+        let mut jobs: Vec<(usize, usize, &AgentSet, &mut Vec<f32>, &mut Tape)> = Vec::new();
+        for (unroll, agents) in sets.iter_mut() {
+            let agents: &AgentSet = agents;
+            for r in 0..3 {
+                unroll.q[r].resize(batch.chunks, Vec::new());
+                unroll.tapes[r].resize(batch.chunks, Tape::default());
+            }
+            for (r, (qs, tapes)) in unroll.q.iter_mut().zip(unroll.tapes.iter_mut()).enumerate() {
+                for (c, (q, tape)) in qs.iter_mut().zip(tapes.iter_mut()).enumerate() {
+                    jobs.push((r, c, agents, q, tape));
+                }
             }
         }
-        // largest first (two robots a role before the goalkeeper's one), so the cores finish
-        // together
-        jobs.sort_by_key(|j| std::cmp::Reverse(batch.rows(j.0, j.1)));
-        jobs.into_par_iter()
-            .with_min_len(1)
-            .for_each(|(r, c, q, tape)| {
+        let bins = balance(jobs, rayon::current_num_threads(), |j| batch.rows(j.0, j.1));
+        bins.into_par_iter().with_max_len(1).for_each(|bin| {
+            for (r, c, agents, q, tape) in bin {
                 let rows = batch.rows(r, c);
                 q.resize(steps * rows * N_ACTIONS, 0.0);
                 agents.net.forward(
@@ -155,7 +161,8 @@ impl Unroll {
                     tape,
                     q,
                 );
-            });
+            }
+        });
     }
 
     /// Q of agent `slot` of episode `b` at step `t`.
@@ -184,26 +191,39 @@ impl Unroll {
                 jobs.push((r, c, tape));
             }
         }
-        jobs.sort_by_key(|j| std::cmp::Reverse(batch.rows(j.0, j.1)));
-        let parts: Vec<(usize, Vec<f32>)> = jobs
+        // each bin accumulates into one gradient per role it holds; the bins are summed in
+        // their (fixed) order, so the result does not depend on the threads' timing
+        let bins = balance(jobs, rayon::current_num_threads(), |j| batch.rows(j.0, j.1));
+        let parts: Vec<[Option<Vec<f32>>; 3]> = bins
             .into_par_iter()
-            .with_min_len(1)
-            .map(|(r, c, tape)| {
-                let mut g = vec![0.0; n];
-                agents.net.backward(
-                    &agents.params[r],
-                    &batch.inputs[r][c],
-                    tape,
-                    &dq[r][c],
-                    &mut g,
-                );
-                (r, g)
+            .with_max_len(1)
+            .map(|bin| {
+                let mut acc: [Option<Vec<f32>>; 3] = [None, None, None];
+                for (r, c, tape) in bin {
+                    let g = acc[r].get_or_insert_with(|| vec![0.0; n]);
+                    agents
+                        .net
+                        .backward(&agents.params[r], &batch.inputs[r][c], tape, &dq[r][c], g);
+                }
+                acc
             })
             .collect();
-        let mut grads: [Vec<f32>; 3] = std::array::from_fn(|_| vec![0.0; n]);
-        for (r, g) in parts {
-            for (a, b) in grads[r].iter_mut().zip(&g) {
-                *a += b;
+        let mut grads: [Vec<f32>; 3] = std::array::from_fn(|_| Vec::new());
+        for part in parts {
+            for (r, g) in part.into_iter().enumerate() {
+                let Some(g) = g else { continue };
+                if grads[r].is_empty() {
+                    grads[r] = g;
+                } else {
+                    for (a, b) in grads[r].iter_mut().zip(&g) {
+                        *a += b;
+                    }
+                }
+            }
+        }
+        for g in &mut grads {
+            if g.is_empty() {
+                *g = vec![0.0; n];
             }
         }
         grads
@@ -212,5 +232,41 @@ impl Unroll {
     /// Zeroed gradient buffers shaped like `q`.
     pub fn zeros_like(&self) -> [Vec<Vec<f32>>; 3] {
         std::array::from_fn(|r| self.q[r].iter().map(|q| vec![0.0; q.len()]).collect())
+    }
+}
+
+/// Splits `jobs` into one bin per thread, largest job first onto the least loaded bin (LPT),
+/// so that the threads finish together; deterministic for given weights. Bins run whole on
+/// one thread each: rayon's splitting of a sorted list gave one thread a third more work.
+fn balance<T>(jobs: Vec<T>, threads: usize, weight: impl Fn(&T) -> usize) -> Vec<Vec<T>> {
+    let threads = threads.max(1);
+    let mut jobs: Vec<(usize, T)> = jobs.into_iter().map(|j| (weight(&j), j)).collect();
+    jobs.sort_by_key(|j| std::cmp::Reverse(j.0));
+    let mut bins: Vec<(usize, Vec<T>)> = (0..threads.min(jobs.len()))
+        .map(|_| (0, Vec::new()))
+        .collect();
+    for (w, job) in jobs {
+        let lightest = (0..bins.len()).min_by_key(|&i| (bins[i].0, i)).unwrap_or(0);
+        bins[lightest].0 += w;
+        bins[lightest].1.push(job);
+    }
+    bins.into_iter().map(|(_, b)| b).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::balance;
+
+    #[test]
+    fn balance_evens_out_the_bins() {
+        // rows of the three roles' two chunks each, as a 64-window batch gives them
+        let loads = |threads| -> Vec<usize> {
+            let bins = balance(vec![32, 32, 64, 64, 64, 64], threads, |w| *w);
+            bins.iter().map(|b| b.iter().sum()).collect()
+        };
+        assert_eq!(loads(2), vec![160, 160]);
+        assert_eq!(loads(3), vec![128, 96, 96]);
+        assert_eq!(loads(1), vec![320]);
+        assert_eq!(loads(8).len(), 6);
     }
 }

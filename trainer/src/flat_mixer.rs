@@ -5,6 +5,7 @@
 
 use candle_core::{Result, Tensor, Var};
 use candle_nn::VarMap;
+use rayon::prelude::*;
 
 use crate::agent_net::{Dense, Packer};
 use crate::linalg::relu;
@@ -106,6 +107,77 @@ impl FlatMixer {
                 Tensor::from_vec(data, var.dims(), var.device())
             })
             .collect()
+    }
+
+    /// [`forward`](Self::forward) with the rows split into one block per thread; `tapes`
+    /// receives one tape per block for [`backward_par`](Self::backward_par).
+    pub fn forward_par(
+        &self,
+        p: &[f32],
+        q: &[f32],
+        s: &[f32],
+        rows: usize,
+        tapes: &mut Vec<MixTape>,
+    ) -> Vec<f32> {
+        let (n, sd) = (self.cfg.n_agents, self.cfg.state_dim);
+        let per = rows.div_ceil(rayon::current_num_threads().max(1)).max(1);
+        let blocks = rows.div_ceil(per);
+        tapes.resize(blocks, MixTape::default());
+        let parts: Vec<Vec<f32>> = tapes
+            .par_iter_mut()
+            .enumerate()
+            .with_max_len(1)
+            .map(|(b, tape)| {
+                let (lo, hi) = (b * per, ((b + 1) * per).min(rows));
+                self.forward(p, &q[lo * n..hi * n], &s[lo * sd..hi * sd], hi - lo, tape)
+            })
+            .collect();
+        parts.concat()
+    }
+
+    /// [`backward`](Self::backward) of a [`forward_par`](Self::forward_par): the blocks run in
+    /// parallel; their parameter gradients are summed in block order.
+    pub fn backward_par(
+        &self,
+        p: &[f32],
+        q: &[f32],
+        s: &[f32],
+        tapes: &mut [MixTape],
+        dqtot: &[f32],
+    ) -> (Vec<f32>, Vec<f32>) {
+        let (n, sd) = (self.cfg.n_agents, self.cfg.state_dim);
+        let mut lo = 0;
+        let spans: Vec<(usize, usize)> = tapes
+            .iter()
+            .map(|t| {
+                let span = (lo, lo + t.rows);
+                lo += t.rows;
+                span
+            })
+            .collect();
+        let parts: Vec<(Vec<f32>, Vec<f32>)> = tapes
+            .par_iter_mut()
+            .zip(spans)
+            .with_max_len(1)
+            .map(|(tape, (lo, hi))| {
+                self.backward(
+                    p,
+                    &q[lo * n..hi * n],
+                    &s[lo * sd..hi * sd],
+                    tape,
+                    &dqtot[lo..hi],
+                )
+            })
+            .collect();
+        let mut g = vec![0.0; self.len];
+        let mut dq = Vec::with_capacity(q.len());
+        for (gp, dqp) in parts {
+            for (a, b) in g.iter_mut().zip(&gp) {
+                *a += b;
+            }
+            dq.extend_from_slice(&dqp);
+        }
+        (g, dq)
     }
 
     /// Q_tot of `rows` rows: `q` is rows × n_agents, `s` rows × state_dim.
@@ -321,6 +393,15 @@ mod tests {
             for (a, b) in got.iter().zip(&want) {
                 assert!(close(*a, *b), "{name}: {a} vs {b}");
             }
+        }
+        // the row blocks in parallel give the same values and gradients
+        let mut tapes = Vec::new();
+        let par_q = flat.forward_par(&p, &q, &st, rows, &mut tapes);
+        let (par_g, par_dq) = flat.backward_par(&p, &q, &st, &mut tapes, &dq_tot);
+        assert_eq!(par_q, got_q);
+        assert_eq!(par_dq, got_dq);
+        for (a, b) in par_g.iter().zip(&g) {
+            assert!(close(*a, *b), "blocked gradient {a} vs {b}");
         }
         // monotonic: every ∂Q_tot/∂Q_a ≥ 0 for a positive upstream gradient
         let (_, dq_pos) = flat.backward(&p, &q, &st, &mut tape, &vec![1.0; rows]);

@@ -2,6 +2,8 @@
 //! (hypernetwork mixer over the five agents) and TSHCT (stage 1: one optimizer per role on
 //! the role target; stage 2: the mixer over the three role values on the team target).
 
+use std::time::Instant;
+
 use candle_core::{Device, Tensor, Var};
 use rand::Rng;
 
@@ -11,7 +13,7 @@ use crate::agent_net::{Adam, AgentKind};
 use crate::agents::{argmax, AgentSet, SLOT_ROLE};
 use crate::batch::{TrainBatch, Unroll};
 use crate::config::{Algo, LearnConfig, NetConfig};
-use crate::flat_mixer::{FlatMixer, MixTape};
+use crate::flat_mixer::FlatMixer;
 use crate::mixer::{copy_vars, sorted_vars, MixerConfig, MixerNet, TensorAdam};
 use crate::target::{follow_map, follow_vec};
 
@@ -26,6 +28,40 @@ pub struct UpdateStats {
     pub q_mean: f32,
     /// Gradient norm before clipping (team stage).
     pub grad_norm: f32,
+}
+
+/// Wall-clock milliseconds of the updates so far, by phase: the agent networks' forward and
+/// backward passes through time, the mixer (forward, target and backward), and in `total` the
+/// whole updates (the rest is gathering, TD targets, clipping and Adam).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PhaseTimes {
+    pub forward: f64,
+    pub backward: f64,
+    pub mixer: f64,
+    pub total: f64,
+    pub updates: u64,
+}
+
+impl PhaseTimes {
+    /// Mean milliseconds per update: (forward, backward, mixer, rest).
+    pub fn per_update(&self) -> (f64, f64, f64, f64) {
+        let n = self.updates.max(1) as f64;
+        let rest = self.total - self.forward - self.backward - self.mixer;
+        (
+            self.forward / n,
+            self.backward / n,
+            self.mixer / n,
+            rest / n,
+        )
+    }
+}
+
+/// Runs `f`, adding its wall-clock milliseconds to `acc`.
+fn timed<R>(acc: &mut f64, f: impl FnOnce() -> R) -> R {
+    let t0 = Instant::now();
+    let out = f();
+    *acc += t0.elapsed().as_secs_f64() * 1e3;
+    out
 }
 
 /// How the agents' values combine.
@@ -51,6 +87,8 @@ pub struct VdLearner {
     pub role_opt: [Adam; 3],
     pub updates: u64,
     pub chunks: usize,
+    /// Where the updates' time went (not saved in checkpoints).
+    pub phases: PhaseTimes,
     on: Unroll,
     tg: Unroll,
 }
@@ -119,6 +157,7 @@ impl VdLearner {
             role_opt: std::array::from_fn(|_| Adam::new(n_params, cfg.lr)),
             updates: 0,
             chunks: rayon::current_num_threads().max(1),
+            phases: PhaseTimes::default(),
             on: Unroll::default(),
             tg: Unroll::default(),
         })
@@ -188,28 +227,39 @@ impl VdLearner {
         let mut stats = UpdateStats::default();
         let (on, tg) = (&mut self.on, &mut self.tg);
         let (online, target) = (&self.online, &self.target);
-        rayon::join(|| tg.forward(target, batch), || on.forward(online, batch));
+        let started = Instant::now();
+        timed(&mut self.phases.forward, || {
+            Unroll::forward_all(&mut [(tg, target), (on, online)], batch)
+        });
         if self.algo == Algo::Tshct {
             stats.role_loss = self.stage_one_unrolled(batch, &[0, 1, 2]);
-            self.on.forward(&self.online, batch);
+            timed(&mut self.phases.forward, || {
+                self.on.forward(&self.online, batch)
+            });
         }
         self.team_stage_unrolled(batch, &mut stats)?;
         self.updates += 1;
         self.update_targets()?;
+        self.phases.total += started.elapsed().as_secs_f64() * 1e3;
+        self.phases.updates += 1;
         Ok(stats)
     }
 
     /// TSHCT stage 1 alone for `roles` (tests): returns each role's TD loss.
     pub fn stage_one(&mut self, batch: &TrainBatch, roles: &[usize]) -> [f32; 3] {
-        self.tg.forward(&self.target, batch);
-        self.on.forward(&self.online, batch);
+        Unroll::forward_all(
+            &mut [(&mut self.tg, &self.target), (&mut self.on, &self.online)],
+            batch,
+        );
         self.stage_one_unrolled(batch, roles)
     }
 
     /// The team stage alone (tests): mixer (or sum) on the total reward, all agents.
     pub fn team_stage(&mut self, batch: &TrainBatch) -> candle_core::Result<UpdateStats> {
-        self.tg.forward(&self.target, batch);
-        self.on.forward(&self.online, batch);
+        Unroll::forward_all(
+            &mut [(&mut self.tg, &self.target), (&mut self.on, &self.online)],
+            batch,
+        );
         let mut stats = UpdateStats::default();
         self.team_stage_unrolled(batch, &mut stats)?;
         Ok(stats)
@@ -221,11 +271,17 @@ impl VdLearner {
         stats: &mut UpdateStats,
     ) -> candle_core::Result<()> {
         let g = self.gather(batch);
-        let (loss, q_mean, dchosen, mixer_grads) = self.team_td(batch, &g)?;
+        let mut mixer_ms = 0.0;
+        let (loss, q_mean, dchosen, mixer_grads) =
+            timed(&mut mixer_ms, || self.team_td(batch, &g))?;
+        self.phases.mixer += mixer_ms;
         stats.team_loss = loss;
         stats.q_mean = q_mean;
         let dq = self.scatter(batch, &dchosen);
-        let mut grads = self.on.backward(&self.online, batch, &dq, &[0, 1, 2]);
+        let (on, online) = (&mut self.on, &self.online);
+        let mut grads = timed(&mut self.phases.backward, || {
+            on.backward(online, batch, &dq, &[0, 1, 2])
+        });
         // one clip over the agents and the mixer
         let mut sq: f64 = grads
             .iter()
@@ -285,7 +341,10 @@ impl VdLearner {
             }
         }
         let dq = self.scatter(batch, &dchosen);
-        let mut grads = self.on.backward(&self.online, batch, &dq, roles);
+        let (on, online) = (&mut self.on, &self.online);
+        let mut grads = timed(&mut self.phases.backward, || {
+            on.backward(online, batch, &dq, roles)
+        });
         for &r in roles {
             clip(&mut grads[r], self.cfg.grad_clip);
             self.role_opt[r].step(&mut self.online.params[r], &grads[r]);
@@ -339,9 +398,9 @@ impl VdLearner {
                 let (s_now, s_next) = self.states(batch);
                 let (p, p_target) = (flat.pack(&mixer.map)?, flat.pack(&target_mixer.map)?);
                 let (q_in, nq_in) = (fold(&g.chosen), fold(&g.next));
-                let mut tape = MixTape::default();
-                let q_tot = flat.forward(&p, &q_in, &s_now, bt, &mut tape);
-                let nq_tot = flat.forward(&p_target, &nq_in, &s_next, bt, &mut MixTape::default());
+                let mut tapes = Vec::new();
+                let q_tot = flat.forward_par(&p, &q_in, &s_now, bt, &mut tapes);
+                let nq_tot = flat.forward_par(&p_target, &nq_in, &s_next, bt, &mut Vec::new());
                 // L = Σ mask·(Q_tot − y)² / n, y = r + γ (1 − terminal) Q̂_tot(next)
                 let (mut loss, mut q_mean) = (0.0f64, 0.0f64);
                 let mut dq_tot = vec![0.0; bt];
@@ -353,7 +412,7 @@ impl VdLearner {
                     q_mean += (q_tot[i] * m) as f64;
                     dq_tot[i] = 2.0 * delta * m / n_mask;
                 }
-                let (gp, dq_in) = flat.backward(&p, &q_in, &s_now, &mut tape, &dq_tot);
+                let (gp, dq_in) = flat.backward_par(&p, &q_in, &s_now, &mut tapes, &dq_tot);
                 let dchosen = if n_in == ROBOTS_PER_TEAM {
                     dq_in
                 } else {

@@ -36,6 +36,7 @@ fn time_updates(algo: Algo, updates: usize) -> f64 {
     for _ in 0..2 {
         learner.update(&batch).expect("update");
     }
+    learner.phases = Default::default();
     let mut times = Vec::new();
     for _ in 0..updates {
         let t0 = Instant::now();
@@ -44,12 +45,17 @@ fn time_updates(algo: Algo, updates: usize) -> f64 {
     }
     times.sort_by(f64::total_cmp);
     let median = times[times.len() / 2];
+    let (fwd, bwd, mix, rest) = learner.phases.per_update();
     eprintln!(
-        "{}: median {:.1} ms, min {:.1} ms over {} updates",
+        "{}: median {:.1} ms, min {:.1} ms over {} updates; mean per update: agents' forward {:.1} ms, backward {:.1} ms, mixer {:.1} ms, rest {:.1} ms",
         algo.name(),
         median,
         times[0],
-        updates
+        updates,
+        fwd,
+        bwd,
+        mix,
+        rest
     );
     median
 }
@@ -62,6 +68,21 @@ fn main() {
         .and_then(|w| w[1].parse().ok())
         .unwrap_or(10);
     let threads = rayon::current_num_threads();
+    // `--only qmix|tshct` times that update alone (for a profiler)
+    if let Some(only) = args.windows(2).find(|w| w[0] == "--only") {
+        let algo = match only[1].as_str() {
+            "qmix" => Algo::Qmix,
+            "tshct" => Algo::Tshct,
+            "vdn" => Algo::Vdn,
+            other => panic!("--only takes qmix or tshct, not {other}"),
+        };
+        let ms = time_updates(algo, updates);
+        println!(
+            "{{\"{}_update_ms\": {ms:.1}, \"threads\": {threads}}}",
+            algo.name()
+        );
+        return;
+    }
     let qmix = time_updates(Algo::Qmix, updates);
     let tshct = time_updates(Algo::Tshct, updates);
     let quick = TrainConfig::quick();
