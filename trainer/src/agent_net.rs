@@ -11,7 +11,7 @@
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::linalg::{add_bias, add_col_sums, matmul, relu, relu_backward, sigmoid, tanh};
+use crate::linalg::{add_bias, add_col_sums, matmul, relu, relu_backward, sigmoid, simd, tanh};
 
 /// Which agent network.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -283,16 +283,22 @@ impl QNet {
             let gates = &mut tape.gates[t * rows * 3 * hr..(t + 1) * rows * 3 * hr];
             let ghn = &mut tape.ghn[t * rows * hr..(t + 1) * rows * hr];
             let hnext = &mut hnext_all[..rows * hr];
-            for r in 0..rows {
-                gru_cell(
-                    &gi[r * 3 * hr..(r + 1) * 3 * hr],
-                    &tape.gh[r * 3 * hr..(r + 1) * 3 * hr],
-                    &hprev[r * hr..(r + 1) * hr],
-                    &mut gates[r * 3 * hr..(r + 1) * 3 * hr],
-                    &mut ghn[r * hr..(r + 1) * hr],
-                    &mut hnext[r * hr..(r + 1) * hr],
-                );
-            }
+            let gh = &tape.gh;
+            simd(
+                #[inline(always)]
+                || {
+                    for r in 0..rows {
+                        gru_cell(
+                            &gi[r * 3 * hr..(r + 1) * 3 * hr],
+                            &gh[r * 3 * hr..(r + 1) * 3 * hr],
+                            &hprev[r * hr..(r + 1) * hr],
+                            &mut gates[r * 3 * hr..(r + 1) * 3 * hr],
+                            &mut ghn[r * hr..(r + 1) * hr],
+                            &mut hnext[r * hr..(r + 1) * hr],
+                        );
+                    }
+                },
+            );
         }
         let hs = &tape.h[rows * hr..(steps + 1) * rows * hr];
         match s.kind {
@@ -337,7 +343,22 @@ impl QNet {
     pub fn backward(&self, p: &[f32], x: &[f32], tape: &mut Tape, dq: &[f32], g: &mut [f32]) {
         let s = &self.shape;
         let l = &self.layout;
-        let (steps, rows) = (tape.steps, tape.rows);
+        let rows = tape.rows;
+        // Steps after the last one with a gradient contribute exactly zero (their hidden
+        // states only feed later steps): BPTT starts at that step. A TD loss never has one at
+        // the last step, whose values are only the next state's.
+        let per_step = rows * s.actions;
+        let steps = (0..tape.steps)
+            .rev()
+            .find(|&t| {
+                dq[t * per_step..(t + 1) * per_step]
+                    .iter()
+                    .any(|v| *v != 0.0)
+            })
+            .map_or(0, |t| t + 1);
+        if steps == 0 {
+            return;
+        }
         let n = steps * rows;
         let hr = s.rnn;
         resize(&mut tape.dhs, n * hr);
@@ -411,17 +432,23 @@ impl QNet {
             let dhs_t = &tape.dhs[t * rows * hr..(t + 1) * rows * hr];
             let dgi = &mut tape.dgi[t * rows * 3 * hr..(t + 1) * rows * 3 * hr];
             let dgh = &mut tape.dgh[t * rows * 3 * hr..(t + 1) * rows * 3 * hr];
-            for r in 0..rows {
-                gru_cell_backward(
-                    &gates[r * 3 * hr..(r + 1) * 3 * hr],
-                    &ghn[r * hr..(r + 1) * hr],
-                    &hprev[r * hr..(r + 1) * hr],
-                    &dhs_t[r * hr..(r + 1) * hr],
-                    &mut tape.dh[r * hr..(r + 1) * hr],
-                    &mut dgi[r * 3 * hr..(r + 1) * 3 * hr],
-                    &mut dgh[r * 3 * hr..(r + 1) * 3 * hr],
-                );
-            }
+            let dh = &mut tape.dh;
+            simd(
+                #[inline(always)]
+                || {
+                    for r in 0..rows {
+                        gru_cell_backward(
+                            &gates[r * 3 * hr..(r + 1) * 3 * hr],
+                            &ghn[r * hr..(r + 1) * hr],
+                            &hprev[r * hr..(r + 1) * hr],
+                            &dhs_t[r * hr..(r + 1) * hr],
+                            &mut dh[r * hr..(r + 1) * hr],
+                            &mut dgi[r * 3 * hr..(r + 1) * 3 * hr],
+                            &mut dgh[r * 3 * hr..(r + 1) * 3 * hr],
+                        );
+                    }
+                },
+            );
             // dh now holds dh ⊙ z (the direct path); add dgh · W_hhᵀ
             if t > 0 {
                 matmul(
@@ -479,7 +506,7 @@ impl QNet {
 
 /// One GRU step for one row (PyTorch's equations): gates r, z from the input and hidden
 /// projections, n = tanh(gi_n + r ⊙ gh_n), h' = (1 − z) ⊙ n + z ⊙ h.
-#[inline]
+#[inline(always)]
 fn gru_cell(
     gi: &[f32],
     gh: &[f32],
@@ -508,7 +535,7 @@ fn gru_cell(
 
 /// Backward of `gru_cell`: `dh` holds dL/dh' on entry and dL/dh (direct path z ⊙ dh') on exit;
 /// writes the gradients of the input and hidden projections.
-#[inline]
+#[inline(always)]
 fn gru_cell_backward(
     gates: &[f32],
     ghn: &[f32],
@@ -564,6 +591,14 @@ impl Adam {
 
     /// One step on `params` with gradient `g`.
     pub fn step(&mut self, params: &mut [f32], g: &[f32]) {
+        simd(
+            #[inline(always)]
+            || self.step_impl(params, g),
+        )
+    }
+
+    #[inline(always)]
+    fn step_impl(&mut self, params: &mut [f32], g: &[f32]) {
         let (b1, b2, eps) = (0.9f32, 0.999f32, 1e-8f32);
         self.t += 1;
         let c1 = 1.0 - b1.powi(self.t as i32);
@@ -657,6 +692,62 @@ mod tests {
     #[test]
     fn dueling_gradients_match_finite_differences() {
         grad_check(AgentKind::Dueling);
+    }
+
+    #[test]
+    fn steps_after_the_last_gradient_are_skipped_exactly() {
+        // dq zero at the last two steps: the gradient equals that of the shorter unroll
+        for kind in [AgentKind::Drqn, AgentKind::Dueling] {
+            let net = tiny(kind);
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+            let p = net.init(&mut rng);
+            let (steps, rows) = (5, 2);
+            let x: Vec<f32> = (0..steps * rows * 5)
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect();
+            let mut dq: Vec<f32> = (0..steps * rows * 3)
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect();
+            dq[(steps - 2) * rows * 3..].fill(0.0);
+            let grad = |steps: usize| {
+                let mut tape = Tape::default();
+                let mut q = vec![0.0; steps * rows * 3];
+                net.forward(&p, &x, steps, rows, None, &mut tape, &mut q);
+                let mut g = vec![0.0; net.n_params()];
+                net.backward(&p, &x, &mut tape, &dq[..steps * rows * 3], &mut g);
+                g
+            };
+            let full = grad(steps);
+            assert_eq!(full, grad(steps - 2), "{kind:?}");
+            assert!(full.iter().any(|v| *v != 0.0));
+        }
+    }
+
+    #[test]
+    fn wide_vector_gate_math_is_bit_identical_to_plain() {
+        let hr = 37;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(6);
+        let mut v =
+            |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-9.0..9.0)).collect() };
+        let (gi, gh, h, dhs, dh0) = (v(3 * hr), v(3 * hr), v(hr), v(hr), v(hr));
+        let run = |wide: bool| {
+            let (mut gates, mut ghn, mut hn) = (vec![0.0; 3 * hr], vec![0.0; hr], vec![0.0; hr]);
+            let (mut dh, mut dgi, mut dgh) = (dh0.clone(), vec![0.0; 3 * hr], vec![0.0; 3 * hr]);
+            if wide {
+                simd(
+                    #[inline(always)]
+                    || {
+                        gru_cell(&gi, &gh, &h, &mut gates, &mut ghn, &mut hn);
+                        gru_cell_backward(&gates, &ghn, &h, &dhs, &mut dh, &mut dgi, &mut dgh);
+                    },
+                );
+            } else {
+                gru_cell(&gi, &gh, &h, &mut gates, &mut ghn, &mut hn);
+                gru_cell_backward(&gates, &ghn, &h, &dhs, &mut dh, &mut dgi, &mut dgh);
+            }
+            [gates, ghn, hn, dh, dgi, dgh]
+        };
+        assert_eq!(run(true), run(false));
     }
 
     #[test]

@@ -66,7 +66,43 @@ pub fn matmul(
     }
 }
 
+/// Runs `f` compiled for the widest vector instructions this CPU has (AVX-512, else AVX2 with
+/// FMA, on x86-64), so that the element-wise loops it inlines vectorise at that width instead of
+/// the 128-bit SSE of the default target; `f` as it is elsewhere. The results are the same
+/// either way: no fused multiply-adds or reordered sums are introduced, only wider registers.
+#[inline(always)]
+pub fn simd<R>(f: impl FnOnce() -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+        {
+            // SAFETY: the CPU has the features the function is compiled for (checked above).
+            return unsafe { with_avx512(f) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: as above.
+            return unsafe { with_avx2(f) };
+        }
+    }
+    f()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+unsafe fn with_avx512<R>(f: impl FnOnce() -> R) -> R {
+    f()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
+    f()
+}
+
 /// Adds `bias` (length n) to every row of `x` (rows × n).
+#[inline(always)]
 pub fn add_bias(x: &mut [f32], bias: &[f32]) {
     let n = bias.len();
     for row in x.chunks_exact_mut(n) {
@@ -77,6 +113,7 @@ pub fn add_bias(x: &mut [f32], bias: &[f32]) {
 }
 
 /// Adds the column sums of `x` (rows × n) into `out` (length n).
+#[inline(always)]
 pub fn add_col_sums(out: &mut [f32], x: &[f32]) {
     let n = out.len();
     for row in x.chunks_exact(n) {
@@ -87,6 +124,7 @@ pub fn add_col_sums(out: &mut [f32], x: &[f32]) {
 }
 
 /// In-place ReLU.
+#[inline(always)]
 pub fn relu(x: &mut [f32]) {
     for v in x.iter_mut() {
         *v = v.max(0.0);
@@ -94,6 +132,7 @@ pub fn relu(x: &mut [f32]) {
 }
 
 /// Zeroes the gradient where the ReLU output was zero (a select, so that it vectorises).
+#[inline(always)]
 pub fn relu_backward(grad: &mut [f32], out: &[f32]) {
     for (g, o) in grad.iter_mut().zip(out) {
         *g = if *o > 0.0 { *g } else { 0.0 };
