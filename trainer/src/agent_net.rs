@@ -11,7 +11,10 @@
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::linalg::{add_bias, add_col_sums, matmul, relu, relu_backward, sigmoid, simd, tanh};
+use crate::linalg::{
+    add_bias, add_bias_relu, add_col_sums, matmul, relu, relu_backward, relu_backward_col_sums,
+    sigmoid, simd, tanh,
+};
 
 /// Which agent network.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -86,6 +89,59 @@ impl Dense {
             false,
         );
         add_bias(&mut y[..rows * self.out], self.b(p));
+    }
+
+    /// `y = x·W` (the bias is left to the caller's next pass over `y`).
+    #[inline(always)]
+    pub(crate) fn forward_nobias(&self, p: &[f32], x: &[f32], rows: usize, y: &mut [f32]) {
+        matmul(
+            y,
+            rows,
+            self.out,
+            self.inp,
+            x,
+            false,
+            self.w(p),
+            false,
+            false,
+        );
+    }
+
+    /// Accumulates dW into `g` and writes dx when asked; db is left to the caller.
+    #[inline(always)]
+    pub(crate) fn backward_nobias(
+        &self,
+        p: &[f32],
+        g: &mut [f32],
+        x: &[f32],
+        dy: &[f32],
+        rows: usize,
+        dx: Option<&mut [f32]>,
+    ) {
+        matmul(
+            &mut g[self.w..self.w + self.inp * self.out],
+            self.inp,
+            self.out,
+            rows,
+            x,
+            true,
+            dy,
+            false,
+            true,
+        );
+        if let Some(dx) = dx {
+            matmul(
+                dx,
+                rows,
+                self.inp,
+                self.out,
+                dy,
+                false,
+                self.w(p),
+                true,
+                false,
+            );
+        }
     }
 
     /// Accumulates dW, db into `g`; writes dx when asked.
@@ -171,7 +227,10 @@ impl Layout {
 pub struct Tape {
     steps: usize,
     rows: usize,
+    /// Whether the activations of every step are kept (else only the last block's).
+    kept: bool,
     trunk: Vec<Vec<f32>>,
+    /// The input projections of one block of steps.
     gi: Vec<f32>,
     /// r, z, n per row and step.
     gates: Vec<f32>,
@@ -190,6 +249,10 @@ pub struct Tape {
     dtrunk2: Vec<f32>,
     dhead: Vec<f32>,
 }
+
+/// Rows (steps × rows of a step) of one block of the forward pass: its activations, about 1 MB,
+/// stay in a core's L2 cache.
+const BLOCK_ROWS: usize = 256;
 
 fn resize(v: &mut Vec<f32>, n: usize) {
     if v.len() < n {
@@ -237,7 +300,8 @@ impl QNet {
     }
 
     /// Forward through `steps` steps for `rows` rows; `x` is `(steps, rows, input)`, `h0` the
-    /// initial hidden state (zero if None). Writes Q values `(steps, rows, actions)` into `q`.
+    /// initial hidden state (zero if None). Writes Q values `(steps, rows, actions)` into `q` and
+    /// keeps in `tape` what [`backward`](Self::backward) needs.
     #[allow(clippy::too_many_arguments)]
     pub fn forward(
         &self,
@@ -249,85 +313,163 @@ impl QNet {
         tape: &mut Tape,
         q: &mut [f32],
     ) {
+        self.run(p, x, steps, rows, h0, tape, q, true);
+    }
+
+    /// The Q values alone (a target network's): the same numbers as [`forward`](Self::forward),
+    /// but no activations are kept, so the whole pass stays in the core's cache.
+    pub fn forward_values(
+        &self,
+        p: &[f32],
+        x: &[f32],
+        steps: usize,
+        rows: usize,
+        tape: &mut Tape,
+        q: &mut [f32],
+    ) {
+        self.run(p, x, steps, rows, None, tape, q, false);
+    }
+
+    /// The forward pass in blocks of steps of about [`BLOCK_ROWS`] rows: the layers before the
+    /// recurrence run as one GEMM per block, and the block's GRU steps consume their input
+    /// projections while these are still in cache. With `keep`, activations go to the tape at
+    /// their step's place; without, every block reuses the same scratch.
+    #[allow(clippy::too_many_arguments)]
+    fn run(
+        &self,
+        p: &[f32],
+        x: &[f32],
+        steps: usize,
+        rows: usize,
+        h0: Option<&[f32]>,
+        tape: &mut Tape,
+        q: &mut [f32],
+        keep: bool,
+    ) {
         let s = &self.shape;
         let l = &self.layout;
         let n = steps * rows;
         let hr = s.rnn;
+        let a = s.actions;
         tape.steps = steps;
         tape.rows = rows;
-        tape.trunk.resize(l.trunk.len(), Vec::new());
-        for (i, d) in l.trunk.iter().enumerate() {
-            let mut out = std::mem::take(&mut tape.trunk[i]);
-            resize(&mut out, n * d.out);
-            let input: &[f32] = if i == 0 { x } else { &tape.trunk[i - 1] };
-            d.forward(p, input, n, &mut out);
-            relu(&mut out[..n * d.out]);
-            tape.trunk[i] = out;
+        tape.kept = keep;
+        if n == 0 {
+            return;
         }
-        resize(&mut tape.gi, n * 3 * hr);
-        l.gru_i
-            .forward(p, &tape.trunk[l.trunk.len() - 1], n, &mut tape.gi);
-        resize(&mut tape.gates, n * 3 * hr);
-        resize(&mut tape.ghn, n * hr);
-        resize(&mut tape.h, (steps + 1) * rows * hr);
+        let bs = (BLOCK_ROWS / rows).clamp(1, steps);
+        let kept = |width: usize| if keep { n * width } else { bs * rows * width };
+        let nt = l.trunk.len();
+        tape.trunk.resize(nt, Vec::new());
+        for (t, d) in tape.trunk.iter_mut().zip(&l.trunk) {
+            resize(t, kept(d.out));
+        }
+        tape.head.resize(3, Vec::new());
+        if s.kind == AgentKind::Dueling {
+            resize(&mut tape.head[0], kept(s.head));
+            resize(&mut tape.head[1], kept(s.head));
+            resize(&mut tape.head[2], kept(1));
+        }
+        resize(&mut tape.gi, bs * rows * 3 * hr);
+        resize(&mut tape.gates, kept(3 * hr));
+        resize(&mut tape.ghn, kept(hr));
+        resize(
+            &mut tape.h,
+            if keep { steps + 1 } else { bs + 1 } * rows * hr,
+        );
         resize(&mut tape.gh, rows * 3 * hr);
         match h0 {
             Some(h0) => tape.h[..rows * hr].copy_from_slice(&h0[..rows * hr]),
             None => tape.h[..rows * hr].fill(0.0),
         }
-        for t in 0..steps {
-            let (hprev_all, hnext_all) = tape.h.split_at_mut((t + 1) * rows * hr);
-            let hprev = &hprev_all[t * rows * hr..];
-            l.gru_h.forward(p, hprev, rows, &mut tape.gh);
-            let gi = &tape.gi[t * rows * 3 * hr..(t + 1) * rows * 3 * hr];
-            let gates = &mut tape.gates[t * rows * 3 * hr..(t + 1) * rows * 3 * hr];
-            let ghn = &mut tape.ghn[t * rows * hr..(t + 1) * rows * hr];
-            let hnext = &mut hnext_all[..rows * hr];
-            let gh = &tape.gh;
-            simd(
-                #[inline(always)]
-                || {
-                    for r in 0..rows {
-                        gru_cell(
-                            &gi[r * 3 * hr..(r + 1) * 3 * hr],
-                            &gh[r * 3 * hr..(r + 1) * 3 * hr],
-                            &hprev[r * hr..(r + 1) * hr],
-                            &mut gates[r * 3 * hr..(r + 1) * 3 * hr],
-                            &mut ghn[r * hr..(r + 1) * hr],
-                            &mut hnext[r * hr..(r + 1) * hr],
-                        );
-                    }
-                },
+        // the GRU's biases are added in the gate loop
+        let (bi, bh) = (l.gru_i.b(p), l.gru_h.b(p));
+        for t0 in (0..steps).step_by(bs) {
+            let t1 = (t0 + bs).min(steps);
+            let m = (t1 - t0) * rows;
+            // this block's first row in the kept arrays, and its first hidden state in `h`
+            let (off, h_at) = if keep { (t0 * rows, t0) } else { (0, 0) };
+            for i in 0..nt {
+                let d = l.trunk[i];
+                let (before, rest) = tape.trunk.split_at_mut(i);
+                let out = &mut rest[0][off * d.out..(off + m) * d.out];
+                let input: &[f32] = if i == 0 {
+                    &x[t0 * rows * s.input..t1 * rows * s.input]
+                } else {
+                    let w = l.trunk[i - 1].out;
+                    &before[i - 1][off * w..(off + m) * w]
+                };
+                d.forward_nobias(p, input, m, out);
+                simd(
+                    #[inline(always)]
+                    || add_bias_relu(out, d.b(p)),
+                );
+            }
+            let w = l.trunk[nt - 1].out;
+            l.gru_i.forward_nobias(
+                p,
+                &tape.trunk[nt - 1][off * w..(off + m) * w],
+                m,
+                &mut tape.gi,
             );
-        }
-        let hs = &tape.h[rows * hr..(steps + 1) * rows * hr];
-        match s.kind {
-            AgentKind::Drqn => l.head[0].forward(p, hs, n, q),
-            AgentKind::Dueling => {
-                tape.head.resize(3, Vec::new());
-                let (v1d, v2d, a1d, a2d) = (l.head[0], l.head[1], l.head[2], l.head[3]);
-                let mut v1 = std::mem::take(&mut tape.head[0]);
-                let mut a1 = std::mem::take(&mut tape.head[1]);
-                let mut v = std::mem::take(&mut tape.head[2]);
-                resize(&mut v1, n * s.head);
-                resize(&mut a1, n * s.head);
-                resize(&mut v, n);
-                v1d.forward(p, hs, n, &mut v1);
-                relu(&mut v1[..n * s.head]);
-                a1d.forward(p, hs, n, &mut a1);
-                relu(&mut a1[..n * s.head]);
-                v2d.forward(p, &v1, n, &mut v);
-                a2d.forward(p, &a1, n, q);
-                let a = s.actions;
-                for (row, vv) in q[..n * a].chunks_exact_mut(a).zip(&v[..n]) {
-                    let mean = row.iter().sum::<f32>() / a as f32;
-                    for x in row.iter_mut() {
-                        *x += vv - mean;
+            for t in t0..t1 {
+                let (k, ht) = (t - t0, h_at + t - t0);
+                let (hprev_all, hnext_all) = tape.h.split_at_mut((ht + 1) * rows * hr);
+                let hprev = &hprev_all[ht * rows * hr..];
+                l.gru_h.forward_nobias(p, hprev, rows, &mut tape.gh);
+                let gi = &tape.gi[k * rows * 3 * hr..(k + 1) * rows * 3 * hr];
+                let g0 = off + k * rows;
+                let gates = &mut tape.gates[g0 * 3 * hr..(g0 + rows) * 3 * hr];
+                let ghn = &mut tape.ghn[g0 * hr..(g0 + rows) * hr];
+                let hnext = &mut hnext_all[..rows * hr];
+                let gh = &tape.gh;
+                simd(
+                    #[inline(always)]
+                    || {
+                        for r in 0..rows {
+                            gru_cell(
+                                &gi[r * 3 * hr..(r + 1) * 3 * hr],
+                                &gh[r * 3 * hr..(r + 1) * 3 * hr],
+                                bi,
+                                bh,
+                                &hprev[r * hr..(r + 1) * hr],
+                                &mut gates[r * 3 * hr..(r + 1) * 3 * hr],
+                                &mut ghn[r * hr..(r + 1) * hr],
+                                &mut hnext[r * hr..(r + 1) * hr],
+                            );
+                        }
+                    },
+                );
+            }
+            let hs = &tape.h[(h_at + 1) * rows * hr..(h_at + 1) * rows * hr + m * hr];
+            let qb = &mut q[t0 * rows * a..t1 * rows * a];
+            match s.kind {
+                AgentKind::Drqn => l.head[0].forward(p, hs, m, qb),
+                AgentKind::Dueling => {
+                    let (v1d, v2d, a1d, a2d) = (l.head[0], l.head[1], l.head[2], l.head[3]);
+                    let (v1s, rest) = tape.head.split_at_mut(1);
+                    let (a1s, vs) = rest.split_at_mut(1);
+                    let v1 = &mut v1s[0][off * s.head..(off + m) * s.head];
+                    let a1 = &mut a1s[0][off * s.head..(off + m) * s.head];
+                    let v = &mut vs[0][off..off + m];
+                    v1d.forward(p, hs, m, v1);
+                    relu(v1);
+                    a1d.forward(p, hs, m, a1);
+                    relu(a1);
+                    v2d.forward(p, v1, m, v);
+                    a2d.forward(p, a1, m, qb);
+                    for (row, vv) in qb.chunks_exact_mut(a).zip(v.iter()) {
+                        let mean = row.iter().sum::<f32>() / a as f32;
+                        for x in row.iter_mut() {
+                            *x += vv - mean;
+                        }
                     }
                 }
-                tape.head[0] = v1;
-                tape.head[1] = a1;
-                tape.head[2] = v;
+            }
+            if !keep {
+                // the block's last hidden state starts the next block
+                tape.h
+                    .copy_within((t1 - t0) * rows * hr..(t1 - t0 + 1) * rows * hr, 0);
             }
         }
     }
@@ -335,12 +477,17 @@ impl QNet {
     /// The hidden state after the last step of the forward pass in `tape`, `(rows, rnn)`.
     pub fn last_hidden<'a>(&self, tape: &'a Tape) -> &'a [f32] {
         let hr = self.shape.rnn;
-        &tape.h[tape.steps * tape.rows * hr..(tape.steps + 1) * tape.rows * hr]
+        let at = if tape.kept { tape.steps } else { 0 };
+        &tape.h[at * tape.rows * hr..(at + 1) * tape.rows * hr]
     }
 
     /// Backpropagation through time of `dq` (same shape as the forward's `q`); accumulates the
     /// parameter gradients into `g` (length `n_params`).
     pub fn backward(&self, p: &[f32], x: &[f32], tape: &mut Tape, dq: &[f32], g: &mut [f32]) {
+        assert!(
+            tape.kept,
+            "backward needs a forward that kept its activations"
+        );
         let s = &self.shape;
         let l = &self.layout;
         let rows = tape.rows;
@@ -425,6 +572,9 @@ impl QNet {
         resize(&mut tape.dgh, n * 3 * hr);
         resize(&mut tape.dgi, n * 3 * hr);
         tape.dh[..rows * hr].fill(0.0);
+        // the two biases' gradients, summed in the gate loop
+        let mut dbi = vec![0.0; 3 * hr];
+        let mut dbh = vec![0.0; 3 * hr];
         for t in (0..steps).rev() {
             let hprev = &tape.h[t * rows * hr..(t + 1) * rows * hr];
             let gates = &tape.gates[t * rows * 3 * hr..(t + 1) * rows * 3 * hr];
@@ -433,6 +583,7 @@ impl QNet {
             let dgi = &mut tape.dgi[t * rows * 3 * hr..(t + 1) * rows * 3 * hr];
             let dgh = &mut tape.dgh[t * rows * 3 * hr..(t + 1) * rows * 3 * hr];
             let dh = &mut tape.dh;
+            let (dbi, dbh) = (&mut dbi, &mut dbh);
             simd(
                 #[inline(always)]
                 || {
@@ -445,6 +596,8 @@ impl QNet {
                             &mut dh[r * hr..(r + 1) * hr],
                             &mut dgi[r * 3 * hr..(r + 1) * 3 * hr],
                             &mut dgh[r * 3 * hr..(r + 1) * 3 * hr],
+                            dbi,
+                            dbh,
                         );
                     }
                 },
@@ -476,27 +629,34 @@ impl QNet {
             false,
             true,
         );
-        add_col_sums(
-            &mut g[l.gru_h.b..l.gru_h.b + 3 * hr],
-            &tape.dgh[..n * 3 * hr],
-        );
+        for (a, b) in g[l.gru_h.b..l.gru_h.b + 3 * hr].iter_mut().zip(&dbh) {
+            *a += b;
+        }
+        for (a, b) in g[l.gru_i.b..l.gru_i.b + 3 * hr].iter_mut().zip(&dbi) {
+            *a += b;
+        }
         // GRU input projection and the trunk.
         let last = l.trunk.len() - 1;
         let width = l.trunk[last].out;
         resize(&mut tape.dtrunk, n * width.max(s.hidden));
         let trunk_out: &[f32] = &tape.trunk[last];
         l.gru_i
-            .backward(p, g, trunk_out, &tape.dgi, n, Some(&mut tape.dtrunk));
+            .backward_nobias(p, g, trunk_out, &tape.dgi, n, Some(&mut tape.dtrunk));
         for i in (0..l.trunk.len()).rev() {
             let d = l.trunk[i];
-            relu_backward(&mut tape.dtrunk[..n * d.out], &tape.trunk[i][..n * d.out]);
+            let (dy, out) = (&mut tape.dtrunk[..n * d.out], &tape.trunk[i][..n * d.out]);
+            let db = &mut g[d.b..d.b + d.out];
+            simd(
+                #[inline(always)]
+                || relu_backward_col_sums(dy, out, db),
+            );
             let input: &[f32] = if i == 0 { x } else { &tape.trunk[i - 1] };
             if i == 0 {
-                d.backward(p, g, input, &tape.dtrunk[..n * d.out], n, None);
+                d.backward_nobias(p, g, input, &tape.dtrunk[..n * d.out], n, None);
             } else {
                 let mut dx = std::mem::take(&mut tape.dtrunk2);
                 resize(&mut dx, n * d.inp);
-                d.backward(p, g, input, &tape.dtrunk[..n * d.out], n, Some(&mut dx));
+                d.backward_nobias(p, g, input, &tape.dtrunk[..n * d.out], n, Some(&mut dx));
                 std::mem::swap(&mut tape.dtrunk, &mut dx);
                 tape.dtrunk2 = dx;
             }
@@ -507,9 +667,12 @@ impl QNet {
 /// One GRU step for one row (PyTorch's equations): gates r, z from the input and hidden
 /// projections, n = tanh(gi_n + r ⊙ gh_n), h' = (1 − z) ⊙ n + z ⊙ h.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn gru_cell(
     gi: &[f32],
     gh: &[f32],
+    bi: &[f32],
+    bh: &[f32],
     h: &[f32],
     gates: &mut [f32],
     ghn: &mut [f32],
@@ -520,22 +683,28 @@ fn gru_cell(
     let (gi_z, gi_n) = rest.split_at(hr);
     let (gh_r, rest) = gh.split_at(hr);
     let (gh_z, gh_n) = rest.split_at(hr);
+    let (bi_r, rest) = bi.split_at(hr);
+    let (bi_z, bi_n) = rest.split_at(hr);
+    let (bh_r, rest) = bh.split_at(hr);
+    let (bh_z, bh_n) = rest.split_at(hr);
     let (r, rest) = gates.split_at_mut(hr);
     let (z, nn) = rest.split_at_mut(hr);
     for k in 0..hr {
-        r[k] = sigmoid(gi_r[k] + gh_r[k]);
-        z[k] = sigmoid(gi_z[k] + gh_z[k]);
+        r[k] = sigmoid((gi_r[k] + bi_r[k]) + (gh_r[k] + bh_r[k]));
+        z[k] = sigmoid((gi_z[k] + bi_z[k]) + (gh_z[k] + bh_z[k]));
+        ghn[k] = gh_n[k] + bh_n[k];
     }
-    ghn.copy_from_slice(gh_n);
     for k in 0..hr {
-        nn[k] = tanh(gi_n[k] + r[k] * gh_n[k]);
+        nn[k] = tanh((gi_n[k] + bi_n[k]) + r[k] * ghn[k]);
         hnext[k] = (1.0 - z[k]) * nn[k] + z[k] * h[k];
     }
 }
 
 /// Backward of `gru_cell`: `dh` holds dL/dh' on entry and dL/dh (direct path z ⊙ dh') on exit;
-/// writes the gradients of the input and hidden projections.
+/// writes the gradients of the input and hidden projections and adds them to the biases'
+/// gradients `dbi`, `dbh`.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn gru_cell_backward(
     gates: &[f32],
     ghn: &[f32],
@@ -544,6 +713,8 @@ fn gru_cell_backward(
     dh: &mut [f32],
     dgi: &mut [f32],
     dgh: &mut [f32],
+    dbi: &mut [f32],
+    dbh: &mut [f32],
 ) {
     let hr = h.len();
     let (r, rest) = gates.split_at(hr);
@@ -568,6 +739,10 @@ fn gru_cell_backward(
         dgh_n[k] = dan * r[k];
         dh[k] = d * z[k];
     }
+    for k in 0..3 * hr {
+        dbi[k] += dgi[k];
+        dbh[k] += dgh[k];
+    }
 }
 
 /// Adam on a flat parameter vector (β = 0.9, 0.999; ε = 1e-8; no weight decay).
@@ -591,14 +766,19 @@ impl Adam {
 
     /// One step on `params` with gradient `g`.
     pub fn step(&mut self, params: &mut [f32], g: &[f32]) {
+        self.step_scaled(params, g, 1.0);
+    }
+
+    /// One step with gradient `scale · g` (a clipped gradient without a pass to scale it).
+    pub fn step_scaled(&mut self, params: &mut [f32], g: &[f32], scale: f32) {
         simd(
             #[inline(always)]
-            || self.step_impl(params, g),
+            || self.step_impl(params, g, scale),
         )
     }
 
     #[inline(always)]
-    fn step_impl(&mut self, params: &mut [f32], g: &[f32]) {
+    fn step_impl(&mut self, params: &mut [f32], g: &[f32], scale: f32) {
         let (b1, b2, eps) = (0.9f32, 0.999f32, 1e-8f32);
         self.t += 1;
         let c1 = 1.0 - b1.powi(self.t as i32);
@@ -611,6 +791,7 @@ impl Adam {
             .zip(self.m.iter_mut())
             .zip(self.v.iter_mut())
         {
+            let g = g * scale;
             *m = b1 * *m + (1.0 - b1) * g;
             *v = b2 * *v + (1.0 - b2) * g * g;
             *p -= step * *m / ((*v).sqrt() / c2s + eps);
@@ -730,24 +911,63 @@ mod tests {
         let mut v =
             |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-9.0..9.0)).collect() };
         let (gi, gh, h, dhs, dh0) = (v(3 * hr), v(3 * hr), v(hr), v(hr), v(hr));
+        let (bi, bh) = (v(3 * hr), v(3 * hr));
         let run = |wide: bool| {
             let (mut gates, mut ghn, mut hn) = (vec![0.0; 3 * hr], vec![0.0; hr], vec![0.0; hr]);
             let (mut dh, mut dgi, mut dgh) = (dh0.clone(), vec![0.0; 3 * hr], vec![0.0; 3 * hr]);
+            let (mut dbi, mut dbh) = (vec![0.5; 3 * hr], vec![0.5; 3 * hr]);
             if wide {
                 simd(
                     #[inline(always)]
                     || {
-                        gru_cell(&gi, &gh, &h, &mut gates, &mut ghn, &mut hn);
-                        gru_cell_backward(&gates, &ghn, &h, &dhs, &mut dh, &mut dgi, &mut dgh);
+                        gru_cell(&gi, &gh, &bi, &bh, &h, &mut gates, &mut ghn, &mut hn);
+                        gru_cell_backward(
+                            &gates, &ghn, &h, &dhs, &mut dh, &mut dgi, &mut dgh, &mut dbi, &mut dbh,
+                        );
                     },
                 );
             } else {
-                gru_cell(&gi, &gh, &h, &mut gates, &mut ghn, &mut hn);
-                gru_cell_backward(&gates, &ghn, &h, &dhs, &mut dh, &mut dgi, &mut dgh);
+                gru_cell(&gi, &gh, &bi, &bh, &h, &mut gates, &mut ghn, &mut hn);
+                gru_cell_backward(
+                    &gates, &ghn, &h, &dhs, &mut dh, &mut dgi, &mut dgh, &mut dbi, &mut dbh,
+                );
             }
-            [gates, ghn, hn, dh, dgi, dgh]
+            [gates, ghn, hn, dh, dgi, dgh, dbi, dbh]
         };
         assert_eq!(run(true), run(false));
+    }
+
+    #[test]
+    fn blocked_forward_equals_stepping_and_values_only_equals_kept() {
+        // 100 rows: blocks of 2 steps, so 7 steps take 4 blocks (the last one short)
+        for kind in [AgentKind::Drqn, AgentKind::Dueling] {
+            let net = tiny(kind);
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+            let p = net.init(&mut rng);
+            let (steps, rows) = (7, 100);
+            let x: Vec<f32> = (0..steps * rows * 5)
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect();
+            let mut tape = Tape::default();
+            let mut q = vec![0.0; steps * rows * 3];
+            net.forward(&p, &x, steps, rows, None, &mut tape, &mut q);
+            let mut values = Tape::default();
+            let mut qv = vec![0.0; steps * rows * 3];
+            net.forward_values(&p, &x, steps, rows, &mut values, &mut qv);
+            assert_eq!(q, qv, "{kind:?}");
+            assert_eq!(net.last_hidden(&tape), net.last_hidden(&values));
+            let mut h = vec![0.0; rows * 4];
+            for t in 0..steps {
+                let mut t1 = Tape::default();
+                let mut q1 = vec![0.0; rows * 3];
+                let xt = &x[t * rows * 5..(t + 1) * rows * 5];
+                net.forward(&p, xt, 1, rows, Some(&h), &mut t1, &mut q1);
+                h.copy_from_slice(net.last_hidden(&t1));
+                for (a, b) in q1.iter().zip(&q[t * rows * 3..(t + 1) * rows * 3]) {
+                    assert!((a - b).abs() < 1e-6, "{kind:?} step {t}: {a} vs {b}");
+                }
+            }
+        }
     }
 
     #[test]

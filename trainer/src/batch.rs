@@ -122,9 +122,19 @@ pub struct Unroll {
     /// q[role][chunk]: (t + 1) × rows × A
     pub q: [Vec<Vec<f32>>; 3],
     tapes: [Vec<Tape>; 3],
+    /// Keep no activations (a target network's unroll: no backward pass).
+    values_only: bool,
 }
 
 impl Unroll {
+    /// An unroll for the Q values alone, as a target network needs them.
+    pub fn values_only() -> Unroll {
+        Unroll {
+            values_only: true,
+            ..Unroll::default()
+        }
+    }
+
     /// Runs every (role, chunk) forward in parallel.
     pub fn forward(&mut self, agents: &AgentSet, batch: &TrainBatch) {
         Unroll::forward_all(&mut [(self, agents)], batch);
@@ -134,33 +144,39 @@ impl Unroll {
     /// jobs balanced over the threads together.
     pub fn forward_all(sets: &mut [(&mut Unroll, &AgentSet)], batch: &TrainBatch) {
         let steps = batch.t + 1;
-        let mut jobs: Vec<(usize, usize, &AgentSet, &mut Vec<f32>, &mut Tape)> = Vec::new();
+        type Job<'a> = (
+            usize,
+            usize,
+            &'a AgentSet,
+            bool,
+            &'a mut Vec<f32>,
+            &'a mut Tape,
+        );
+        let mut jobs: Vec<Job> = Vec::new();
         for (unroll, agents) in sets.iter_mut() {
             let agents: &AgentSet = agents;
+            let values_only = unroll.values_only;
             for r in 0..3 {
                 unroll.q[r].resize(batch.chunks, Vec::new());
                 unroll.tapes[r].resize(batch.chunks, Tape::default());
             }
             for (r, (qs, tapes)) in unroll.q.iter_mut().zip(unroll.tapes.iter_mut()).enumerate() {
                 for (c, (q, tape)) in qs.iter_mut().zip(tapes.iter_mut()).enumerate() {
-                    jobs.push((r, c, agents, q, tape));
+                    jobs.push((r, c, agents, values_only, q, tape));
                 }
             }
         }
         let bins = balance(jobs, rayon::current_num_threads(), |j| batch.rows(j.0, j.1));
         bins.into_par_iter().with_max_len(1).for_each(|bin| {
-            for (r, c, agents, q, tape) in bin {
+            for (r, c, agents, values_only, q, tape) in bin {
                 let rows = batch.rows(r, c);
                 q.resize(steps * rows * N_ACTIONS, 0.0);
-                agents.net.forward(
-                    &agents.params[r],
-                    &batch.inputs[r][c],
-                    steps,
-                    rows,
-                    None,
-                    tape,
-                    q,
-                );
+                let (p, x) = (&agents.params[r], &batch.inputs[r][c]);
+                if values_only {
+                    agents.net.forward_values(p, x, steps, rows, tape, q);
+                } else {
+                    agents.net.forward(p, x, steps, rows, None, tape, q);
+                }
             }
         });
     }

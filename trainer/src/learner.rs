@@ -6,6 +6,7 @@ use std::time::Instant;
 
 use candle_core::{Device, Tensor, Var};
 use rand::Rng;
+use rayon::prelude::*;
 
 use env_server::world::{N_ACTIONS, ROBOTS_PER_TEAM, STATE_DIM};
 
@@ -159,7 +160,7 @@ impl VdLearner {
             chunks: rayon::current_num_threads().max(1),
             phases: PhaseTimes::default(),
             on: Unroll::default(),
-            tg: Unroll::default(),
+            tg: Unroll::values_only(),
         })
     }
 
@@ -279,15 +280,13 @@ impl VdLearner {
         stats.q_mean = q_mean;
         let dq = self.scatter(batch, &dchosen);
         let (on, online) = (&mut self.on, &self.online);
-        let mut grads = timed(&mut self.phases.backward, || {
+        let grads = timed(&mut self.phases.backward, || {
             on.backward(online, batch, &dq, &[0, 1, 2])
         });
         // one clip over the agents and the mixer
-        let mut sq: f64 = grads
-            .iter()
-            .flat_map(|g| g.iter())
-            .map(|v| (*v as f64) * (*v as f64))
-            .sum();
+        // per role in parallel, summed in role order
+        let role_sq: Vec<f64> = grads.par_iter().map(|g| sum_sq(g)).collect();
+        let mut sq: f64 = role_sq.iter().sum();
         if let Some((_, gs)) = &mixer_grads {
             for g in gs {
                 sq += g.sqr()?.sum_all()?.to_scalar::<f32>()? as f64;
@@ -300,12 +299,11 @@ impl VdLearner {
         } else {
             1.0
         };
-        for r in 0..3 {
-            if scale != 1.0 {
-                grads[r].iter_mut().for_each(|v| *v *= scale);
-            }
-            self.team_opt[r].step(&mut self.online.params[r], &grads[r]);
-        }
+        self.team_opt
+            .par_iter_mut()
+            .zip(self.online.params.par_iter_mut())
+            .zip(grads.par_iter())
+            .for_each(|((opt, params), g)| opt.step_scaled(params, g, scale));
         if let (Some((vars, gs)), Some(opt)) = (mixer_grads, self.mixer_opt.as_mut()) {
             opt.step(&vars, &gs, scale as f64)?;
         }
@@ -345,10 +343,17 @@ impl VdLearner {
         let mut grads = timed(&mut self.phases.backward, || {
             on.backward(online, batch, &dq, roles)
         });
-        for &r in roles {
-            clip(&mut grads[r], self.cfg.grad_clip);
-            self.role_opt[r].step(&mut self.online.params[r], &grads[r]);
-        }
+        let max = self.cfg.grad_clip;
+        self.role_opt
+            .par_iter_mut()
+            .zip(self.online.params.par_iter_mut())
+            .zip(grads.par_iter_mut())
+            .enumerate()
+            .filter(|(r, _)| roles.contains(r))
+            .for_each(|(_, ((opt, params), g))| {
+                clip(g, max);
+                opt.step(params, g);
+            });
         losses
     }
 
@@ -491,13 +496,14 @@ pub fn summed_td(
     out
 }
 
+/// Σ v² in f64.
+fn sum_sq(g: &[f32]) -> f64 {
+    g.iter().map(|v| (*v as f64) * (*v as f64)).sum()
+}
+
 /// Scales `g` so that its norm is at most `max`; returns the norm before.
 pub fn clip(g: &mut [f32], max: f32) -> f32 {
-    let norm = g
-        .iter()
-        .map(|v| (*v as f64) * (*v as f64))
-        .sum::<f64>()
-        .sqrt() as f32;
+    let norm = sum_sq(g).sqrt() as f32;
     if norm > max {
         let s = max / norm;
         g.iter_mut().for_each(|v| *v *= s);

@@ -123,6 +123,30 @@ pub fn add_col_sums(out: &mut [f32], x: &[f32]) {
     }
 }
 
+/// `x = max(x + bias, 0)` row by row, in one pass.
+#[inline(always)]
+pub fn add_bias_relu(x: &mut [f32], bias: &[f32]) {
+    let n = bias.len();
+    for row in x.chunks_exact_mut(n) {
+        for (v, b) in row.iter_mut().zip(bias) {
+            *v = (*v + b).max(0.0);
+        }
+    }
+}
+
+/// [`relu_backward`] and [`add_col_sums`] of the result in one pass: zeroes `grad` (rows × n)
+/// where the ReLU output was zero and adds its column sums into `sums` (length n).
+#[inline(always)]
+pub fn relu_backward_col_sums(grad: &mut [f32], out: &[f32], sums: &mut [f32]) {
+    let n = sums.len();
+    for (row, orow) in grad.chunks_exact_mut(n).zip(out.chunks_exact(n)) {
+        for ((g, o), s) in row.iter_mut().zip(orow).zip(sums.iter_mut()) {
+            *g = if *o > 0.0 { *g } else { 0.0 };
+            *s += *g;
+        }
+    }
+}
+
 /// In-place ReLU.
 #[inline(always)]
 pub fn relu(x: &mut [f32]) {
@@ -198,6 +222,24 @@ mod tests {
         assert_eq!(tanh(100.0), tanh(8.0));
         assert!(tanh(-100.0) < -0.999_999 && sigmoid(-100.0) < 1e-6);
         assert_eq!(tanh(0.0), 0.0);
+    }
+
+    #[test]
+    fn fused_passes_match_the_separate_ones() {
+        let x: Vec<f32> = (0..24).map(|i| (i as f32 * 0.9).sin()).collect();
+        let bias = [0.1f32, -0.2, 0.3, -0.05];
+        let (mut a, mut b) = (x.clone(), x.clone());
+        add_bias(&mut a, &bias);
+        relu(&mut a);
+        add_bias_relu(&mut b, &bias);
+        assert_eq!(a, b);
+        let grad: Vec<f32> = (0..24).map(|i| (i as f32 * 0.4).cos()).collect();
+        let (mut g1, mut g2) = (grad.clone(), grad);
+        let (mut s1, mut s2) = (vec![1.0f32; 4], vec![1.0f32; 4]);
+        relu_backward(&mut g1, &a);
+        add_col_sums(&mut s1, &g1);
+        relu_backward_col_sums(&mut g2, &a, &mut s2);
+        assert_eq!((g1, s1), (g2, s2));
     }
 
     #[test]

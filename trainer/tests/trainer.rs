@@ -229,46 +229,53 @@ fn corrupt_checkpoint_is_refused_with_its_path() {
 }
 
 /// Greedy return per window against the scripted team, before and after training on the quick
-/// preset against it (acting and learning overlapped, the default). Measured with this seed
-/// (README): after 1000 windows TSHCT +80%, QMIX +96%, VDN +37%; COMA (on-policy, never
-/// overlapped) +5% after 600 windows and −5% after 1000. VDN had not improved yet after 600
-/// windows (−0.3%), hence the longer budget for the off-policy learners. The margins leave room
-/// for nothing but real learning.
+/// preset against it (acting and learning overlapped, the default), summed over seeds 0, 1 and 2:
+/// one seed's untrained network can be a lucky one (seed 1's scores 477 where seeds 0 and 2
+/// score ~210, and short training takes every algorithm below it), so a single seed says little
+/// either way. Measured (README): TSHCT +19%, QMIX +33% after 1000 windows; VDN +6% after 2000
+/// (−20% after 1000); COMA +15% after 600. The margins are below these and above what a
+/// network that did not learn would show.
 #[test]
 fn short_training_improves_on_the_untrained_policy() {
     for (algo, windows, margin) in [
-        (Algo::Tshct, 1000, 0.30),
+        (Algo::Tshct, 1000, 0.10),
         (Algo::Qmix, 1000, 0.15),
-        (Algo::Vdn, 1000, 0.10),
-        (Algo::Coma, 600, 0.02),
+        (Algo::Vdn, 2000, 0.02),
+        (Algo::Coma, 600, 0.05),
     ] {
-        let mut cfg = quick();
-        cfg.algo = algo;
-        cfg.episodes = windows;
-        cfg.eval.every = 0;
-        cfg.selfplay.opponent = OpponentSpec::Scripted;
-        let dir = tmp(&format!("learn-{}", algo.name()));
-        let mut run = Run::new(cfg.clone(), &dir, &Device::Cpu)
-            .expect("run")
-            .quiet();
-        let opp = Policy::BuiltIn(BuiltIn::Scripted);
-        let score = |run: &Run| {
-            window_return(
-                &Policy::Agents(Box::new(run.learner().agents().clone())),
-                &opp,
-                32,
-                &cfg.world,
-                99,
-            )
-            .expect("plays")
-        };
-        let before = score(&run);
-        run.run_until(windows).expect("trains");
-        let after = score(&run);
+        let (mut before, mut after) = (0.0, 0.0);
+        for seed in 0..3 {
+            let mut cfg = quick();
+            cfg.algo = algo;
+            cfg.seed = seed;
+            cfg.episodes = windows;
+            cfg.eval.every = 0;
+            cfg.selfplay.opponent = OpponentSpec::Scripted;
+            let dir = tmp(&format!("learn-{}-{seed}", algo.name()));
+            let mut run = Run::new(cfg.clone(), &dir, &Device::Cpu)
+                .expect("run")
+                .quiet();
+            let opp = Policy::BuiltIn(BuiltIn::Scripted);
+            let score = |run: &Run| {
+                window_return(
+                    &Policy::Agents(Box::new(run.learner().agents().clone())),
+                    &opp,
+                    32,
+                    &cfg.world,
+                    99,
+                )
+                .expect("plays")
+            };
+            before += score(&run);
+            run.run_until(windows).expect("trains");
+            after += score(&run);
+        }
         assert!(
             after > before * (1.0 + margin),
-            "{}: {before:.1} → {after:.1}, wanted +{:.0}%",
+            "{}: {:.1} → {:.1} a seed, wanted +{:.0}%",
             algo.name(),
+            before / 3.0,
+            after / 3.0,
             margin * 100.0
         );
     }

@@ -1,6 +1,9 @@
-//! Greedy window return before and after a short training run of each algorithm.
-//! `cargo run --release -p trainer --bin learn_check -- [windows]`
+//! Greedy window return against the scripted team before and after a short training run of
+//! each algorithm on the quick preset, per seed and summed over the seeds.
+//! `cargo run --release -p trainer --bin learn_check -- [windows] [tshct|qmix|vdn|coma]`
+//! (`SEEDS=0,1,2` picks the seeds, the default; `LR`, `BATCH` override the preset's)
 use candle_core::Device;
+use env_server::world::BuiltIn;
 use trainer::config::{Algo, OpponentSpec, TrainConfig};
 use trainer::evaluate::{window_return, Policy};
 use trainer::runner::Run;
@@ -11,45 +14,70 @@ fn main() -> anyhow::Result<()> {
         .and_then(|s| s.parse().ok())
         .unwrap_or(1000);
     let algos: Vec<Algo> = match std::env::args().nth(2).as_deref() {
+        Some("tshct") => vec![Algo::Tshct],
+        Some("qmix") => vec![Algo::Qmix],
+        Some("vdn") => vec![Algo::Vdn],
         Some("coma") => vec![Algo::Coma],
         _ => vec![Algo::Tshct, Algo::Qmix, Algo::Vdn, Algo::Coma],
     };
+    let seeds: Vec<u64> = std::env::var("SEEDS")
+        .unwrap_or_else(|_| "0,1,2".into())
+        .split(',')
+        .map(|s| s.trim().parse())
+        .collect::<Result<_, _>>()?;
+    let preset = TrainConfig::from_file(std::path::Path::new("configs/quick.toml"))?;
+    let opp = Policy::BuiltIn(BuiltIn::Scripted);
+    let random = Policy::BuiltIn(BuiltIn::Random);
+    println!(
+        "uniform random policy: {:.1}",
+        window_return(&random, &opp, 32, &preset.world, 99)?
+    );
     for algo in algos {
-        let mut cfg = TrainConfig::from_file(std::path::Path::new("configs/quick.toml"))?;
-        cfg.algo = algo;
-        cfg.episodes = windows;
-        cfg.eval.every = 0;
-        cfg.selfplay.opponent = OpponentSpec::Scripted;
-        if let Some(lr) = std::env::var("LR").ok().and_then(|s| s.parse().ok()) {
-            cfg.learn.lr = lr;
+        let (mut before_sum, mut after_sum) = (0.0, 0.0);
+        for &seed in &seeds {
+            let mut cfg = preset.clone();
+            cfg.algo = algo;
+            cfg.seed = seed;
+            cfg.episodes = windows;
+            cfg.eval.every = 0;
+            cfg.selfplay.opponent = OpponentSpec::Scripted;
+            if let Some(lr) = std::env::var("LR").ok().and_then(|s| s.parse().ok()) {
+                cfg.learn.lr = lr;
+            }
+            if let Some(b) = std::env::var("BATCH").ok().and_then(|s| s.parse().ok()) {
+                cfg.learn.batch = b;
+            }
+            let dir = std::env::temp_dir().join(format!("learn_check_{}_{seed}", algo.name()));
+            let mut run = Run::new(cfg.clone(), &dir, &Device::Cpu)?.quiet();
+            let score = |run: &Run| {
+                window_return(
+                    &Policy::Agents(Box::new(run.learner().agents().clone())),
+                    &opp,
+                    32,
+                    &cfg.world,
+                    99,
+                )
+            };
+            let before = score(&run)?;
+            let t0 = std::time::Instant::now();
+            run.run()?;
+            let after = score(&run)?;
+            println!(
+                "{} seed {seed}: before {before:.1} after {after:.1} ({:+.1}%) in {:.0} s",
+                algo.name(),
+                100.0 * (after - before) / before.abs(),
+                t0.elapsed().as_secs_f64()
+            );
+            before_sum += before;
+            after_sum += after;
         }
-        if let Some(b) = std::env::var("BATCH").ok().and_then(|s| s.parse().ok()) {
-            cfg.learn.batch = b;
-        }
-        let dir = std::env::temp_dir().join(format!("learn_check_{}", algo.name()));
-        let mut run = Run::new(cfg.clone(), &dir, &Device::Cpu)?.quiet();
-        let opp = Policy::BuiltIn(env_server::world::BuiltIn::Scripted);
-        let before = window_return(
-            &Policy::Agents(Box::new(run.learner().agents().clone())),
-            &opp,
-            32,
-            &cfg.world,
-            99,
-        )?;
-        let t0 = std::time::Instant::now();
-        run.run()?;
-        let after = window_return(
-            &Policy::Agents(Box::new(run.learner().agents().clone())),
-            &opp,
-            32,
-            &cfg.world,
-            99,
-        )?;
+        let k = seeds.len().max(1) as f64;
         println!(
-            "{}: before {before:.1} after {after:.1} ({:+.1}%) in {:.0} s",
+            "{} mean over seeds {seeds:?}: before {:.1} after {:.1} ({:+.1}%)",
             algo.name(),
-            100.0 * (after - before) / before.abs(),
-            t0.elapsed().as_secs_f64()
+            before_sum / k,
+            after_sum / k,
+            100.0 * (after_sum - before_sum) / before_sum.abs()
         );
     }
     Ok(())
