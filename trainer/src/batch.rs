@@ -215,7 +215,9 @@ impl Unroll {
             .with_max_len(1)
             .map(|bin| {
                 let mut acc: [Option<Vec<f32>>; 3] = [None, None, None];
-                for (r, c, tape) in bin {
+                // smallest first: the forward ran them last, so their tapes are the likeliest
+                // to be still in the L3 cache
+                for (r, c, tape) in bin.into_iter().rev() {
                     let g = acc[r].get_or_insert_with(|| vec![0.0; n]);
                     agents
                         .net

@@ -2,7 +2,7 @@
 //! DRQN nets 256/256/GRU 128, target nets, double-Q) for QMIX and TSHCT, plus the env
 //! frames/s of a short training run. Prints a final JSON line.
 //!
-//! `cargo run --release -p trainer --bin train_bench [-- --updates N]`
+//! `cargo run --release -p trainer --bin train_bench [-- --updates N] [--only qmix|tshct|vdn]`
 
 use std::time::Instant;
 
@@ -60,6 +60,22 @@ fn time_updates(algo: Algo, updates: usize) -> f64 {
     median
 }
 
+/// Single-thread GFLOP/s of a 1024³ matrix product: how fast this machine is right now (shared
+/// machines drift by ±10% between runs), printed with the timings so runs can be compared.
+fn gemm_gflops() -> f64 {
+    let n = 1024;
+    let a: Vec<f32> = (0..n * n).map(|i| (i as f32 * 0.37).sin()).collect();
+    let b: Vec<f32> = (0..n * n).map(|i| (i as f32 * 0.71).cos()).collect();
+    let mut c = vec![0.0f32; n * n];
+    let mut best = f64::INFINITY;
+    for _ in 0..5 {
+        let t0 = Instant::now();
+        trainer::linalg::matmul(&mut c, n, n, n, &a, false, &b, false, false);
+        best = best.min(t0.elapsed().as_secs_f64());
+    }
+    2.0 * (n * n * n) as f64 / best / 1e9
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let updates = args
@@ -68,17 +84,19 @@ fn main() {
         .and_then(|w| w[1].parse().ok())
         .unwrap_or(10);
     let threads = rayon::current_num_threads();
+    let gflops = gemm_gflops();
+    eprintln!("machine check: a 1024³ GEMM runs at {gflops:.0} GFLOP/s on one thread");
     // `--only qmix|tshct` times that update alone (for a profiler)
     if let Some(only) = args.windows(2).find(|w| w[0] == "--only") {
         let algo = match only[1].as_str() {
             "qmix" => Algo::Qmix,
             "tshct" => Algo::Tshct,
             "vdn" => Algo::Vdn,
-            other => panic!("--only takes qmix or tshct, not {other}"),
+            other => panic!("--only takes qmix, tshct or vdn, not {other}"),
         };
         let ms = time_updates(algo, updates);
         println!(
-            "{{\"{}_update_ms\": {ms:.1}, \"threads\": {threads}}}",
+            "{{\"{}_update_ms\": {ms:.1}, \"threads\": {threads}, \"gemm_gflops\": {gflops:.0}}}",
             algo.name()
         );
         return;
@@ -94,6 +112,6 @@ fn main() {
         "training frames/s: {frames:.0} with acting and learning overlapped, {frames_serial:.0} in turn"
     );
     println!(
-        "{{\"qmix_update_ms\": {qmix:.1}, \"tshct_update_ms\": {tshct:.1}, \"train_frames_per_s\": {frames:.0}, \"train_frames_per_s_serial\": {frames_serial:.0}, \"threads\": {threads}, \"batch\": 64, \"decisions\": 40}}"
+        "{{\"qmix_update_ms\": {qmix:.1}, \"tshct_update_ms\": {tshct:.1}, \"train_frames_per_s\": {frames:.0}, \"train_frames_per_s_serial\": {frames_serial:.0}, \"threads\": {threads}, \"gemm_gflops\": {gflops:.0}, \"batch\": 64, \"decisions\": 40}}"
     );
 }
