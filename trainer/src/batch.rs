@@ -166,9 +166,11 @@ impl Unroll {
                 }
             }
         }
-        let bins = balance(jobs, rayon::current_num_threads(), |j| batch.rows(j.0, j.1));
-        bins.into_par_iter().with_max_len(1).for_each(|bin| {
-            for (r, c, agents, values_only, q, tape) in bin {
+        let order = balanced_order(jobs, |j| batch.rows(j.0, j.1), false);
+        order
+            .into_par_iter()
+            .with_max_len(1)
+            .for_each(|(r, c, agents, values_only, q, tape)| {
                 let rows = batch.rows(r, c);
                 q.resize(steps * rows * N_ACTIONS, 0.0);
                 let (p, x) = (&agents.params[r], &batch.inputs[r][c]);
@@ -177,8 +179,7 @@ impl Unroll {
                 } else {
                     agents.net.forward(p, x, steps, rows, None, tape, q);
                 }
-            }
-        });
+            });
     }
 
     /// Q of agent `slot` of episode `b` at step `t`.
@@ -207,35 +208,31 @@ impl Unroll {
                 jobs.push((r, c, tape));
             }
         }
-        // each bin accumulates into one gradient per role it holds; the bins are summed in
-        // their (fixed) order, so the result does not depend on the threads' timing
-        let bins = balance(jobs, rayon::current_num_threads(), |j| batch.rows(j.0, j.1));
-        let parts: Vec<[Option<Vec<f32>>; 3]> = bins
+        // one gradient a job, summed in the jobs' (fixed) order: the result does not depend on
+        // which thread ran which job
+        let order = balanced_order(jobs, |j| batch.rows(j.0, j.1), true);
+        let parts: Vec<(usize, Vec<f32>)> = order
             .into_par_iter()
             .with_max_len(1)
-            .map(|bin| {
-                let mut acc: [Option<Vec<f32>>; 3] = [None, None, None];
-                // smallest first: the forward ran them last, so their tapes are the likeliest
-                // to be still in the L3 cache
-                for (r, c, tape) in bin.into_iter().rev() {
-                    let g = acc[r].get_or_insert_with(|| vec![0.0; n]);
-                    agents
-                        .net
-                        .backward(&agents.params[r], &batch.inputs[r][c], tape, &dq[r][c], g);
-                }
-                acc
+            .map(|(r, c, tape)| {
+                let mut g = vec![0.0; n];
+                agents.net.backward(
+                    &agents.params[r],
+                    &batch.inputs[r][c],
+                    tape,
+                    &dq[r][c],
+                    &mut g,
+                );
+                (r, g)
             })
             .collect();
         let mut grads: [Vec<f32>; 3] = std::array::from_fn(|_| Vec::new());
-        for part in parts {
-            for (r, g) in part.into_iter().enumerate() {
-                let Some(g) = g else { continue };
-                if grads[r].is_empty() {
-                    grads[r] = g;
-                } else {
-                    for (a, b) in grads[r].iter_mut().zip(&g) {
-                        *a += b;
-                    }
+        for (r, g) in parts {
+            if grads[r].is_empty() {
+                grads[r] = g;
+            } else {
+                for (a, b) in grads[r].iter_mut().zip(&g) {
+                    *a += b;
                 }
             }
         }
@@ -253,9 +250,23 @@ impl Unroll {
     }
 }
 
-/// Splits `jobs` into one bin per thread, largest job first onto the least loaded bin (LPT),
-/// so that the threads finish together; deterministic for given weights. Bins run whole on
-/// one thread each: rayon's splitting of a sorted list gave one thread a third more work.
+/// The jobs in an order whose halves (quarters, ...) carry equal work when rayon splits the list
+/// between its threads: one bin per thread by LPT (largest job first onto the least loaded
+/// bin), the bins one after another — each bin's jobs in reverse with `reverse`. A sorted list
+/// split in halves gave one thread a third more work; a thread slowed by something else (the
+/// games running beside an update) still has its remaining jobs stolen one by one.
+fn balanced_order<T>(jobs: Vec<T>, weight: impl Fn(&T) -> usize, reverse: bool) -> Vec<T> {
+    let mut bins = balance(jobs, rayon::current_num_threads(), weight);
+    if reverse {
+        // smallest first: the forward ran those last, so their tapes are the likeliest to be
+        // still in the L3 cache
+        bins.iter_mut().for_each(|b| b.reverse());
+    }
+    bins.into_iter().flatten().collect()
+}
+
+/// Splits `jobs` into bins, largest job first onto the least loaded bin (LPT); deterministic
+/// for given weights.
 fn balance<T>(jobs: Vec<T>, threads: usize, weight: impl Fn(&T) -> usize) -> Vec<Vec<T>> {
     let threads = threads.max(1);
     let mut jobs: Vec<(usize, T)> = jobs.into_iter().map(|j| (weight(&j), j)).collect();
