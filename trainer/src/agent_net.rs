@@ -77,17 +77,7 @@ impl Dense {
 
     /// `y = x·W + b` for `rows` rows.
     pub(crate) fn forward(&self, p: &[f32], x: &[f32], rows: usize, y: &mut [f32]) {
-        matmul(
-            y,
-            rows,
-            self.out,
-            self.inp,
-            x,
-            false,
-            self.w(p),
-            false,
-            false,
-        );
+        self.forward_nobias(p, x, rows, y);
         add_bias(&mut y[..rows * self.out], self.b(p));
     }
 
@@ -105,6 +95,20 @@ impl Dense {
             false,
             false,
         );
+    }
+
+    /// Accumulates dW, db into `g`; writes dx when asked.
+    pub(crate) fn backward(
+        &self,
+        p: &[f32],
+        g: &mut [f32],
+        x: &[f32],
+        dy: &[f32],
+        rows: usize,
+        dx: Option<&mut [f32]>,
+    ) {
+        add_col_sums(&mut g[self.b..self.b + self.out], &dy[..rows * self.out]);
+        self.backward_nobias(p, g, x, dy, rows, dx);
     }
 
     /// Accumulates dW into `g` and writes dx when asked; db is left to the caller.
@@ -129,43 +133,6 @@ impl Dense {
             false,
             true,
         );
-        if let Some(dx) = dx {
-            matmul(
-                dx,
-                rows,
-                self.inp,
-                self.out,
-                dy,
-                false,
-                self.w(p),
-                true,
-                false,
-            );
-        }
-    }
-
-    /// Accumulates dW, db into `g`; writes dx when asked.
-    pub(crate) fn backward(
-        &self,
-        p: &[f32],
-        g: &mut [f32],
-        x: &[f32],
-        dy: &[f32],
-        rows: usize,
-        dx: Option<&mut [f32]>,
-    ) {
-        matmul(
-            &mut g[self.w..self.w + self.inp * self.out],
-            self.inp,
-            self.out,
-            rows,
-            x,
-            true,
-            dy,
-            false,
-            true,
-        );
-        add_col_sums(&mut g[self.b..self.b + self.out], &dy[..rows * self.out]);
         if let Some(dx) = dx {
             matmul(
                 dx,
