@@ -782,30 +782,67 @@ mod tests {
         })
     }
 
+    /// `n` values uniform in [-1, 1).
+    fn uniform(rng: &mut impl Rng, n: usize) -> Vec<f32> {
+        (0..n).map(|_| rng.random_range(-1.0..1.0)).collect()
+    }
+
+    /// A kept forward pass: its tape and Q values.
+    fn unroll(
+        net: &QNet,
+        p: &[f32],
+        x: &[f32],
+        steps: usize,
+        rows: usize,
+        h0: Option<&[f32]>,
+    ) -> (Tape, Vec<f32>) {
+        let mut tape = Tape::default();
+        let mut q = vec![0.0; steps * rows * net.shape.actions];
+        net.forward(p, x, steps, rows, h0, &mut tape, &mut q);
+        (tape, q)
+    }
+
+    /// Stepping one step at a time from the carried hidden state gives the unroll's values.
+    fn assert_stepping_equals_unroll(net: &QNet, p: &[f32], x: &[f32], steps: usize, rows: usize) {
+        let (a, inp) = (net.shape.actions, net.shape.input);
+        let (_, q) = unroll(net, p, x, steps, rows, None);
+        let mut h = vec![0.0; rows * net.shape.rnn];
+        for t in 0..steps {
+            let (t1, q1) = unroll(
+                net,
+                p,
+                &x[t * rows * inp..(t + 1) * rows * inp],
+                1,
+                rows,
+                Some(&h),
+            );
+            h.copy_from_slice(net.last_hidden(&t1));
+            for (u, v) in q1.iter().zip(&q[t * rows * a..(t + 1) * rows * a]) {
+                assert!(
+                    (u - v).abs() < 1e-6,
+                    "{:?} step {t}: {u} vs {v}",
+                    net.shape.kind
+                );
+            }
+        }
+    }
+
     /// Loss = Σ w ⊙ Q over every step; compares analytic and central-difference gradients.
     fn grad_check(kind: AgentKind) {
         let net = tiny(kind);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
         let p = net.init(&mut rng);
         let (steps, rows) = (4, 3);
-        let x: Vec<f32> = (0..steps * rows * 5)
-            .map(|_| rng.random_range(-1.0..1.0))
-            .collect();
-        let w: Vec<f32> = (0..steps * rows * 3)
-            .map(|_| rng.random_range(-1.0..1.0))
-            .collect();
+        let x = uniform(&mut rng, steps * rows * 5);
+        let w = uniform(&mut rng, steps * rows * 3);
         let loss = |p: &[f32]| -> f64 {
-            let mut tape = Tape::default();
-            let mut q = vec![0.0; steps * rows * 3];
-            net.forward(p, &x, steps, rows, None, &mut tape, &mut q);
+            let (_, q) = unroll(&net, p, &x, steps, rows, None);
             q.iter()
                 .zip(&w)
                 .map(|(a, b)| (*a as f64) * (*b as f64))
                 .sum()
         };
-        let mut tape = Tape::default();
-        let mut q = vec![0.0; steps * rows * 3];
-        net.forward(&p, &x, steps, rows, None, &mut tape, &mut q);
+        let (mut tape, _) = unroll(&net, &p, &x, steps, rows, None);
         let mut g = vec![0.0; net.n_params()];
         net.backward(&p, &x, &mut tape, &w, &mut g);
         // f32 forward passes: a step of 3e-3 keeps rounding noise near 1e-4; a parameter whose
@@ -850,17 +887,11 @@ mod tests {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
             let p = net.init(&mut rng);
             let (steps, rows) = (5, 2);
-            let x: Vec<f32> = (0..steps * rows * 5)
-                .map(|_| rng.random_range(-1.0..1.0))
-                .collect();
-            let mut dq: Vec<f32> = (0..steps * rows * 3)
-                .map(|_| rng.random_range(-1.0..1.0))
-                .collect();
+            let x = uniform(&mut rng, steps * rows * 5);
+            let mut dq = uniform(&mut rng, steps * rows * 3);
             dq[(steps - 2) * rows * 3..].fill(0.0);
             let grad = |steps: usize| {
-                let mut tape = Tape::default();
-                let mut q = vec![0.0; steps * rows * 3];
-                net.forward(&p, &x, steps, rows, None, &mut tape, &mut q);
+                let (mut tape, _) = unroll(&net, &p, &x, steps, rows, None);
                 let mut g = vec![0.0; net.n_params()];
                 net.backward(&p, &x, &mut tape, &dq[..steps * rows * 3], &mut g);
                 g
@@ -912,28 +943,14 @@ mod tests {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
             let p = net.init(&mut rng);
             let (steps, rows) = (7, 100);
-            let x: Vec<f32> = (0..steps * rows * 5)
-                .map(|_| rng.random_range(-1.0..1.0))
-                .collect();
-            let mut tape = Tape::default();
-            let mut q = vec![0.0; steps * rows * 3];
-            net.forward(&p, &x, steps, rows, None, &mut tape, &mut q);
+            let x = uniform(&mut rng, steps * rows * 5);
+            let (tape, q) = unroll(&net, &p, &x, steps, rows, None);
             let mut values = Tape::default();
             let mut qv = vec![0.0; steps * rows * 3];
             net.forward_values(&p, &x, steps, rows, &mut values, &mut qv);
             assert_eq!(q, qv, "{kind:?}");
             assert_eq!(net.last_hidden(&tape), net.last_hidden(&values));
-            let mut h = vec![0.0; rows * 4];
-            for t in 0..steps {
-                let mut t1 = Tape::default();
-                let mut q1 = vec![0.0; rows * 3];
-                let xt = &x[t * rows * 5..(t + 1) * rows * 5];
-                net.forward(&p, xt, 1, rows, Some(&h), &mut t1, &mut q1);
-                h.copy_from_slice(net.last_hidden(&t1));
-                for (a, b) in q1.iter().zip(&q[t * rows * 3..(t + 1) * rows * 3]) {
-                    assert!((a - b).abs() < 1e-6, "{kind:?} step {t}: {a} vs {b}");
-                }
-            }
+            assert_stepping_equals_unroll(&net, &p, &x, steps, rows);
         }
     }
 
@@ -943,10 +960,8 @@ mod tests {
         let net = tiny(AgentKind::Dueling);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
         let p = net.init(&mut rng);
-        let x: Vec<f32> = (0..2 * 5).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let mut tape = Tape::default();
-        let mut q = vec![0.0; 2 * 3];
-        net.forward(&p, &x, 1, 2, None, &mut tape, &mut q);
+        let x = uniform(&mut rng, 2 * 5);
+        let (tape, q) = unroll(&net, &p, &x, 1, 2, None);
         for (row, v) in q.chunks_exact(3).zip(&tape.head[2]) {
             let mean = row.iter().sum::<f32>() / 3.0;
             assert!((mean - v).abs() < 1e-5, "mean Q {mean} vs V {v}");
@@ -959,29 +974,7 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let p = net.init(&mut rng);
         let (steps, rows) = (3, 2);
-        let x: Vec<f32> = (0..steps * rows * 5)
-            .map(|_| rng.random_range(-1.0..1.0))
-            .collect();
-        let mut tape = Tape::default();
-        let mut q = vec![0.0; steps * rows * 3];
-        net.forward(&p, &x, steps, rows, None, &mut tape, &mut q);
-        let mut h = vec![0.0; rows * 4];
-        for t in 0..steps {
-            let mut t1 = Tape::default();
-            let mut q1 = vec![0.0; rows * 3];
-            net.forward(
-                &p,
-                &x[t * rows * 5..(t + 1) * rows * 5],
-                1,
-                rows,
-                Some(&h),
-                &mut t1,
-                &mut q1,
-            );
-            h.copy_from_slice(net.last_hidden(&t1));
-            for (a, b) in q1.iter().zip(&q[t * rows * 3..(t + 1) * rows * 3]) {
-                assert!((a - b).abs() < 1e-6);
-            }
-        }
+        let x = uniform(&mut rng, steps * rows * 5);
+        assert_stepping_equals_unroll(&net, &p, &x, steps, rows);
     }
 }

@@ -590,6 +590,13 @@ impl Run {
         changed
     }
 
+    /// The learner's greedy return per window against `away` over `windows` windows of the
+    /// run's world (`evaluate::window_return`).
+    pub fn window_return(&self, away: &Policy, windows: usize, seed: u64) -> anyhow::Result<f64> {
+        let me = Policy::Agents(Box::new(self.learner.agents().clone()));
+        crate::evaluate::window_return(&me, away, windows, &self.st.config.world, seed)
+    }
+
     /// Greedy games against the scripted team (the fixed evaluation opponent).
     fn evaluate(&self) -> anyhow::Result<Summary> {
         let cfg = &self.st.config;

@@ -11,7 +11,7 @@ use trainer::agent_net::AgentKind;
 use trainer::agents::Actor;
 use trainer::batch::TrainBatch;
 use trainer::config::{Algo, OpponentSpec, TrainConfig};
-use trainer::evaluate::{window_return, Policy};
+use trainer::evaluate::Policy;
 use trainer::learner::VdLearner;
 use trainer::learners::Learner;
 use trainer::mixer::sorted_vars;
@@ -256,16 +256,7 @@ fn short_training_improves_on_the_untrained_policy() {
                 .expect("run")
                 .quiet();
             let opp = Policy::BuiltIn(BuiltIn::Scripted);
-            let score = |run: &Run| {
-                window_return(
-                    &Policy::Agents(Box::new(run.learner().agents().clone())),
-                    &opp,
-                    32,
-                    &cfg.world,
-                    99,
-                )
-                .expect("plays")
-            };
+            let score = |run: &Run| run.window_return(&opp, 32, 99).expect("plays");
             before += score(&run);
             run.run_until(windows).expect("trains");
             after += score(&run);

@@ -49,15 +49,7 @@ fn main() -> anyhow::Result<()> {
             }
             let dir = std::env::temp_dir().join(format!("learn_check_{}_{seed}", algo.name()));
             let mut run = Run::new(cfg.clone(), &dir, &Device::Cpu)?.quiet();
-            let score = |run: &Run| {
-                window_return(
-                    &Policy::Agents(Box::new(run.learner().agents().clone())),
-                    &opp,
-                    32,
-                    &cfg.world,
-                    99,
-                )
-            };
+            let score = |run: &Run| run.window_return(&opp, 32, 99);
             let before = score(&run)?;
             let t0 = std::time::Instant::now();
             run.run()?;
