@@ -12,8 +12,8 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::linalg::{
-    add_bias, add_bias_relu, add_col_sums, matmul, relu, relu_backward, relu_backward_col_sums,
-    sigmoid, simd, tanh,
+    add_bias, add_bias_relu, add_col_sums, k_block, matmul, matmul_strided, relu, relu_backward,
+    relu_backward_col_sums, sigmoid, simd, tanh, transpose,
 };
 
 /// Which agent network.
@@ -97,6 +97,77 @@ impl Dense {
         );
     }
 
+    /// [`forward_nobias`](Self::forward_nobias) for inputs whose last `tail` columns are a
+    /// one-hot, `hot[row]` (see [`one_hot_tail`]): a product over the other columns plus the hot
+    /// column's weight row. The same sums in the same order as the full product's (its hot
+    /// term is exactly the weight, the zero terms add nothing), without their multiplies.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn forward_one_hot(
+        &self,
+        p: &[f32],
+        x: &[f32],
+        rows: usize,
+        tail: usize,
+        hot: &[u32],
+        y: &mut [f32],
+    ) {
+        let (k, out) = (self.inp - tail, self.out);
+        let w = self.w(p);
+        matmul_strided(y, rows, out, k, x, self.inp, 1, w, false, false);
+        simd(
+            #[inline(always)]
+            || {
+                for (yr, &h) in y.chunks_exact_mut(out).zip(&hot[..rows]) {
+                    if h != NOT_HOT {
+                        let wr = &w[(k + h as usize) * out..][..out];
+                        for (a, b) in yr.iter_mut().zip(wr) {
+                            *a += b;
+                        }
+                    }
+                }
+            },
+        );
+    }
+
+    /// dW of [`forward_one_hot`](Self::forward_one_hot), accumulated into `g`: a product for
+    /// the other columns' rows of W, and each row's dy added to its hot column's row, summed in
+    /// blocks of [`k_block`] rows as the full product sums them.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn backward_one_hot_weights(
+        &self,
+        g: &mut [f32],
+        x: &[f32],
+        dy: &[f32],
+        rows: usize,
+        tail: usize,
+        hot: &[u32],
+    ) {
+        let (k, out) = (self.inp - tail, self.out);
+        let gw = &mut g[self.w..self.w + self.inp * out];
+        matmul_strided(gw, k, out, rows, x, 1, self.inp, dy, false, true);
+        let mut block = vec![0.0f32; tail * out];
+        simd(
+            #[inline(always)]
+            || {
+                let kb = k_block(rows);
+                for (r0, hb) in hot[..rows].chunks(kb).enumerate() {
+                    block.fill(0.0);
+                    for (i, &h) in hb.iter().enumerate() {
+                        if h != NOT_HOT {
+                            let d = &dy[(r0 * kb + i) * out..][..out];
+                            for (a, b) in block[h as usize * out..][..out].iter_mut().zip(d) {
+                                *a += b;
+                            }
+                        }
+                    }
+                    for (a, b) in gw[k * out..].iter_mut().zip(&block) {
+                        *a += b;
+                    }
+                }
+            },
+        );
+    }
+
     /// Accumulates dW, db into `g`; writes dx when asked.
     pub(crate) fn backward(
         &self,
@@ -147,6 +218,39 @@ impl Dense {
             );
         }
     }
+}
+
+/// `hot` entry of a row whose one-hot part is all zero.
+pub(crate) const NOT_HOT: u32 = u32::MAX;
+
+/// Whether the last `tail` of the `width` columns of each of `rows` rows of `x` are a one-hot
+/// or all zero (the agents' last action, none at a window's first step); if so `hot` gets each
+/// row's hot column ([`NOT_HOT`] for none).
+pub(crate) fn one_hot_tail(
+    x: &[f32],
+    rows: usize,
+    width: usize,
+    tail: usize,
+    hot: &mut Vec<u32>,
+) -> bool {
+    hot.clear();
+    if tail == 0 || tail > width {
+        return false;
+    }
+    for row in x[..rows * width].chunks_exact(width) {
+        let mut h = NOT_HOT;
+        for (j, &v) in row[width - tail..].iter().enumerate() {
+            if v == 0.0 {
+                continue;
+            }
+            if v != 1.0 || h != NOT_HOT {
+                return false;
+            }
+            h = j as u32;
+        }
+        hot.push(h);
+    }
+    true
 }
 
 /// Parameter layout of one network.
@@ -215,6 +319,10 @@ pub struct Tape {
     dtrunk: Vec<f32>,
     dtrunk2: Vec<f32>,
     dhead: Vec<f32>,
+    /// W_hhᵀ for the backward pass's steps.
+    w_hh_t: Vec<f32>,
+    /// Each row's hot input column (the one-hot last action), see [`one_hot_tail`].
+    hot: Vec<u32>,
 }
 
 /// Rows (steps × rows of a step) of one block of the forward pass: its activations, about 1 MB,
@@ -366,7 +474,11 @@ impl QNet {
                     let w = l.trunk[i - 1].out;
                     &before[i - 1][off * w..(off + m) * w]
                 };
-                d.forward_nobias(p, input, m, out);
+                if i == 0 && one_hot_tail(input, m, s.input, s.actions, &mut tape.hot) {
+                    d.forward_one_hot(p, input, m, s.actions, &tape.hot, out);
+                } else {
+                    d.forward_nobias(p, input, m, out);
+                }
                 simd(
                     #[inline(always)]
                     || add_bias_relu(out, d.b(p)),
@@ -539,6 +651,9 @@ impl QNet {
         resize(&mut tape.dgh, n * 3 * hr);
         resize(&mut tape.dgi, n * 3 * hr);
         tape.dh[..rows * hr].fill(0.0);
+        // W_hhᵀ once, so that no step's product transposes it again
+        resize(&mut tape.w_hh_t, 3 * hr * hr);
+        transpose(l.gru_h.w(p), hr, 3 * hr, &mut tape.w_hh_t);
         // the two biases' gradients, summed in the gate loop
         let mut dbi = vec![0.0; 3 * hr];
         let mut dbh = vec![0.0; 3 * hr];
@@ -578,8 +693,8 @@ impl QNet {
                     3 * hr,
                     dgh,
                     false,
-                    l.gru_h.w(p),
-                    true,
+                    &tape.w_hh_t,
+                    false,
                     true,
                 );
             }
@@ -619,7 +734,12 @@ impl QNet {
             );
             let input: &[f32] = if i == 0 { x } else { &tape.trunk[i - 1] };
             if i == 0 {
-                d.backward_nobias(p, g, input, &tape.dtrunk[..n * d.out], n, None);
+                let dy = &tape.dtrunk[..n * d.out];
+                if one_hot_tail(input, n, s.input, s.actions, &mut tape.hot) {
+                    d.backward_one_hot_weights(g, input, dy, n, s.actions, &tape.hot);
+                } else {
+                    d.backward_nobias(p, g, input, dy, n, None);
+                }
             } else {
                 let mut dx = std::mem::take(&mut tape.dtrunk2);
                 resize(&mut dx, n * d.inp);
@@ -656,6 +776,9 @@ fn gru_cell(
     let (bh_z, bh_n) = rest.split_at(hr);
     let (r, rest) = gates.split_at_mut(hr);
     let (z, nn) = rest.split_at_mut(hr);
+    // every slice exactly hr long, so that no bounds check keeps the loops from vectorising
+    let (gi_n, gh_n, bi_n, bh_n) = (&gi_n[..hr], &gh_n[..hr], &bi_n[..hr], &bh_n[..hr]);
+    let (nn, ghn, hnext) = (&mut nn[..hr], &mut ghn[..hr], &mut hnext[..hr]);
     for k in 0..hr {
         r[k] = sigmoid((gi_r[k] + bi_r[k]) + (gh_r[k] + bh_r[k]));
         z[k] = sigmoid((gi_z[k] + bi_z[k]) + (gh_z[k] + bh_z[k]));
@@ -684,12 +807,17 @@ fn gru_cell_backward(
     dbh: &mut [f32],
 ) {
     let hr = h.len();
+    let (dgi, dgh) = (&mut dgi[..3 * hr], &mut dgh[..3 * hr]);
     let (r, rest) = gates.split_at(hr);
     let (z, nn) = rest.split_at(hr);
     let (dgi_r, rest) = dgi.split_at_mut(hr);
     let (dgi_z, dgi_n) = rest.split_at_mut(hr);
     let (dgh_r, rest) = dgh.split_at_mut(hr);
     let (dgh_z, dgh_n) = rest.split_at_mut(hr);
+    // every slice exactly hr long (3·hr for the biases), so that the loops vectorise
+    let (nn, ghn, dhs, dh) = (&nn[..hr], &ghn[..hr], &dhs[..hr], &mut dh[..hr]);
+    let (dgi_n, dgh_n) = (&mut dgi_n[..hr], &mut dgh_n[..hr]);
+    let (dbi, dbh) = (&mut dbi[..3 * hr], &mut dbh[..3 * hr]);
     for k in 0..hr {
         let d = dh[k] + dhs[k];
         let dn = d * (1.0 - z[k]);
@@ -952,6 +1080,46 @@ mod tests {
             assert_eq!(net.last_hidden(&tape), net.last_hidden(&values));
             assert_stepping_equals_unroll(&net, &p, &x, steps, rows);
         }
+    }
+
+    #[test]
+    fn one_hot_inputs_give_the_full_products_numbers() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        // 600 rows: the dW product runs over three k blocks
+        let (obs, tail, out, rows) = (7, 5, 32, 600);
+        let d = Packer::default().dense(obs + tail, out);
+        let p = uniform(&mut rng, obs * out + tail * out + out);
+        let mut x = uniform(&mut rng, rows * (obs + tail));
+        for (r, row) in x.chunks_exact_mut(obs + tail).enumerate() {
+            row[obs..].fill(0.0);
+            if r % 4 != 0 {
+                row[obs + (r * 7) % tail] = 1.0;
+            }
+        }
+        let mut hot = Vec::new();
+        assert!(one_hot_tail(&x, rows, obs + tail, tail, &mut hot));
+        assert_eq!((hot[0], hot[1]), (NOT_HOT, 2));
+        let (mut y1, mut y2) = (vec![0.0; rows * out], vec![0.0; rows * out]);
+        d.forward_nobias(&p, &x, rows, &mut y1);
+        d.forward_one_hot(&p, &x, rows, tail, &hot, &mut y2);
+        let dy = uniform(&mut rng, rows * out);
+        let (mut g1, mut g2) = (uniform(&mut rng, p.len()), Vec::new());
+        g2.clone_from(&g1);
+        d.backward_nobias(&p, &mut g1, &x, &dy, rows, None);
+        d.backward_one_hot_weights(&mut g2, &x, &dy, rows, tail, &hot);
+        if crate::linalg::own_kernel() {
+            // the same sums in the same order
+            assert_eq!((&y1, &g1), (&y2, &g2));
+        }
+        for (a, b) in y1.iter().zip(&y2).chain(g1.iter().zip(&g2)) {
+            assert!((a - b).abs() < 1e-4 * (1.0 + a.abs()), "{a} vs {b}");
+        }
+        // anything but a one-hot takes the full product
+        x[obs + 1] = 0.5;
+        assert!(!one_hot_tail(&x, rows, obs + tail, tail, &mut hot));
+        x[obs + 1] = 1.0;
+        x[obs + 2] = 1.0;
+        assert!(!one_hot_tail(&x, rows, obs + tail, tail, &mut hot));
     }
 
     #[test]

@@ -68,11 +68,14 @@ fn gemm_gflops() -> f64 {
     let b: Vec<f32> = (0..n * n).map(|i| (i as f32 * 0.71).cos()).collect();
     let mut c = vec![0.0f32; n * n];
     let mut best = f64::INFINITY;
+    // the `gemm` crate's product, so that the check means the same whatever `matmul` uses
+    trainer::linalg::set_own_kernel(false);
     for _ in 0..5 {
         let t0 = Instant::now();
         trainer::linalg::matmul(&mut c, n, n, n, &a, false, &b, false, false);
         best = best.min(t0.elapsed().as_secs_f64());
     }
+    trainer::linalg::set_own_kernel(true);
     2.0 * (n * n * n) as f64 / best / 1e9
 }
 
