@@ -157,7 +157,9 @@ impl VdLearner {
             team_opt: std::array::from_fn(|_| Adam::new(n_params, cfg.lr)),
             role_opt: std::array::from_fn(|_| Adam::new(n_params, cfg.lr)),
             updates: 0,
-            chunks: rayon::current_num_threads().max(1),
+            // two chunks a thread: smaller jobs balance better over the threads (and beside
+            // the games when acting overlaps) than one each (TSHCT 1.5-3.5% faster here)
+            chunks: 2 * rayon::current_num_threads().max(1),
             phases: PhaseTimes::default(),
             on: Unroll::default(),
             tg: Unroll::values_only(),
