@@ -158,7 +158,8 @@ impl VdLearner {
             role_opt: std::array::from_fn(|_| Adam::new(n_params, cfg.lr)),
             updates: 0,
             // two chunks a thread: smaller jobs balance better over the threads (and beside
-            // the games when acting overlaps) than one each (TSHCT 1.5-3.5% faster here)
+            // the games when acting overlaps) than one each; in paired runs here from 1.5%
+            // slower to 3.5% faster (TSHCT), 2-3.5% faster (QMIX)
             chunks: 2 * rayon::current_num_threads().max(1),
             phases: PhaseTimes::default(),
             on: Unroll::default(),

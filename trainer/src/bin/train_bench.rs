@@ -14,7 +14,8 @@ use trainer::config::{Algo, LearnConfig, NetConfig, TrainConfig};
 use trainer::learner::VdLearner;
 use trainer::replay::Episode;
 
-fn time_updates(algo: Algo, updates: usize) -> f64 {
+/// (median, minimum) milliseconds of an update.
+fn time_updates(algo: Algo, updates: usize) -> (f64, f64) {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let cfg = LearnConfig::default();
     let mut learner = VdLearner::new(
@@ -57,7 +58,7 @@ fn time_updates(algo: Algo, updates: usize) -> f64 {
         mix,
         rest
     );
-    median
+    (median, times[0])
 }
 
 /// Single-thread GFLOP/s of a 1024³ matrix product: how fast this machine is right now (shared
@@ -97,15 +98,15 @@ fn main() {
             "vdn" => Algo::Vdn,
             other => panic!("--only takes qmix, tshct or vdn, not {other}"),
         };
-        let ms = time_updates(algo, updates);
+        let (ms, min) = time_updates(algo, updates);
+        let name = algo.name();
         println!(
-            "{{\"{}_update_ms\": {ms:.1}, \"threads\": {threads}, \"gemm_gflops\": {gflops:.0}}}",
-            algo.name()
+            "{{\"{name}_update_ms\": {ms:.1}, \"{name}_update_min_ms\": {min:.1}, \"threads\": {threads}, \"gemm_gflops\": {gflops:.0}}}"
         );
         return;
     }
-    let qmix = time_updates(Algo::Qmix, updates);
-    let tshct = time_updates(Algo::Tshct, updates);
+    let (qmix, qmix_min) = time_updates(Algo::Qmix, updates);
+    let (tshct, tshct_min) = time_updates(Algo::Tshct, updates);
     let quick = TrainConfig::quick();
     let frames = trainer::runner::bench_frames_per_s(&quick, 10.0).expect("training run");
     let mut serial = quick.clone();
@@ -115,6 +116,6 @@ fn main() {
         "training frames/s: {frames:.0} with acting and learning overlapped, {frames_serial:.0} in turn"
     );
     println!(
-        "{{\"qmix_update_ms\": {qmix:.1}, \"tshct_update_ms\": {tshct:.1}, \"train_frames_per_s\": {frames:.0}, \"train_frames_per_s_serial\": {frames_serial:.0}, \"threads\": {threads}, \"gemm_gflops\": {gflops:.0}, \"batch\": 64, \"decisions\": 40}}"
+        "{{\"qmix_update_ms\": {qmix:.1}, \"tshct_update_ms\": {tshct:.1}, \"qmix_update_min_ms\": {qmix_min:.1}, \"tshct_update_min_ms\": {tshct_min:.1}, \"train_frames_per_s\": {frames:.0}, \"train_frames_per_s_serial\": {frames_serial:.0}, \"threads\": {threads}, \"gemm_gflops\": {gflops:.0}, \"batch\": 64, \"decisions\": 40}}"
     );
 }
