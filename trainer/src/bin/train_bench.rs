@@ -61,23 +61,37 @@ fn time_updates(algo: Algo, updates: usize) -> (f64, f64) {
     (median, times[0])
 }
 
-/// Single-thread GFLOP/s of a 1024³ matrix product: how fast this machine is right now (shared
-/// machines drift by ±10% between runs), printed with the timings so runs can be compared.
-fn gemm_gflops() -> f64 {
+/// The machine check: GFLOP/s of a 1024³ matrix product (in the `gemm` crate, so that it means
+/// the same whatever `matmul` uses) — the best of five on one thread, and the median of five
+/// per thread while every thread runs its own at once. Shared machines drift between runs; the
+/// second figure also sees a neighbour slowing the cores down together.
+fn gemm_gflops(threads: usize) -> (f64, f64) {
     let n = 1024;
     let a: Vec<f32> = (0..n * n).map(|i| (i as f32 * 0.37).sin()).collect();
     let b: Vec<f32> = (0..n * n).map(|i| (i as f32 * 0.71).cos()).collect();
-    let mut c = vec![0.0f32; n * n];
-    let mut best = f64::INFINITY;
-    // the `gemm` crate's product, so that the check means the same whatever `matmul` uses
+    let flop = 2.0 * (n * n * n) as f64 / 1e9;
+    let rates = |rounds: usize| -> Vec<f64> {
+        let mut c = vec![0.0f32; n * n];
+        let mut r: Vec<f64> = (0..rounds)
+            .map(|_| {
+                let t0 = Instant::now();
+                trainer::linalg::matmul(&mut c, n, n, n, &a, false, &b, false, false);
+                flop / t0.elapsed().as_secs_f64()
+            })
+            .collect();
+        r.sort_by(f64::total_cmp);
+        r
+    };
     trainer::linalg::set_own_kernel(false);
-    for _ in 0..5 {
-        let t0 = Instant::now();
-        trainer::linalg::matmul(&mut c, n, n, n, &a, false, &b, false, false);
-        best = best.min(t0.elapsed().as_secs_f64());
-    }
+    let one = rates(5)[4];
+    let all: Vec<f64> = std::thread::scope(|s| {
+        let hs: Vec<_> = (0..threads).map(|_| s.spawn(|| rates(5)[2])).collect();
+        hs.into_iter()
+            .map(|h| h.join().expect("check thread"))
+            .collect()
+    });
     trainer::linalg::set_own_kernel(true);
-    2.0 * (n * n * n) as f64 / best / 1e9
+    (one, all.iter().sum::<f64>() / all.len().max(1) as f64)
 }
 
 fn main() {
@@ -88,8 +102,10 @@ fn main() {
         .and_then(|w| w[1].parse().ok())
         .unwrap_or(10);
     let threads = rayon::current_num_threads();
-    let gflops = gemm_gflops();
-    eprintln!("machine check: a 1024³ GEMM runs at {gflops:.0} GFLOP/s on one thread");
+    let (gflops, gflops_all) = gemm_gflops(threads);
+    eprintln!(
+        "machine check: a 1024³ GEMM runs at {gflops:.0} GFLOP/s on one thread, {gflops_all:.0} a thread on all {threads}"
+    );
     // `--only qmix|tshct` times that update alone (for a profiler)
     if let Some(only) = args.windows(2).find(|w| w[0] == "--only") {
         let algo = match only[1].as_str() {
@@ -101,7 +117,7 @@ fn main() {
         let (ms, min) = time_updates(algo, updates);
         let name = algo.name();
         println!(
-            "{{\"{name}_update_ms\": {ms:.1}, \"{name}_update_min_ms\": {min:.1}, \"threads\": {threads}, \"gemm_gflops\": {gflops:.0}}}"
+            "{{\"{name}_update_ms\": {ms:.1}, \"{name}_update_min_ms\": {min:.1}, \"threads\": {threads}, \"gemm_gflops\": {gflops:.0}, \"gemm_gflops_all_threads\": {gflops_all:.0}}}"
         );
         return;
     }
@@ -116,6 +132,6 @@ fn main() {
         "training frames/s: {frames:.0} with acting and learning overlapped, {frames_serial:.0} in turn"
     );
     println!(
-        "{{\"qmix_update_ms\": {qmix:.1}, \"tshct_update_ms\": {tshct:.1}, \"qmix_update_min_ms\": {qmix_min:.1}, \"tshct_update_min_ms\": {tshct_min:.1}, \"train_frames_per_s\": {frames:.0}, \"train_frames_per_s_serial\": {frames_serial:.0}, \"threads\": {threads}, \"gemm_gflops\": {gflops:.0}, \"batch\": 64, \"decisions\": 40}}"
+        "{{\"qmix_update_ms\": {qmix:.1}, \"tshct_update_ms\": {tshct:.1}, \"qmix_update_min_ms\": {qmix_min:.1}, \"tshct_update_min_ms\": {tshct_min:.1}, \"train_frames_per_s\": {frames:.0}, \"train_frames_per_s_serial\": {frames_serial:.0}, \"threads\": {threads}, \"gemm_gflops\": {gflops:.0}, \"gemm_gflops_all_threads\": {gflops_all:.0}, \"batch\": 64, \"decisions\": 40}}"
     );
 }
