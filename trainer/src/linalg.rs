@@ -494,6 +494,32 @@ mod tests {
     }
 
     #[test]
+    fn strided_lhs_matches_naive_on_both_paths() {
+        // op(a) = the first 4 of 9 columns of a 5×9 matrix, and its transpose; 7 columns go to
+        // the `gemm` crate, 16 to the own kernel (where there is one)
+        let (m, k, width) = (5, 4, 9);
+        let wide: Vec<f32> = (0..m * width).map(|i| (i as f32 * 0.53).sin()).collect();
+        let narrow: Vec<f32> = (0..m * k).map(|i| wide[(i / k) * width + i % k]).collect();
+        for n in [7, 16] {
+            let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.31).cos()).collect();
+            let mut dst = vec![0.0; m * n];
+            matmul_strided(&mut dst, m, n, k, &wide, width, 1, &b, false, false);
+            let want = naive(m, n, k, &narrow, false, &b, false);
+            for (d, w) in dst.iter().zip(&want) {
+                assert!((d - w).abs() < 1e-5, "n = {n}");
+            }
+            // aᵀ: op(a) is k×m with element (i, p) at wide[p*width + i]
+            let b2: Vec<f32> = (0..m * n).map(|i| (i as f32 * 0.17).cos()).collect();
+            let mut dst2 = vec![0.0; k * n];
+            matmul_strided(&mut dst2, k, n, m, &wide, 1, width, &b2, false, false);
+            let want2 = naive(k, n, m, &narrow, true, &b2, false);
+            for (d, w) in dst2.iter().zip(&want2) {
+                assert!((d - w).abs() < 1e-5, "n = {n}, transposed");
+            }
+        }
+    }
+
+    #[test]
     fn own_kernel_gives_each_row_the_same_sums_whatever_the_row_count() {
         // the blocked forward pass relies on it: a row's result may not depend on m
         let (n, k) = (48, 600);
