@@ -910,6 +910,21 @@ mod tests {
         })
     }
 
+    /// A tiny network, its parameters and `steps × rows` inputs from `seed`; the RNG goes on
+    /// for whatever else a test draws.
+    fn fixture(
+        kind: AgentKind,
+        seed: u64,
+        steps: usize,
+        rows: usize,
+    ) -> (QNet, rand_chacha::ChaCha8Rng, Vec<f32>, Vec<f32>) {
+        let net = tiny(kind);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let p = net.init(&mut rng);
+        let x = uniform(&mut rng, steps * rows * net.shape.input);
+        (net, rng, p, x)
+    }
+
     /// `n` values uniform in [-1, 1).
     fn uniform(rng: &mut impl Rng, n: usize) -> Vec<f32> {
         (0..n).map(|_| rng.random_range(-1.0..1.0)).collect()
@@ -957,11 +972,8 @@ mod tests {
 
     /// Loss = Σ w ⊙ Q over every step; compares analytic and central-difference gradients.
     fn grad_check(kind: AgentKind) {
-        let net = tiny(kind);
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-        let p = net.init(&mut rng);
         let (steps, rows) = (4, 3);
-        let x = uniform(&mut rng, steps * rows * 5);
+        let (net, mut rng, p, x) = fixture(kind, 1, steps, rows);
         let w = uniform(&mut rng, steps * rows * 3);
         let loss = |p: &[f32]| -> f64 {
             let (_, q) = unroll(&net, p, &x, steps, rows, None);
@@ -1011,11 +1023,8 @@ mod tests {
     fn steps_after_the_last_gradient_are_skipped_exactly() {
         // dq zero at the last two steps: the gradient equals that of the shorter unroll
         for kind in [AgentKind::Drqn, AgentKind::Dueling] {
-            let net = tiny(kind);
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-            let p = net.init(&mut rng);
             let (steps, rows) = (5, 2);
-            let x = uniform(&mut rng, steps * rows * 5);
+            let (net, mut rng, p, x) = fixture(kind, 5, steps, rows);
             let mut dq = uniform(&mut rng, steps * rows * 3);
             dq[(steps - 2) * rows * 3..].fill(0.0);
             let grad = |steps: usize| {
@@ -1067,11 +1076,8 @@ mod tests {
     fn blocked_forward_equals_stepping_and_values_only_equals_kept() {
         // 100 rows: blocks of 2 steps, so 7 steps take 4 blocks (the last one short)
         for kind in [AgentKind::Drqn, AgentKind::Dueling] {
-            let net = tiny(kind);
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-            let p = net.init(&mut rng);
             let (steps, rows) = (7, 100);
-            let x = uniform(&mut rng, steps * rows * 5);
+            let (net, _, p, x) = fixture(kind, 7, steps, rows);
             let (tape, q) = unroll(&net, &p, &x, steps, rows, None);
             let mut values = Tape::default();
             let mut qv = vec![0.0; steps * rows * 3];
@@ -1125,10 +1131,7 @@ mod tests {
     #[test]
     fn dueling_advantages_have_zero_mean() {
         // Q − V = A − mean(A): averaging Q over actions gives V exactly.
-        let net = tiny(AgentKind::Dueling);
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
-        let p = net.init(&mut rng);
-        let x = uniform(&mut rng, 2 * 5);
+        let (net, _, p, x) = fixture(AgentKind::Dueling, 2, 1, 2);
         let (tape, q) = unroll(&net, &p, &x, 1, 2, None);
         for (row, v) in q.chunks_exact(3).zip(&tape.head[2]) {
             let mean = row.iter().sum::<f32>() / 3.0;
@@ -1138,11 +1141,8 @@ mod tests {
 
     #[test]
     fn stepping_one_at_a_time_equals_the_unroll() {
-        let net = tiny(AgentKind::Drqn);
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let p = net.init(&mut rng);
         let (steps, rows) = (3, 2);
-        let x = uniform(&mut rng, steps * rows * 5);
+        let (net, _, p, x) = fixture(AgentKind::Drqn, 3, steps, rows);
         assert_stepping_equals_unroll(&net, &p, &x, steps, rows);
     }
 }
