@@ -2,6 +2,7 @@
 //! (hypernetwork mixer over the five agents) and TSHCT (stage 1: one optimizer per role on
 //! the role target; stage 2: the mixer over the three role values on the team target).
 
+use std::collections::HashMap;
 use std::time::Instant;
 
 use candle_core::{Device, Tensor, Var};
@@ -13,9 +14,10 @@ use env_server::world::{N_ACTIONS, ROBOTS_PER_TEAM, STATE_DIM};
 use crate::agent_net::{Adam, AgentKind};
 use crate::agents::{argmax, AgentSet, SLOT_ROLE};
 use crate::batch::{TrainBatch, Unroll};
-use crate::config::{Algo, LearnConfig, NetConfig};
+use crate::config::{Algo, LearnConfig, NetConfig, TargetUpdate};
 use crate::flat_mixer::FlatMixer;
 use crate::mixer::{copy_vars, sorted_vars, MixerConfig, MixerNet, TensorAdam};
+use crate::replay::Episode;
 use crate::target::{follow_map, follow_vec};
 
 /// What one update measured.
@@ -90,8 +92,60 @@ pub struct VdLearner {
     pub chunks: usize,
     /// Where the updates' time went (not saved in checkpoints).
     pub phases: PhaseTimes,
+    /// Target networks' Q values of replay windows (not saved: recomputed on demand).
+    pub target_cache: TargetCache,
     on: Unroll,
     tg: Unroll,
+    /// The target networks' Q values at each (b, t, slot)'s next step, b × t × 5 × A.
+    tnext: Vec<f32>,
+}
+
+/// The target networks' Q values of replay windows, by window id, for as long as the target
+/// networks stay the same: under a hard copy every N updates a window is sampled ~N·batch/replay
+/// times between copies (~200 in the paper's setting) but its target values change only at a
+/// copy. Each window's values are computed alone (its three role networks over its own rows),
+/// so they are the same numbers whichever windows it was sampled with, and a run whose cache
+/// starts empty (a resumed one) gives the same numbers as one whose cache is full.
+#[derive(Debug, Default)]
+pub struct TargetCache {
+    /// The target networks the values belong to (hard copies so far).
+    version: Option<u64>,
+    /// Window id → (len + 1) × 5 × A values.
+    map: HashMap<u64, Vec<f32>>,
+    /// Windows of sampled batches found in the cache, and computed.
+    pub hits: u64,
+    pub misses: u64,
+}
+
+impl TargetCache {
+    /// Forgets every value (the target networks were replaced).
+    pub fn clear(&mut self) {
+        self.version = None;
+        self.map.clear();
+    }
+
+    /// Windows held.
+    pub fn len(&self) -> usize {
+        self.map.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.map.is_empty()
+    }
+}
+
+/// The target networks' Q values of one window computed alone: (len + 1) × 5 × A.
+pub fn window_target_q(target: &AgentSet, ep: &Episode) -> Vec<f32> {
+    let batch = TrainBatch::new(&[ep], 1, 1.0);
+    let mut unroll = Unroll::values_only();
+    unroll.forward(target, &batch);
+    let mut out = Vec::with_capacity((ep.len + 1) * ROBOTS_PER_TEAM * N_ACTIONS);
+    for s in 0..=ep.len {
+        for slot in 0..ROBOTS_PER_TEAM {
+            out.extend_from_slice(unroll.q_at(&batch, 0, slot, s));
+        }
+    }
+    out
 }
 
 impl std::fmt::Debug for VdLearner {
@@ -162,8 +216,10 @@ impl VdLearner {
             // slower to 3.5% faster (TSHCT), 2-3.5% faster (QMIX)
             chunks: 2 * rayon::current_num_threads().max(1),
             phases: PhaseTimes::default(),
+            target_cache: TargetCache::default(),
             on: Unroll::default(),
             tg: Unroll::values_only(),
+            tnext: Vec::new(),
         })
     }
 
@@ -180,7 +236,7 @@ impl VdLearner {
                     let i = (e * t + s) * ROBOTS_PER_TEAM + slot;
                     let u = batch.actions[i] as usize;
                     chosen[i] = self.on.q_at(batch, e, slot, s)[u];
-                    let tq = self.tg.q_at(batch, e, slot, s + 1);
+                    let tq = &self.tnext[i * N_ACTIONS..(i + 1) * N_ACTIONS];
                     next[i] = if self.cfg.double_q {
                         tq[argmax(self.on.q_at(batch, e, slot, s + 1))]
                     } else {
@@ -227,14 +283,141 @@ impl VdLearner {
     }
 
     /// One training iteration on `batch`: (TSHCT) stage 1 then the team stage, in series.
+    /// The target networks run over the whole batch.
     pub fn update(&mut self, batch: &TrainBatch) -> candle_core::Result<UpdateStats> {
-        let mut stats = UpdateStats::default();
+        let started = Instant::now();
+        self.forward_both(batch);
+        self.update_after_forward(batch, started)
+    }
+
+    /// Does [`update_windows`](Self::update_windows) keep target values between updates? Under
+    /// a hard copy every N > 1 updates; Polyak averaging changes the targets every update.
+    pub fn caches_targets(&self) -> bool {
+        self.target_version().is_some()
+    }
+
+    /// Hard copies of the online networks into the target ones so far (the target networks
+    /// of update number `updates + 1` are the copy after update `every · version`, or the
+    /// initial ones).
+    fn target_version(&self) -> Option<u64> {
+        match self.cfg.target {
+            TargetUpdate::Hard { every } if every > 1 => Some(self.updates / every),
+            _ => None,
+        }
+    }
+
+    /// [`update`](Self::update) on the windows `eps` of a replay, by id, laid out in `batch`
+    /// (`TrainBatch::new` of the same windows in the same order); `oldest` is the replay's
+    /// oldest id. Where targets are cached, only the windows not in the cache run through the
+    /// target networks, each alone; the numbers are those of computing every window alone.
+    pub fn update_windows(
+        &mut self,
+        batch: &TrainBatch,
+        eps: &[(u64, &Episode)],
+        oldest: u64,
+    ) -> candle_core::Result<UpdateStats> {
+        let Some(version) = self.target_version() else {
+            return self.update(batch);
+        };
+        let started = Instant::now();
+        let mut ms = 0.0;
+        timed(&mut ms, || {
+            self.cached_targets(batch, eps, oldest, version);
+            self.on.forward(&self.online, batch);
+        });
+        self.phases.forward += ms;
+        self.update_after_forward(batch, started)
+    }
+
+    /// Computes the target values of those of `eps` the cache lacks (where targets are
+    /// cached; a warm start, as for a benchmark of the steady state); returns how many.
+    pub fn prefetch_targets(&mut self, eps: &[(u64, &Episode)], oldest: u64) -> usize {
+        match self.target_version() {
+            Some(version) => self.fill_cache(eps, oldest, version),
+            None => 0,
+        }
+    }
+
+    /// Fills `tnext` from the cache, computing the windows it lacks.
+    fn cached_targets(
+        &mut self,
+        batch: &TrainBatch,
+        eps: &[(u64, &Episode)],
+        oldest: u64,
+        version: u64,
+    ) {
+        self.fill_cache(eps, oldest, version);
+        let cache = &self.target_cache;
+        let (t, a) = (batch.t, N_ACTIONS);
+        self.tnext.resize(batch.b * t * ROBOTS_PER_TEAM * a, 0.0);
+        for (e, (id, ep)) in eps.iter().enumerate() {
+            let q = &cache.map[id];
+            for s in 0..ep.len {
+                let at = (e * t + s) * ROBOTS_PER_TEAM * a;
+                let from = (s + 1) * ROBOTS_PER_TEAM * a;
+                self.tnext[at..at + ROBOTS_PER_TEAM * a]
+                    .copy_from_slice(&q[from..from + ROBOTS_PER_TEAM * a]);
+            }
+        }
+    }
+
+    /// Drops what is stale (other target networks, evicted windows) and computes what `eps`
+    /// lack, each window alone, the windows in parallel; returns how many were computed.
+    fn fill_cache(&mut self, eps: &[(u64, &Episode)], oldest: u64, version: u64) -> usize {
+        let cache = &mut self.target_cache;
+        if cache.version != Some(version) {
+            cache.map.clear();
+            cache.version = Some(version);
+        }
+        cache.map.retain(|id, _| *id >= oldest);
+        let mut missing: Vec<(u64, &Episode)> = eps
+            .iter()
+            .filter(|(id, _)| !cache.map.contains_key(id))
+            .copied()
+            .collect();
+        missing.sort_by_key(|(id, _)| *id);
+        missing.dedup_by_key(|(id, _)| *id);
+        let target = &self.target;
+        let fresh: Vec<(u64, Vec<f32>)> = missing
+            .par_iter()
+            .with_max_len(1)
+            .map(|(id, ep)| (*id, window_target_q(target, ep)))
+            .collect();
+        let n = fresh.len();
+        cache.misses += n as u64;
+        cache.hits += (eps.len() - n) as u64;
+        cache.map.extend(fresh);
+        n
+    }
+
+    /// The target and online networks over `batch`, together; `tnext` from the target's.
+    fn forward_both(&mut self, batch: &TrainBatch) {
         let (on, tg) = (&mut self.on, &mut self.tg);
         let (online, target) = (&self.online, &self.target);
-        let started = Instant::now();
         timed(&mut self.phases.forward, || {
             Unroll::forward_all(&mut [(tg, target), (on, online)], batch)
         });
+        let (t, a) = (batch.t, N_ACTIONS);
+        self.tnext.resize(batch.b * t * ROBOTS_PER_TEAM * a, 0.0);
+        for e in 0..batch.b {
+            for s in 0..t {
+                if batch.mask[e * t + s] == 0.0 {
+                    continue;
+                }
+                for slot in 0..ROBOTS_PER_TEAM {
+                    let at = ((e * t + s) * ROBOTS_PER_TEAM + slot) * a;
+                    self.tnext[at..at + a].copy_from_slice(self.tg.q_at(batch, e, slot, s + 1));
+                }
+            }
+        }
+    }
+
+    fn update_after_forward(
+        &mut self,
+        batch: &TrainBatch,
+        started: Instant,
+    ) -> candle_core::Result<UpdateStats> {
+        let mut stats = UpdateStats::default();
         if self.algo == Algo::Tshct {
             stats.role_loss = self.stage_one_unrolled(batch, &[0, 1, 2]);
             timed(&mut self.phases.forward, || {
@@ -251,19 +434,13 @@ impl VdLearner {
 
     /// TSHCT stage 1 alone for `roles` (tests): returns each role's TD loss.
     pub fn stage_one(&mut self, batch: &TrainBatch, roles: &[usize]) -> [f32; 3] {
-        Unroll::forward_all(
-            &mut [(&mut self.tg, &self.target), (&mut self.on, &self.online)],
-            batch,
-        );
+        self.forward_both(batch);
         self.stage_one_unrolled(batch, roles)
     }
 
     /// The team stage alone (tests): mixer (or sum) on the total reward, all agents.
     pub fn team_stage(&mut self, batch: &TrainBatch) -> candle_core::Result<UpdateStats> {
-        Unroll::forward_all(
-            &mut [(&mut self.tg, &self.target), (&mut self.on, &self.online)],
-            batch,
-        );
+        self.forward_both(batch);
         let mut stats = UpdateStats::default();
         self.team_stage_unrolled(batch, &mut stats)?;
         Ok(stats)

@@ -14,7 +14,7 @@ use crate::coma::{softmax, ComaLearner};
 use crate::config::{Algo, TrainConfig};
 use crate::learner::{UpdateStats, VdLearner};
 use crate::mixer::{sorted_vars, TensorAdam};
-use crate::replay::Replay;
+use crate::replay::{Episode, Replay};
 
 /// The algorithm being trained.
 #[derive(Debug)]
@@ -157,14 +157,19 @@ impl Learner {
         scale: f32,
         rng: &mut impl Rng,
     ) -> anyhow::Result<UpdateStats> {
-        let eps = if self.on_policy() {
-            replay.latest(batch)
-        } else {
-            replay.sample(batch, rng)
-        };
         Ok(match self {
-            Learner::Vd(l) => l.update(&TrainBatch::new(&eps, l.chunks, scale))?,
-            Learner::Coma(l) => l.update(&TrainBatch::new(&eps, l.chunks, scale))?,
+            Learner::Vd(l) => {
+                let ids = replay.sample_ids(batch, rng);
+                let eps: Vec<&Episode> = ids.iter().map(|(_, e)| *e).collect();
+                l.update_windows(
+                    &TrainBatch::new(&eps, l.chunks, scale),
+                    &ids,
+                    replay.oldest_id(),
+                )?
+            }
+            Learner::Coma(l) => {
+                l.update(&TrainBatch::new(&replay.latest(batch), l.chunks, scale))?
+            }
         })
     }
 
@@ -219,6 +224,7 @@ impl Learner {
                     load_tensor_adam(d, "adam_mixer", o)?;
                 }
                 l.updates = updates;
+                l.target_cache.clear();
             }
             Learner::Coma(l) => {
                 load_agents(d, "agents", &mut l.actor)?;

@@ -128,9 +128,41 @@ impl Replay {
 
     /// `n` windows drawn uniformly with replacement.
     pub fn sample<'a>(&'a self, n: usize, rng: &mut impl Rng) -> Vec<&'a Episode> {
-        (0..n)
-            .map(|_| &self.items[rng.random_range(0..self.items.len())])
+        self.sample_ids(n, rng)
+            .into_iter()
+            .map(|(_, e)| e)
             .collect()
+    }
+
+    /// The same draw as [`sample`](Self::sample) (the same windows from the same RNG state),
+    /// each with its [`id`](Self::id).
+    pub fn sample_ids<'a>(&'a self, n: usize, rng: &mut impl Rng) -> Vec<(u64, &'a Episode)> {
+        (0..n)
+            .map(|_| {
+                let i = rng.random_range(0..self.items.len());
+                (self.id(i), &self.items[i])
+            })
+            .collect()
+    }
+
+    /// Every window held, with its id.
+    pub fn windows(&self) -> Vec<(u64, &Episode)> {
+        (0..self.items.len())
+            .map(|i| (self.id(i), &self.items[i]))
+            .collect()
+    }
+
+    /// The id of the window in slot `i`: its number in the order of `push`, from 0. A window
+    /// keeps its id until it is evicted, and no other window ever has it.
+    fn id(&self, i: usize) -> u64 {
+        let len = self.items.len();
+        // the oldest window sits at `next` (at 0 before the buffer is full)
+        self.oldest_id() + ((i + len - self.next % len) % len) as u64
+    }
+
+    /// The id of the oldest window held: every id below it is gone.
+    pub fn oldest_id(&self) -> u64 {
+        self.added - self.items.len() as u64
     }
 
     /// The most recent `n` windows (on-policy batches).
@@ -149,6 +181,7 @@ impl Replay {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+    use rand::SeedableRng;
 
     fn ep(tag: usize) -> Episode {
         Episode {
@@ -172,6 +205,15 @@ mod tests {
             prop_assert_eq!(lens, want);
             if n > 0 {
                 prop_assert_eq!(r.latest(1)[0].len, n - 1);
+                // a window's id is its push number (its `len` here), the draw that of `sample`
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(n as u64);
+                let ids = r.sample_ids(30, &mut rng.clone());
+                let plain = r.sample(30, &mut rng);
+                for ((id, e), p) in ids.iter().zip(&plain) {
+                    prop_assert_eq!(*id, e.len as u64);
+                    prop_assert_eq!(e.len, p.len);
+                }
+                prop_assert_eq!(r.oldest_id(), n.saturating_sub(cap) as u64);
             }
         }
     }

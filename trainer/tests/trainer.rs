@@ -10,12 +10,12 @@ use rand::SeedableRng;
 use trainer::agent_net::AgentKind;
 use trainer::agents::Actor;
 use trainer::batch::TrainBatch;
-use trainer::config::{Algo, OpponentSpec, TrainConfig};
+use trainer::config::{Algo, OpponentSpec, TargetUpdate, TrainConfig};
 use trainer::evaluate::Policy;
 use trainer::learner::VdLearner;
 use trainer::learners::Learner;
 use trainer::mixer::sorted_vars;
-use trainer::replay::Episode;
+use trainer::replay::{Episode, Replay};
 use trainer::runner::{read_metrics, Run};
 
 fn quick() -> TrainConfig {
@@ -95,6 +95,78 @@ fn stage_one_changes_only_its_role_and_stage_two_changes_mixer_and_agents() {
     );
 }
 
+fn learner_bits(l: &VdLearner) -> Vec<u32> {
+    let agents = l.online.params.iter().flatten().copied();
+    agents.chain(mixer_values(l)).map(f32::to_bits).collect()
+}
+
+#[test]
+fn cached_target_values_are_the_numbers_computed_afresh() {
+    let mut cfg = quick();
+    // copies after updates 3, 6 and 9: the cache must be dropped three times
+    cfg.learn.target = TargetUpdate::Hard { every: 3 };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let mut replay = Replay::new(12);
+    for i in 0..20 {
+        replay.push(Episode::random(&mut rng, 5 + i % 7));
+    }
+    let new = |seed| {
+        let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        VdLearner::new(
+            Algo::Tshct,
+            AgentKind::Drqn,
+            &cfg.net,
+            &cfg.learn,
+            &Device::Cpu,
+            &mut r,
+        )
+        .expect("learner")
+    };
+    // cached; the cache emptied before every update; the target networks over the batch
+    let (mut cached, mut afresh, mut whole) = (new(1), new(1), new(1));
+    assert!(cached.caches_targets());
+    let mut draw = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+    for u in 0..10 {
+        let ids = replay.sample_ids(8, &mut draw);
+        let eps: Vec<&Episode> = ids.iter().map(|(_, e)| *e).collect();
+        let batch = TrainBatch::new(&eps, cached.chunks, 1.0);
+        cached
+            .update_windows(&batch, &ids, replay.oldest_id())
+            .expect("update");
+        afresh.target_cache.clear();
+        afresh
+            .update_windows(&batch, &ids, replay.oldest_id())
+            .expect("update");
+        whole.update(&batch).expect("update");
+        if u % 2 == 1 {
+            // evicts the oldest window while its values may be cached
+            replay.push(Episode::random(&mut rng, 9));
+        }
+    }
+    assert_eq!(learner_bits(&cached), learner_bits(&afresh));
+    let c = &cached.target_cache;
+    assert!(
+        c.hits > 0 && c.misses > 0,
+        "{} hits, {} misses",
+        c.hits,
+        c.misses
+    );
+    assert!(c.len() <= replay.len(), "evicted windows are dropped");
+    // computed alone or among the batch, a window's values agree; exactly where every product
+    // sums each row on its own (the AVX-512 build)
+    let close = cached
+        .online
+        .params
+        .iter()
+        .flatten()
+        .zip(whole.online.params.iter().flatten())
+        .all(|(a, b)| (a - b).abs() <= 1e-5 * (1.0 + a.abs()));
+    assert!(close, "cached and in-batch target values train the same");
+    if trainer::linalg::own_kernel() {
+        assert_eq!(learner_bits(&cached), learner_bits(&whole));
+    }
+}
+
 fn core_metrics(dir: &Path) -> Vec<String> {
     read_metrics(&dir.join("metrics.jsonl"))
         .expect("metrics")
@@ -155,14 +227,16 @@ fn resumed_run_continues_bit_identically() {
             tmp(&format!("resume-a-{}", algo.name())),
             tmp(&format!("resume-b-{}", algo.name())),
         );
-        let mut straight = Run::new(tiny(algo, 112), &a, &Device::Cpu)
+        // target copies every 16 updates: the straight run's cached target values span the
+        // kill, the resumed run starts without them
+        let mut cfg = tiny(algo, 112);
+        cfg.learn.target = TargetUpdate::Hard { every: 16 };
+        let mut straight = Run::new(cfg.clone(), &a, &Device::Cpu)
             .expect("run")
             .quiet();
         straight.run().expect("trains");
         // "killed" after 80 windows: the last checkpoint is at 48, metrics went on to 80
-        let mut killed = Run::new(tiny(algo, 112), &b, &Device::Cpu)
-            .expect("run")
-            .quiet();
+        let mut killed = Run::new(cfg, &b, &Device::Cpu).expect("run").quiet();
         killed.run_until(80).expect("trains");
         drop(killed);
         let mut resumed = Run::resume(&b, None, &Device::Cpu)

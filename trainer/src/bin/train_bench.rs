@@ -10,9 +10,10 @@ use candle_core::Device;
 use rand::SeedableRng;
 use trainer::agent_net::AgentKind;
 use trainer::batch::TrainBatch;
-use trainer::config::{Algo, LearnConfig, NetConfig, TrainConfig};
+use trainer::config::{Algo, LearnConfig, NetConfig, TargetUpdate, TrainConfig};
 use trainer::learner::VdLearner;
-use trainer::replay::Episode;
+use trainer::learners::Learner;
+use trainer::replay::{Episode, Replay};
 
 /// (median, minimum) milliseconds of an update.
 fn time_updates(algo: Algo, updates: usize) -> (f64, f64) {
@@ -59,6 +60,62 @@ fn time_updates(algo: Algo, updates: usize) -> (f64, f64) {
         rest
     );
     (median, times[0])
+}
+
+/// The steady state of a long run with the paper's replay (5000 windows) and target copies
+/// (every 16000 updates), where the target networks' values of a window are kept between
+/// copies: a full replay with its values computed (timed: the cost of a window computed
+/// alone), then `updates` updates each after one new window joins, as in a run with an update
+/// per window. Returns (median ms of those updates, ms a window costs when computed, the
+/// update's amortised ms: the median plus the windows computed per update on average — each new
+/// window once, and the whole replay again after every copy, 1 + 5000 / 16000).
+fn time_steady(algo: Algo, updates: usize) -> (f64, f64, f64) {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let cfg = LearnConfig::default();
+    let vd = VdLearner::new(
+        algo,
+        AgentKind::Drqn,
+        &NetConfig::default(),
+        &cfg,
+        &Device::Cpu,
+        &mut rng,
+    )
+    .expect("learner");
+    let every = match cfg.target {
+        TargetUpdate::Hard { every } => every,
+        TargetUpdate::Soft { .. } => unreachable!("the paper's targets are copied"),
+    };
+    let mut replay = Replay::new(cfg.replay);
+    for _ in 0..cfg.replay {
+        replay.push(Episode::random(&mut rng, 40));
+    }
+    let mut learner = Learner::Vd(Box::new(vd));
+    let Learner::Vd(vd) = &mut learner else {
+        unreachable!("a value-decomposition learner")
+    };
+    let t0 = Instant::now();
+    let computed = vd.prefetch_targets(&replay.windows(), replay.oldest_id());
+    let window_ms = t0.elapsed().as_secs_f64() * 1e3 / computed.max(1) as f64;
+    let mut times = Vec::new();
+    for i in 0..updates + 2 {
+        replay.push(Episode::random(&mut rng, 40));
+        let t0 = Instant::now();
+        learner
+            .update(&replay, cfg.batch, 1.0, &mut rng)
+            .expect("update");
+        if i >= 2 {
+            times.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    let median = times[times.len() / 2];
+    let per_update = 1.0 + cfg.replay as f64 / every as f64;
+    let amortised = median + window_ms * per_update;
+    eprintln!(
+        "{} steady state (target values kept between copies): median {median:.1} ms over {updates} updates; a window's target values {window_ms:.2} ms; amortised {amortised:.1} ms",
+        algo.name(),
+    );
+    (median, window_ms, amortised)
 }
 
 /// The machine check: GFLOP/s of a 1024³ matrix product (in the `gemm` crate, so that it means
@@ -123,6 +180,8 @@ fn main() {
     }
     let (qmix, qmix_min) = time_updates(Algo::Qmix, updates);
     let (tshct, tshct_min) = time_updates(Algo::Tshct, updates);
+    let (_, qmix_window, qmix_steady) = time_steady(Algo::Qmix, updates);
+    let (_, tshct_window, tshct_steady) = time_steady(Algo::Tshct, updates);
     let quick = TrainConfig::quick();
     let frames = trainer::runner::bench_frames_per_s(&quick, 10.0).expect("training run");
     let mut serial = quick.clone();
@@ -132,6 +191,7 @@ fn main() {
         "training frames/s: {frames:.0} with acting and learning overlapped, {frames_serial:.0} in turn"
     );
     println!(
-        "{{\"qmix_update_ms\": {qmix:.1}, \"tshct_update_ms\": {tshct:.1}, \"qmix_update_min_ms\": {qmix_min:.1}, \"tshct_update_min_ms\": {tshct_min:.1}, \"train_frames_per_s\": {frames:.0}, \"train_frames_per_s_serial\": {frames_serial:.0}, \"threads\": {threads}, \"gemm_gflops\": {gflops:.0}, \"gemm_gflops_all_threads\": {gflops_all:.0}, \"batch\": 64, \"decisions\": 40}}"
+        "{{\"qmix_update_ms\": {qmix:.1}, \"tshct_update_ms\": {tshct:.1}, \"qmix_update_min_ms\": {qmix_min:.1}, \"tshct_update_min_ms\": {tshct_min:.1}, \"qmix_update_steady_ms\": {qmix_steady:.1}, \"tshct_update_steady_ms\": {tshct_steady:.1}, \"target_window_ms\": {:.2}, \"train_frames_per_s\": {frames:.0}, \"train_frames_per_s_serial\": {frames_serial:.0}, \"threads\": {threads}, \"gemm_gflops\": {gflops:.0}, \"gemm_gflops_all_threads\": {gflops_all:.0}, \"batch\": 64, \"decisions\": 40}}",
+        (qmix_window + tshct_window) / 2.0
     );
 }
