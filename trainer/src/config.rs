@@ -94,6 +94,11 @@ pub struct LearnConfig {
     /// Off-policy learners: an update runs while the games go on with the policy from before
     /// it (both cores busy); off: collect, then learn, in turn.
     pub overlap: bool,
+    /// Value methods under hard target copies: keep the target networks' Q values of each
+    /// replay window until the next copy (~16 KB a window with the paper's nets) instead of
+    /// running the target networks over every batch. The same numbers either way on AVX-512
+    /// (every product sums each row on its own); off saves the memory.
+    pub cache_targets: bool,
 }
 
 impl Default for LearnConfig {
@@ -113,6 +118,7 @@ impl Default for LearnConfig {
             td_lambda: 0.8,
             critic_lr: 5e-4,
             overlap: true,
+            cache_targets: true,
         }
     }
 }

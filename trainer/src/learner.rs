@@ -290,8 +290,9 @@ impl VdLearner {
         self.update_after_forward(batch, started)
     }
 
-    /// Does [`update_windows`](Self::update_windows) keep target values between updates? Under
-    /// a hard copy every N > 1 updates; Polyak averaging changes the targets every update.
+    /// Does [`update_windows`](Self::update_windows) keep target values between updates? With
+    /// `cache_targets`, under a hard copy every N > 1 updates (Polyak averaging changes the
+    /// targets every update).
     pub fn caches_targets(&self) -> bool {
         self.target_version().is_some()
     }
@@ -300,6 +301,9 @@ impl VdLearner {
     /// of update number `updates + 1` are the copy after update `every · version`, or the
     /// initial ones).
     fn target_version(&self) -> Option<u64> {
+        if !self.cfg.cache_targets {
+            return None;
+        }
         match self.cfg.target {
             TargetUpdate::Hard { every } if every > 1 => Some(self.updates / every),
             _ => None,

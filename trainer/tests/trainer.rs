@@ -110,21 +110,25 @@ fn cached_target_values_are_the_numbers_computed_afresh() {
     for i in 0..20 {
         replay.push(Episode::random(&mut rng, 5 + i % 7));
     }
-    let new = |seed| {
-        let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let new = |cache: bool| {
+        let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let mut learn = cfg.learn.clone();
+        learn.cache_targets = cache;
         VdLearner::new(
             Algo::Tshct,
             AgentKind::Drqn,
             &cfg.net,
-            &cfg.learn,
+            &learn,
             &Device::Cpu,
             &mut r,
         )
         .expect("learner")
     };
-    // cached; the cache emptied before every update; the target networks over the batch
-    let (mut cached, mut afresh, mut whole) = (new(1), new(1), new(1));
-    assert!(cached.caches_targets());
+    // cached; the cache emptied before every update; the target networks over the batch, and
+    // the same with the cache turned off in the config
+    let (mut cached, mut afresh, mut whole, mut off) =
+        (new(true), new(true), new(true), new(false));
+    assert!(cached.caches_targets() && !off.caches_targets());
     let mut draw = rand_chacha::ChaCha8Rng::seed_from_u64(9);
     for u in 0..10 {
         let ids = replay.sample_ids(8, &mut draw);
@@ -138,12 +142,16 @@ fn cached_target_values_are_the_numbers_computed_afresh() {
             .update_windows(&batch, &ids, replay.oldest_id())
             .expect("update");
         whole.update(&batch).expect("update");
+        off.update_windows(&batch, &ids, replay.oldest_id())
+            .expect("update");
         if u % 2 == 1 {
             // evicts the oldest window while its values may be cached
             replay.push(Episode::random(&mut rng, 9));
         }
     }
     assert_eq!(learner_bits(&cached), learner_bits(&afresh));
+    assert_eq!(learner_bits(&off), learner_bits(&whole));
+    assert_eq!(off.target_cache.misses, 0, "nothing cached when off");
     let c = &cached.target_cache;
     assert!(
         c.hits > 0 && c.misses > 0,

@@ -2,7 +2,7 @@
 //! DRQN nets 256/256/GRU 128, target nets, double-Q) for QMIX and TSHCT, plus the env
 //! frames/s of a short training run. Prints a final JSON line.
 //!
-//! `cargo run --release -p trainer --bin train_bench [-- --updates N] [--only qmix|tshct|vdn]`
+//! `cargo run --release -p trainer --bin train_bench [-- --updates N] [--only qmix|tshct|vdn [--steady]]`
 
 use std::time::Instant;
 
@@ -96,6 +96,7 @@ fn time_steady(algo: Algo, updates: usize) -> (f64, f64, f64) {
     let t0 = Instant::now();
     let computed = vd.prefetch_targets(&replay.windows(), replay.oldest_id());
     let window_ms = t0.elapsed().as_secs_f64() * 1e3 / computed.max(1) as f64;
+    vd.phases = Default::default();
     let mut times = Vec::new();
     for i in 0..updates + 2 {
         replay.push(Episode::random(&mut rng, 40));
@@ -109,6 +110,11 @@ fn time_steady(algo: Algo, updates: usize) -> (f64, f64, f64) {
     }
     times.sort_by(f64::total_cmp);
     let median = times[times.len() / 2];
+    let (fwd, bwd, mix, rest) = vd_phases(&learner);
+    eprintln!(
+        "{} steady state: mean per update: agents' forward (and windows computed) {fwd:.1} ms, backward {bwd:.1} ms, mixer {mix:.1} ms, rest {rest:.1} ms",
+        algo.name()
+    );
     let per_update = 1.0 + cfg.replay as f64 / every as f64;
     let amortised = median + window_ms * per_update;
     eprintln!(
@@ -116,6 +122,14 @@ fn time_steady(algo: Algo, updates: usize) -> (f64, f64, f64) {
         algo.name(),
     );
     (median, window_ms, amortised)
+}
+
+/// Mean ms per update by phase of a value-decomposition learner.
+fn vd_phases(learner: &Learner) -> (f64, f64, f64, f64) {
+    match learner {
+        Learner::Vd(vd) => vd.phases.per_update(),
+        Learner::Coma(_) => unreachable!("a value-decomposition learner"),
+    }
 }
 
 /// The machine check: GFLOP/s of a 1024³ matrix product (in the `gemm` crate, so that it means
@@ -171,6 +185,14 @@ fn main() {
             "vdn" => Algo::Vdn,
             other => panic!("--only takes qmix, tshct or vdn, not {other}"),
         };
+        if args.iter().any(|a| a == "--steady") {
+            let (_, window, ms) = time_steady(algo, updates);
+            let name = algo.name();
+            println!(
+                "{{\"{name}_update_steady_ms\": {ms:.1}, \"target_window_ms\": {window:.2}, \"threads\": {threads}, \"gemm_gflops\": {gflops:.0}, \"gemm_gflops_all_threads\": {gflops_all:.0}}}"
+            );
+            return;
+        }
         let (ms, min) = time_updates(algo, updates);
         let name = algo.name();
         println!(
