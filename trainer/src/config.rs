@@ -43,6 +43,19 @@ pub enum TargetUpdate {
     Soft { tau: f32 },
 }
 
+/// What TSHCT's stage 2 mixes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Stage2 {
+    /// The agents' Q values run again after stage 1's step (the stages strictly in series: stage
+    /// 2 learns on the networks stage 1 left).
+    Fresh,
+    /// The Q values stage 1 computed (the paper's words: the mixer "takes the values ...
+    /// produced in training stage 1"): stage 2's gradient is taken at the networks before
+    /// stage 1's step and applied after it; one forward pass fewer.
+    Reuse,
+}
+
 /// Network sizes (DESIGN §7 defaults).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -81,6 +94,8 @@ pub struct LearnConfig {
     pub double_q: bool,
     /// c in the role target `r_role + c·r_team` (paper 0, authors' code 0.33).
     pub team_coef: f32,
+    /// TSHCT: what stage 2 mixes (`fresh` Q values after stage 1's step, or stage 1's `reuse`d).
+    pub stage2: Stage2,
     /// One training update after every this many collected windows.
     pub update_every: u64,
     /// Windows shorter than this are dropped.
@@ -112,6 +127,7 @@ impl Default for LearnConfig {
             grad_clip: 10.0,
             double_q: true,
             team_coef: 0.33,
+            stage2: Stage2::Fresh,
             update_every: 1,
             min_window: 8,
             reward_scale: 1.0,

@@ -14,7 +14,7 @@ use env_server::world::{N_ACTIONS, ROBOTS_PER_TEAM, STATE_DIM};
 use crate::agent_net::{Adam, AgentKind};
 use crate::agents::{argmax, AgentSet, SLOT_ROLE};
 use crate::batch::{TrainBatch, Unroll};
-use crate::config::{Algo, LearnConfig, NetConfig, TargetUpdate};
+use crate::config::{Algo, LearnConfig, NetConfig, Stage2, TargetUpdate};
 use crate::flat_mixer::FlatMixer;
 use crate::mixer::{copy_vars, sorted_vars, MixerConfig, MixerNet, TensorAdam};
 use crate::replay::Episode;
@@ -422,13 +422,20 @@ impl VdLearner {
         started: Instant,
     ) -> candle_core::Result<UpdateStats> {
         let mut stats = UpdateStats::default();
+        let mut before = None;
         if self.algo == Algo::Tshct {
+            if self.cfg.stage2 == Stage2::Reuse {
+                // stage 2 backpropagates through stage 1's pass: at stage 1's weights
+                before = Some(self.online.params.clone());
+            }
             stats.role_loss = self.stage_one_unrolled(batch, &[0, 1, 2]);
-            timed(&mut self.phases.forward, || {
-                self.on.forward(&self.online, batch)
-            });
+            if before.is_none() {
+                timed(&mut self.phases.forward, || {
+                    self.on.forward(&self.online, batch)
+                });
+            }
         }
-        self.team_stage_unrolled(batch, &mut stats)?;
+        self.team_stage_at(batch, &mut stats, before)?;
         self.updates += 1;
         self.update_targets()?;
         self.phases.total += started.elapsed().as_secs_f64() * 1e3;
@@ -446,14 +453,18 @@ impl VdLearner {
     pub fn team_stage(&mut self, batch: &TrainBatch) -> candle_core::Result<UpdateStats> {
         self.forward_both(batch);
         let mut stats = UpdateStats::default();
-        self.team_stage_unrolled(batch, &mut stats)?;
+        self.team_stage_at(batch, &mut stats, None)?;
         Ok(stats)
     }
 
-    fn team_stage_unrolled(
+    /// The team stage on the unroll in `self.on`; its gradient is taken at the agents' weights
+    /// `at` (those the unroll ran with, when they are not the current ones) and applied to the
+    /// current ones.
+    fn team_stage_at(
         &mut self,
         batch: &TrainBatch,
         stats: &mut UpdateStats,
+        at: Option<[Vec<f32>; 3]>,
     ) -> candle_core::Result<()> {
         let g = self.gather(batch);
         let mut mixer_ms = 0.0;
@@ -463,7 +474,11 @@ impl VdLearner {
         stats.team_loss = loss;
         stats.q_mean = q_mean;
         let dq = self.scatter(batch, &dchosen);
-        let (on, online) = (&mut self.on, &self.online);
+        let earlier = at.map(|params| AgentSet {
+            net: self.online.net.clone(),
+            params,
+        });
+        let (on, online) = (&mut self.on, earlier.as_ref().unwrap_or(&self.online));
         let grads = timed(&mut self.phases.backward, || {
             on.backward(online, batch, &dq, &[0, 1, 2])
         });

@@ -10,7 +10,7 @@ use rand::SeedableRng;
 use trainer::agent_net::AgentKind;
 use trainer::agents::Actor;
 use trainer::batch::TrainBatch;
-use trainer::config::{Algo, OpponentSpec, TargetUpdate, TrainConfig};
+use trainer::config::{Algo, OpponentSpec, Stage2, TargetUpdate, TrainConfig};
 use trainer::evaluate::Policy;
 use trainer::learner::VdLearner;
 use trainer::learners::Learner;
@@ -33,7 +33,12 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn small_tshct() -> (VdLearner, TrainBatch) {
-    let cfg = quick();
+    small_tshct_with(Stage2::Fresh)
+}
+
+fn small_tshct_with(stage2: Stage2) -> (VdLearner, TrainBatch) {
+    let mut cfg = quick();
+    cfg.learn.stage2 = stage2;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
     let l = VdLearner::new(
         Algo::Tshct,
@@ -93,6 +98,36 @@ fn stage_one_changes_only_its_role_and_stage_two_changes_mixer_and_agents() {
         mixer_before,
         "team stage updates the mixer"
     );
+}
+
+#[test]
+fn reused_stage_two_takes_its_gradient_before_stage_one() {
+    let (mut one, batch) = small_tshct();
+    let theta = one.online.params.clone();
+    one.stage_one(&batch, &[0, 1, 2]);
+    let (mut team, _) = small_tshct();
+    team.team_stage(&batch).expect("team stage");
+    let (mut reuse, _) = small_tshct_with(Stage2::Reuse);
+    reuse.update(&batch).expect("update");
+    let (mut fresh, _) = small_tshct();
+    fresh.update(&batch).expect("update");
+    // Adam's step does not depend on the weights it moves: the reused update is stage 1's step
+    // plus the team step taken alone at the same weights; the mixer sees the same inputs
+    assert_eq!(mixer_values(&reuse), mixer_values(&team));
+    for r in 0..3 {
+        for (i, v) in reuse.online.params[r].iter().enumerate() {
+            let want = one.online.params[r][i] + (team.online.params[r][i] - theta[r][i]);
+            assert!(
+                (v - want).abs() <= 1e-6 * (1.0 + want.abs()),
+                "role {r} weight {i}"
+            );
+        }
+    }
+    assert_ne!(
+        fresh.online.params, reuse.online.params,
+        "fresh stage 2 runs on stage 1's result"
+    );
+    assert_ne!(mixer_values(&fresh), mixer_values(&reuse));
 }
 
 fn learner_bits(l: &VdLearner) -> Vec<u32> {

@@ -1,10 +1,11 @@
 //! Greedy window return against the scripted team before and after a short training run of
 //! each algorithm on the quick preset, per seed and summed over the seeds.
 //! `cargo run --release -p trainer --bin learn_check -- [windows] [tshct|qmix|vdn|coma]`
-//! (`SEEDS=0,1,2` picks the seeds, the default; `LR`, `BATCH` override the preset's)
+//! (`SEEDS=0,1,2` picks the seeds, the default; `LR`, `BATCH` override the preset's, and
+//! `STAGE2=reuse` TSHCT's `learn.stage2`)
 use candle_core::Device;
 use env_server::world::BuiltIn;
-use trainer::config::{Algo, OpponentSpec, TrainConfig};
+use trainer::config::{Algo, OpponentSpec, Stage2, TrainConfig};
 use trainer::evaluate::{window_return, Policy};
 use trainer::runner::Run;
 
@@ -46,6 +47,11 @@ fn main() -> anyhow::Result<()> {
             }
             if let Some(b) = std::env::var("BATCH").ok().and_then(|s| s.parse().ok()) {
                 cfg.learn.batch = b;
+            }
+            match std::env::var("STAGE2").as_deref() {
+                Ok("reuse") => cfg.learn.stage2 = Stage2::Reuse,
+                Ok("fresh") | Err(_) => {}
+                Ok(other) => anyhow::bail!("STAGE2 is fresh or reuse, not {other}"),
             }
             let dir = std::env::temp_dir().join(format!("learn_check_{}_{seed}", algo.name()));
             let mut run = Run::new(cfg.clone(), &dir, &Device::Cpu)?.quiet();

@@ -2,7 +2,7 @@
 //! DRQN nets 256/256/GRU 128, target nets, double-Q) for QMIX and TSHCT, plus the env
 //! frames/s of a short training run. Prints a final JSON line.
 //!
-//! `cargo run --release -p trainer --bin train_bench [-- --updates N] [--only qmix|tshct|vdn [--steady]]`
+//! `cargo run --release -p trainer --bin train_bench [-- --updates N] [--only qmix|tshct|vdn [--steady] [--stage2 fresh|reuse]]`
 
 use std::time::Instant;
 
@@ -10,15 +10,18 @@ use candle_core::Device;
 use rand::SeedableRng;
 use trainer::agent_net::AgentKind;
 use trainer::batch::TrainBatch;
-use trainer::config::{Algo, LearnConfig, NetConfig, TargetUpdate, TrainConfig};
+use trainer::config::{Algo, LearnConfig, NetConfig, Stage2, TargetUpdate, TrainConfig};
 use trainer::learner::VdLearner;
 use trainer::learners::Learner;
 use trainer::replay::{Episode, Replay};
 
 /// (median, minimum) milliseconds of an update.
-fn time_updates(algo: Algo, updates: usize) -> (f64, f64) {
+fn time_updates(algo: Algo, stage2: Stage2, updates: usize) -> (f64, f64) {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-    let cfg = LearnConfig::default();
+    let cfg = LearnConfig {
+        stage2,
+        ..LearnConfig::default()
+    };
     let mut learner = VdLearner::new(
         algo,
         AgentKind::Drqn,
@@ -69,9 +72,12 @@ fn time_updates(algo: Algo, updates: usize) -> (f64, f64) {
 /// per window. Returns (median ms of those updates, ms a window costs when computed, the
 /// update's amortised ms: the median plus the windows computed per update on average — each new
 /// window once, and the whole replay again after every copy, 1 + 5000 / 16000).
-fn time_steady(algo: Algo, updates: usize) -> (f64, f64, f64) {
+fn time_steady(algo: Algo, stage2: Stage2, updates: usize) -> (f64, f64, f64) {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-    let cfg = LearnConfig::default();
+    let cfg = LearnConfig {
+        stage2,
+        ..LearnConfig::default()
+    };
     let vd = VdLearner::new(
         algo,
         AgentKind::Drqn,
@@ -177,6 +183,12 @@ fn main() {
     eprintln!(
         "machine check: a 1024³ GEMM runs at {gflops:.0} GFLOP/s on one thread, {gflops_all:.0} a thread on all {threads}"
     );
+    let stage2 = match args.windows(2).find(|w| w[0] == "--stage2") {
+        None => Stage2::Fresh,
+        Some(w) if w[1] == "fresh" => Stage2::Fresh,
+        Some(w) if w[1] == "reuse" => Stage2::Reuse,
+        Some(w) => panic!("--stage2 takes fresh or reuse, not {}", w[1]),
+    };
     // `--only qmix|tshct` times that update alone (for a profiler)
     if let Some(only) = args.windows(2).find(|w| w[0] == "--only") {
         let algo = match only[1].as_str() {
@@ -186,24 +198,27 @@ fn main() {
             other => panic!("--only takes qmix, tshct or vdn, not {other}"),
         };
         if args.iter().any(|a| a == "--steady") {
-            let (_, window, ms) = time_steady(algo, updates);
+            let (_, window, ms) = time_steady(algo, stage2, updates);
             let name = algo.name();
             println!(
                 "{{\"{name}_update_steady_ms\": {ms:.1}, \"target_window_ms\": {window:.2}, \"threads\": {threads}, \"gemm_gflops\": {gflops:.0}, \"gemm_gflops_all_threads\": {gflops_all:.0}}}"
             );
             return;
         }
-        let (ms, min) = time_updates(algo, updates);
+        let (ms, min) = time_updates(algo, stage2, updates);
         let name = algo.name();
         println!(
             "{{\"{name}_update_ms\": {ms:.1}, \"{name}_update_min_ms\": {min:.1}, \"threads\": {threads}, \"gemm_gflops\": {gflops:.0}, \"gemm_gflops_all_threads\": {gflops_all:.0}}}"
         );
         return;
     }
-    let (qmix, qmix_min) = time_updates(Algo::Qmix, updates);
-    let (tshct, tshct_min) = time_updates(Algo::Tshct, updates);
-    let (_, qmix_window, qmix_steady) = time_steady(Algo::Qmix, updates);
-    let (_, tshct_window, tshct_steady) = time_steady(Algo::Tshct, updates);
+    let (qmix, qmix_min) = time_updates(Algo::Qmix, Stage2::Fresh, updates);
+    let (tshct, tshct_min) = time_updates(Algo::Tshct, Stage2::Fresh, updates);
+    let (_, qmix_window, qmix_steady) = time_steady(Algo::Qmix, Stage2::Fresh, updates);
+    let (_, tshct_window, tshct_steady) = time_steady(Algo::Tshct, Stage2::Fresh, updates);
+    eprintln!("TSHCT with learn.stage2 = \"reuse\":");
+    let (reuse, _) = time_updates(Algo::Tshct, Stage2::Reuse, updates);
+    let (_, _, reuse_steady) = time_steady(Algo::Tshct, Stage2::Reuse, updates);
     let quick = TrainConfig::quick();
     let frames = trainer::runner::bench_frames_per_s(&quick, 10.0).expect("training run");
     let mut serial = quick.clone();
@@ -213,7 +228,7 @@ fn main() {
         "training frames/s: {frames:.0} with acting and learning overlapped, {frames_serial:.0} in turn"
     );
     println!(
-        "{{\"qmix_update_ms\": {qmix:.1}, \"tshct_update_ms\": {tshct:.1}, \"qmix_update_min_ms\": {qmix_min:.1}, \"tshct_update_min_ms\": {tshct_min:.1}, \"qmix_update_steady_ms\": {qmix_steady:.1}, \"tshct_update_steady_ms\": {tshct_steady:.1}, \"target_window_ms\": {:.2}, \"train_frames_per_s\": {frames:.0}, \"train_frames_per_s_serial\": {frames_serial:.0}, \"threads\": {threads}, \"gemm_gflops\": {gflops:.0}, \"gemm_gflops_all_threads\": {gflops_all:.0}, \"batch\": 64, \"decisions\": 40}}",
+        "{{\"qmix_update_ms\": {qmix:.1}, \"tshct_update_ms\": {tshct:.1}, \"qmix_update_min_ms\": {qmix_min:.1}, \"tshct_update_min_ms\": {tshct_min:.1}, \"qmix_update_steady_ms\": {qmix_steady:.1}, \"tshct_update_steady_ms\": {tshct_steady:.1}, \"target_window_ms\": {:.2}, \"tshct_reuse_update_ms\": {reuse:.1}, \"tshct_reuse_update_steady_ms\": {reuse_steady:.1}, \"train_frames_per_s\": {frames:.0}, \"train_frames_per_s_serial\": {frames_serial:.0}, \"threads\": {threads}, \"gemm_gflops\": {gflops:.0}, \"gemm_gflops_all_threads\": {gflops_all:.0}, \"batch\": 64, \"decisions\": 40}}",
         (qmix_window + tshct_window) / 2.0
     );
 }
