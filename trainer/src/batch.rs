@@ -226,22 +226,29 @@ impl Unroll {
                 (r, g)
             })
             .collect();
-        let mut grads: [Vec<f32>; 3] = std::array::from_fn(|_| Vec::new());
+        let mut by_role: [Vec<Vec<f32>>; 3] = std::array::from_fn(|_| Vec::new());
         for (r, g) in parts {
-            if grads[r].is_empty() {
-                grads[r] = g;
-            } else {
-                for (a, b) in grads[r].iter_mut().zip(&g) {
-                    *a += b;
-                }
-            }
+            by_role[r].push(g);
         }
-        for g in &mut grads {
-            if g.is_empty() {
-                *g = vec![0.0; n];
+        // each element summed over the role's jobs in their order, slices of elements on all
+        // threads
+        const SLICE: usize = 16 * 1024;
+        by_role.map(|mut gs| {
+            if gs.is_empty() {
+                return vec![0.0; n];
             }
-        }
-        grads
+            let mut sum = gs.remove(0);
+            if !gs.is_empty() {
+                sum.par_chunks_mut(SLICE).enumerate().for_each(|(i, dst)| {
+                    for g in &gs {
+                        for (a, b) in dst.iter_mut().zip(&g[i * SLICE..]) {
+                            *a += b;
+                        }
+                    }
+                });
+            }
+            sum
+        })
     }
 
     /// Zeroed gradient buffers shaped like `q`.
@@ -284,7 +291,63 @@ fn balance<T>(jobs: Vec<T>, threads: usize, weight: impl Fn(&T) -> usize) -> Vec
 
 #[cfg(test)]
 mod tests {
-    use super::balance;
+    use super::{balance, AgentSet, TrainBatch, Unroll};
+    use crate::agent_net::AgentKind;
+    use crate::config::NetConfig;
+    use crate::replay::Episode;
+    use rand::{Rng, SeedableRng};
+
+    /// The role gradients of a batch split into 1 and into 5 chunks: the same sums, grouped
+    /// differently (the per-role sum over jobs runs in slices of elements on all threads).
+    #[test]
+    fn chunked_backward_sums_every_job() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let net = NetConfig {
+            hidden: 64,
+            rnn: 32,
+            head: 32,
+            ..NetConfig::default()
+        };
+        let agents = AgentSet::new(AgentKind::Drqn, &net, &mut rng);
+        assert!(
+            agents.net.n_params() > 16 * 1024,
+            "spans more than one slice"
+        );
+        let eps: Vec<Episode> = (0..10).map(|i| Episode::random(&mut rng, 6 + i)).collect();
+        let refs: Vec<&Episode> = eps.iter().collect();
+        let grads = |chunks: usize, rng: &mut rand_chacha::ChaCha8Rng| {
+            let batch = TrainBatch::new(&refs, chunks, 1.0);
+            let mut u = Unroll::default();
+            u.forward(&agents, &batch);
+            // the same ∂L/∂Q for every (episode, slot, step) in either layout
+            let mut dq = u.zeros_like();
+            let per: Vec<f32> = (0..batch.b * 5 * batch.t * 20)
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect();
+            for e in 0..batch.b {
+                for slot in 0..5 {
+                    let (r, c, row) = batch.row(e, slot);
+                    let rows = batch.rows(r, c);
+                    for s in 0..eps[e].len {
+                        for a in 0..20 {
+                            dq[r][c][(s * rows + row) * 20 + a] =
+                                per[((e * 5 + slot) * batch.t + s) * 20 + a];
+                        }
+                    }
+                }
+            }
+            u.backward(&agents, &batch, &dq, &[0, 1, 2])
+        };
+        let one = grads(1, &mut rand_chacha::ChaCha8Rng::seed_from_u64(7));
+        let five = grads(5, &mut rand_chacha::ChaCha8Rng::seed_from_u64(7));
+        for r in 0..3 {
+            let scale = one[r].iter().fold(0.0f32, |m, v| m.max(v.abs()));
+            assert!(scale > 0.0);
+            for (a, b) in one[r].iter().zip(&five[r]) {
+                assert!((a - b).abs() <= 1e-5 * scale, "role {r}: {a} vs {b}");
+            }
+        }
+    }
 
     #[test]
     fn balance_evens_out_the_bins() {
