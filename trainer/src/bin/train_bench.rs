@@ -15,22 +15,28 @@ use trainer::learner::VdLearner;
 use trainer::learners::Learner;
 use trainer::replay::{Episode, Replay};
 
-/// (median, minimum) milliseconds of an update.
-fn time_updates(algo: Algo, stage2: Stage2, updates: usize) -> (f64, f64) {
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+/// A learner with the paper's DRQN nets and hyper-parameters, and those hyper-parameters.
+fn paper_learner(algo: Algo, stage2: Stage2, rng: &mut impl rand::Rng) -> (VdLearner, LearnConfig) {
     let cfg = LearnConfig {
         stage2,
         ..LearnConfig::default()
     };
-    let mut learner = VdLearner::new(
+    let learner = VdLearner::new(
         algo,
         AgentKind::Drqn,
         &NetConfig::default(),
         &cfg,
         &Device::Cpu,
-        &mut rng,
+        rng,
     )
     .expect("learner");
+    (learner, cfg)
+}
+
+/// (median, minimum) milliseconds of an update.
+fn time_updates(algo: Algo, stage2: Stage2, updates: usize) -> (f64, f64) {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let (mut learner, _) = paper_learner(algo, stage2, &mut rng);
     let eps: Vec<Episode> = (0..64).map(|_| Episode::random(&mut rng, 40)).collect();
     let refs: Vec<&Episode> = eps.iter().collect();
     learner.chunks = std::env::var("CHUNKS")
@@ -74,19 +80,7 @@ fn time_updates(algo: Algo, stage2: Stage2, updates: usize) -> (f64, f64) {
 /// window once, and the whole replay again after every copy, 1 + 5000 / 16000).
 fn time_steady(algo: Algo, stage2: Stage2, updates: usize) -> (f64, f64, f64) {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-    let cfg = LearnConfig {
-        stage2,
-        ..LearnConfig::default()
-    };
-    let vd = VdLearner::new(
-        algo,
-        AgentKind::Drqn,
-        &NetConfig::default(),
-        &cfg,
-        &Device::Cpu,
-        &mut rng,
-    )
-    .expect("learner");
+    let (vd, cfg) = paper_learner(algo, stage2, &mut rng);
     let every = match cfg.target {
         TargetUpdate::Hard { every } => every,
         TargetUpdate::Soft { .. } => unreachable!("the paper's targets are copied"),
