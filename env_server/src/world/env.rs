@@ -33,9 +33,11 @@ pub struct TeamStep {
 pub struct EnvStep {
     /// Home first.
     pub teams: [TeamStep; 2],
-    /// The window ended in a terminal event (a goal or the end of the game).
+    /// The window ended in a terminal event: the end of the game, the only one (a learner
+    /// does not bootstrap past it).
     pub terminated: bool,
-    /// The window was cut: its decision limit or half time.
+    /// The window was cut while play goes on: its decision limit, a goal or half time (a
+    /// learner bootstraps past it: a goal restarts play, it does not end the game).
     pub truncated: bool,
     /// The last referee call of the decision.
     pub call: Call,
@@ -183,9 +185,12 @@ impl SoccerEnv {
             }
         }
         self.progress.decision += 1;
-        let terminated = matches!(last, Call::Goal { .. } | Call::GameEnd);
+        // only the end of the game is terminal; a goal or half time is a restart that ends the
+        // window as a truncation (docs/trainer.md, windows)
+        let terminated = last == Call::GameEnd;
         let truncated = !terminated
-            && (last == Call::HalfTime || self.progress.decision >= timing.window_decisions);
+            && (matches!(last, Call::Goal { .. } | Call::HalfTime)
+                || self.progress.decision >= timing.window_decisions);
         self.window_done = terminated || truncated;
         let cfg = self.world.config().reward.clone();
         let teams = TeamId::BOTH.map(|t| {

@@ -152,7 +152,7 @@ fn windows_end_after_forty_decisions_as_truncations() {
 }
 
 #[test]
-fn scoring_pays_the_team_reward_and_terminates_the_window() {
+fn scoring_pays_the_team_reward_and_truncates_the_window() {
     let mut cfg = WorldConfig::default();
     cfg.rules.kickoff = false;
     let mut env = SoccerEnv::new(cfg, 2).expect("valid");
@@ -161,7 +161,8 @@ fn scoring_pays_the_team_reward_and_terminates_the_window() {
     s.ball.linvel = rapier3d::prelude::Vector::new(2.0, 0.0, 0.0);
     env.world_mut().set_field_state(&s);
     let out = env.step(&[Command::STOP; N_ROBOTS]).expect("running");
-    assert!(out.terminated && !out.truncated);
+    // a goal restarts play: the window ends as a truncation, the learner bootstraps past it
+    assert!(out.truncated && !out.terminated);
     let home = &out.teams[0];
     let away = &out.teams[1];
     assert_eq!(home.reason, ResetReason::ScoreMyTeam);
