@@ -1,6 +1,7 @@
 //! Evaluation: who plays (a checkpoint, a built-in team or a remote client, from a SPEC string),
 //! matches, tournaments with Elo ratings, the paper's tables and plots, and replays.
 
+pub mod curve;
 pub mod remote;
 pub mod replay;
 pub mod tournament;
@@ -23,7 +24,7 @@ pub enum Spec {
 
 impl Spec {
     /// `scripted`, `random`, `idle`, `remote:ADDR`, or a checkpoint path (a run directory or
-    /// its checkpoint/).
+    /// its checkpoint/) or a policy snapshot (`RUN/policies/<windows>/`, a `policy/`).
     pub fn parse(s: &str) -> anyhow::Result<Spec> {
         Ok(match s {
             "scripted" => Spec::BuiltIn(BuiltIn::Scripted),
@@ -63,6 +64,9 @@ impl Spec {
 
 /// The acting networks of a checkpoint, with the shapes its own config gives.
 pub fn load_agents(path: &Path) -> anyhow::Result<trainer::agents::AgentSet> {
+    if trainer::policy::is_policy(path) {
+        return Ok(trainer::policy::load(path)?.0);
+    }
     let loaded = checkpoint::load(path)?;
     let cfg = trainer::runner::config_of(&loaded)
         .with_context(|| format!("checkpoint {}", loaded.dir.display()))?;

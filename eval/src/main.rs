@@ -76,6 +76,27 @@ enum Cmd {
         #[arg(long, default_value = "results/plots")]
         out: PathBuf,
     },
+    /// Every kept policy snapshot of each run (`RUN/policies/`) against one fixed opponent:
+    /// the paper's curves against training windows (reward per decision, score, concede,
+    /// score-concede rate) and each run's best 10 consecutive games; a rerun skips what it
+    /// already wrote.
+    Curve {
+        /// `[NAME=]RUN_DIR`, one or more (named after the directory by default).
+        #[arg(required = true)]
+        runs: Vec<String>,
+        /// `scripted`, `random`, `idle`, a checkpoint or a policy snapshot.
+        #[arg(long)]
+        opponent: String,
+        /// Games per snapshot.
+        #[arg(long, default_value_t = 10)]
+        games: usize,
+        #[arg(long, default_value_t = 10.0)]
+        minutes: f32,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value = "results/curve")]
+        out: PathBuf,
+    },
     /// One self-contained HTML page that plays a recorded game.
     Replay {
         file: PathBuf,
@@ -119,6 +140,14 @@ fn main() {
             out,
         } => run_tournament(&entrants, games, minutes, seed, &out),
         Cmd::Plot { runs, out } => run_plot(&runs, &out),
+        Cmd::Curve {
+            runs,
+            opponent,
+            games,
+            minutes,
+            seed,
+            out,
+        } => run_curve(&runs, &opponent, games, minutes, seed, &out),
         Cmd::Replay { file, html, game } => run_replay(&file, &html, game),
     };
     if let Err(e) = r {
@@ -220,7 +249,7 @@ fn entrant(s: &str) -> anyhow::Result<(String, Spec)> {
             .components()
             .rev()
             .map(|c| c.as_os_str().to_string_lossy().to_string())
-            .find(|c| c != "checkpoint" && c != "." && !c.is_empty())
+            .find(|c| c != "checkpoint" && c != "policy" && c != "." && !c.is_empty())
             .unwrap_or_else(|| spec.name()),
         _ => spec.name(),
     };
@@ -358,6 +387,76 @@ fn run_plot(runs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
         out.display(),
         out.display()
     );
+    Ok(())
+}
+
+fn run_curve(
+    runs: &[String],
+    opponent: &str,
+    games: usize,
+    minutes: f32,
+    seed: u64,
+    out: &Path,
+) -> anyhow::Result<()> {
+    anyhow::ensure!(games > 0, "--games must be at least 1");
+    let opp = Spec::parse(opponent)?;
+    anyhow::ensure!(
+        !matches!(opp, Spec::Remote(_)),
+        "--opponent {opponent}: a curve's opponent plays in this process (not remote)"
+    );
+    let policy = opp
+        .policy()
+        .with_context(|| format!("--opponent {opponent}"))?;
+    let mut planned = Vec::new();
+    for r in runs {
+        let (name, dir) = match r.split_once('=') {
+            Some((n, d)) if !n.is_empty() && !n.contains(['/', ':']) => {
+                (n.to_string(), PathBuf::from(d))
+            }
+            _ => {
+                let dir = PathBuf::from(r);
+                let name = dir
+                    .file_name()
+                    .map(|n| n.to_string_lossy().to_string())
+                    .unwrap_or_else(|| r.clone());
+                (name, dir)
+            }
+        };
+        let snaps = trainer::policy::list(&dir)?;
+        anyhow::ensure!(
+            !snaps.is_empty(),
+            "{}: no policy snapshots (RUN/policies/<windows>/; set policy_every when training)",
+            dir.display()
+        );
+        anyhow::ensure!(
+            !planned.iter().any(|(n, _): &(String, _)| *n == name),
+            "two runs are named {name}: name them NAME=RUN_DIR"
+        );
+        planned.push((name, snaps));
+    }
+    let plan = eval::curve::Plan {
+        runs: planned,
+        games,
+        minutes,
+        seed,
+    };
+    let cells: usize = plan.runs.iter().map(|r| r.1.len()).sum();
+    let bar = indicatif::ProgressBar::new(cells as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{spinner} snapshots {pos}/{len} [{bar:30}] {elapsed_precise} eta {eta}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let curves = eval::curve::play(&plan, &policy, &WorldConfig::default(), out, || bar.inc(1))?;
+    bar.finish_and_clear();
+    let name = match &opp {
+        Spec::Checkpoint(p) => entrant(&p.display().to_string())?.0,
+        _ => opp.name(),
+    };
+    eval::curve::write(&curves, &name, out)?;
+    print!("{}", std::fs::read_to_string(out.join("curve.md"))?);
+    eprintln!("written to {}", out.display());
     Ok(())
 }
 

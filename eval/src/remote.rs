@@ -6,7 +6,7 @@
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use env_server::world::{TeamId, WorldConfig, ROBOTS_PER_TEAM};
+use env_server::world::{TeamId, WorldConfig, ROBOTS_PER_TEAM, STOP_ACTION};
 use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_client::SoccerClient;
 use tonic::transport::Channel;
@@ -157,15 +157,22 @@ impl Game {
             let obs = view
                 .worlds
                 .iter()
-                .map(|w| team_obs(w).map(|o| o.0))
+                .map(team_obs)
                 .collect::<anyhow::Result<Vec<_>>>()?;
-            let refs: Vec<_> = obs.iter().collect();
+            let refs: Vec<_> = obs.iter().map(|o| &o.0).collect();
             let q = actor.q_values(agents, &refs);
             let worlds = q
                 .iter()
                 .enumerate()
                 .map(|(i, qs)| {
-                    let acts: [u8; ROBOTS_PER_TEAM] = std::array::from_fn(|s| argmax(&qs[s]) as u8);
+                    // a robot the rules hold plays "stop", as in training and in process
+                    let acts: [u8; ROBOTS_PER_TEAM] = std::array::from_fn(|s| {
+                        if obs[i].2[s] {
+                            argmax(&qs[s]) as u8
+                        } else {
+                            STOP_ACTION as u8
+                        }
+                    });
                     actor.record(i, &acts);
                     pb::TeamActions {
                         discrete: acts.iter().map(|a| *a as u32).collect(),

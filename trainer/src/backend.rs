@@ -9,8 +9,12 @@ use env_server::world::{
 };
 use rand_chacha::ChaCha8Rng;
 
-/// Observations and global state of one team in one game.
-pub type TeamObs = ([[f32; OBS_DIM]; ROBOTS_PER_TEAM], [f32; STATE_DIM]);
+/// Observations, global state and who may move, of one team in one game.
+pub type TeamObs = (
+    [[f32; OBS_DIM]; ROBOTS_PER_TEAM],
+    [f32; STATE_DIM],
+    [bool; ROBOTS_PER_TEAM],
+);
 
 /// Who plays the away team in a step.
 #[derive(Debug, Clone, Copy)]
@@ -110,7 +114,7 @@ impl Backend for InProcess {
 
     fn observe(&self, i: usize, team: TeamId) -> TeamObs {
         let s = &self.batch.envs()[i].observe()[team.index()];
-        (s.obs, s.state)
+        (s.obs, s.state, s.active)
     }
 
     fn game_over(&self, i: usize) -> bool {

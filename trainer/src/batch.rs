@@ -33,6 +33,11 @@ pub struct TrainBatch {
     pub terminal: Vec<f32>,
     /// b × (t + 1) × STATE_DIM
     pub state: Vec<f32>,
+    /// true where the rules held the robot at that observation (it plays "stop" only),
+    /// b × (t + 1) × 5
+    pub frozen: Vec<bool>,
+    /// The exploration rate each window was played with, b
+    pub eps: Vec<f32>,
 }
 
 impl TrainBatch {
@@ -82,6 +87,8 @@ impl TrainBatch {
             mask: vec![0.0; b * t],
             terminal: vec![0.0; b * t],
             state: vec![0.0; b * (t + 1) * STATE_DIM],
+            frozen: vec![false; b * (t + 1) * ROBOTS_PER_TEAM],
+            eps: eps.iter().map(|e| e.eps).collect(),
         };
         for (i, e) in eps.iter().enumerate() {
             let n = e.len;
@@ -93,6 +100,12 @@ impl TrainBatch {
                 batch.team_reward[i * t + s] = scale * e.team_reward[s];
                 batch.total_reward[i * t + s] = scale * e.total_reward[s];
                 batch.mask[i * t + s] = 1.0;
+            }
+            for s in 0..=n {
+                for slot in 0..ROBOTS_PER_TEAM {
+                    batch.frozen[(i * (t + 1) + s) * ROBOTS_PER_TEAM + slot] =
+                        !e.is_active(s, slot);
+                }
             }
             if e.terminated && n > 0 {
                 batch.terminal[i * t + n - 1] = 1.0;
@@ -108,6 +121,11 @@ impl TrainBatch {
         let (r, j) = SLOT_ROLE[slot];
         let c = b / self.per_chunk;
         (r, c, (b - c * self.per_chunk) * ROLE_SIZE[r] + j)
+    }
+
+    /// Was robot `slot` of window `b` held by the rules at observation `step`?
+    pub fn is_frozen(&self, b: usize, step: usize, slot: usize) -> bool {
+        self.frozen[(b * (self.t + 1) + step) * ROBOTS_PER_TEAM + slot]
     }
 
     /// Rows of role `r` in chunk `c`.

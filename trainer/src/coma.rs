@@ -37,6 +37,25 @@ pub fn counterfactual_advantage(q: &[f32], pi: &[f32], u: usize) -> f32 {
     q[u] - baseline
 }
 
+/// The policy that acted: `(1 − ε)·π + ε/|A|` (docs/trainer.md, COMA).
+pub fn mixed_policy(pi: &[f32], eps: f32, out: &mut [f32]) {
+    let u = eps / pi.len() as f32;
+    for (o, p) in out.iter_mut().zip(pi) {
+        *o = (1.0 - eps) * p + u;
+    }
+}
+
+/// ∂(−adv · log p(u))/∂logits into `out`, where `p` is the ε-mixed policy over `π =
+/// softmax(logits)`: `∂p(u)/∂l_k = (1 − ε) π_u (δ_uk − π_k)`, divided by `p(u)`.
+pub fn mixed_log_prob_grad(pi: &[f32], eps: f32, u: usize, adv: f32, out: &mut [f32]) {
+    let pu = (1.0 - eps) * pi[u] + eps / pi.len() as f32;
+    let c = -adv * (1.0 - eps) * pi[u] / pu.max(1e-12);
+    for (k, (o, p)) in out.iter_mut().zip(pi).enumerate() {
+        let onehot = if k == u { 1.0 } else { 0.0 };
+        *o = c * (onehot - p);
+    }
+}
+
 /// TD(λ) returns for one window: `q_next[t]` is the target critic's value of step t + 1.
 pub fn td_lambda(
     rewards: &[f32],
@@ -286,18 +305,24 @@ impl ComaLearner {
                 }
                 for a in 0..ROBOTS_PER_TEAM {
                     let i = (e * steps + s) * ROBOTS_PER_TEAM + a;
+                    // a robot the rules held played "stop" whatever its policy said: nothing
+                    // to learn from its step
+                    if batch.is_frozen(e, s, a) {
+                        continue;
+                    }
                     let q = &q_all[i * N_ACTIONS..(i + 1) * N_ACTIONS];
                     let pi = &pis[i * N_ACTIONS..(i + 1) * N_ACTIONS];
                     let u = acts[i] as usize;
-                    let adv = counterfactual_advantage(q, pi, u);
+                    // the policy that acted is the ε-mixed one: baseline and gradient use it
+                    let eps = batch.eps[e];
+                    let mut mixed = [0.0; N_ACTIONS];
+                    mixed_policy(pi, eps, &mut mixed);
+                    let adv = counterfactual_advantage(q, &mixed, u);
                     adv_sum += adv / n_mask;
                     let (r, c, row) = batch.row(e, a);
                     let rows = batch.rows(r, c);
                     let d = &mut dq[r][c][(s * rows + row) * N_ACTIONS..][..N_ACTIONS];
-                    for k in 0..N_ACTIONS {
-                        let onehot = if k == u { 1.0 } else { 0.0 };
-                        d[k] = -adv * (onehot - pi[k]) / n_mask;
-                    }
+                    mixed_log_prob_grad(pi, eps, u, adv / n_mask, d);
                 }
             }
         }
@@ -325,6 +350,45 @@ impl ComaLearner {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The gradient of −adv·log p(u) for the ε-mixed policy against central differences;
+    /// with ε = 0 it is the plain softmax policy's −adv·(onehot − π).
+    #[test]
+    fn mixed_policy_gradient_matches_finite_differences() {
+        let logits = [0.3f32, -1.2, 0.8, 0.05, 2.0];
+        let (eps, u, adv) = (0.4f32, 1usize, 1.7f32);
+        let f = |l: &[f32]| -> f64 {
+            let mut pi = [0.0; 5];
+            softmax(l, &mut pi);
+            let mut p = [0.0; 5];
+            mixed_policy(&pi, eps, &mut p);
+            -(adv as f64) * (p[u] as f64).ln()
+        };
+        let mut pi = [0.0; 5];
+        softmax(&logits, &mut pi);
+        let mut g = [0.0; 5];
+        mixed_log_prob_grad(&pi, eps, u, adv, &mut g);
+        for k in 0..5 {
+            let h = 1e-3;
+            let (mut up, mut dn) = (logits, logits);
+            up[k] += h;
+            dn[k] -= h;
+            let fd = (f(&up) - f(&dn)) / (2.0 * h as f64);
+            assert!(
+                (fd - g[k] as f64).abs() < 2e-3,
+                "logit {k}: fd {fd} vs {}",
+                g[k]
+            );
+        }
+        // ε = 0: the plain policy's gradient; ε > 0 differs from it
+        let mut g0 = [0.0; 5];
+        mixed_log_prob_grad(&pi, 0.0, u, adv, &mut g0);
+        for k in 0..5 {
+            let plain = -adv * (if k == u { 1.0 } else { 0.0 } - pi[k]);
+            assert!((g0[k] - plain).abs() < 1e-6);
+        }
+        assert!((g[u] - g0[u]).abs() > 0.1);
+    }
 
     #[test]
     fn counterfactual_baseline_by_hand() {

@@ -37,7 +37,8 @@ impl Algo {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase", deny_unknown_fields)]
 pub enum TargetUpdate {
-    /// Copy every `every` updates.
+    /// Copy every `every` collected windows (the same unit for every learner: a value learner
+    /// updates every `update_every` windows, COMA every `batch`; docs/trainer.md).
     Hard { every: u64 },
     /// Polyak averaging with rate `tau` after every update.
     Soft { tau: f32 },
@@ -198,6 +199,9 @@ pub struct SelfPlayConfig {
     pub pool: usize,
     /// Until the first swap the opponent is this built-in team.
     pub warmup_opponent: WarmupOpponent,
+    /// Keep the warm-up team in the rotation after the first swap: it takes its turn beside
+    /// the snapshots (off in the paper's presets: snapshots only).
+    pub keep_warmup: bool,
 }
 
 /// The opponent before the first self-play snapshot.
@@ -220,6 +224,7 @@ impl Default for SelfPlayConfig {
             lag: 1000,
             pool: 5,
             warmup_opponent: WarmupOpponent::Scripted,
+            keep_warmup: false,
         }
     }
 }
@@ -260,6 +265,9 @@ pub struct TrainConfig {
     pub log_every: u64,
     /// Write a checkpoint every this many windows.
     pub checkpoint_every: u64,
+    /// Keep a policy snapshot (the acting networks alone, `RUN/policies/<windows>/`) every
+    /// this many windows; 0: only the final one.
+    pub policy_every: u64,
     pub world: WorldConfig,
     pub net: NetConfig,
     pub learn: LearnConfig,
@@ -278,6 +286,7 @@ impl Default for TrainConfig {
             envs: 8,
             log_every: 100,
             checkpoint_every: 1000,
+            policy_every: 0,
             world: WorldConfig::default(),
             net: NetConfig::default(),
             learn: LearnConfig::default(),
@@ -320,6 +329,26 @@ impl TrainConfig {
     }
 
     /// Checks what serde cannot.
+    /// Windows collected between two updates: `batch` for the on-policy COMA, `update_every`
+    /// for the value learners.
+    pub fn windows_per_update(&self) -> u64 {
+        match self.algo {
+            Algo::Coma => self.learn.batch as u64,
+            _ => self.learn.update_every.max(1),
+        }
+    }
+
+    /// The target rule as the learners count it, in updates: a hard copy every `every`
+    /// windows is one every `every / windows_per_update` updates (at least 1).
+    pub fn target_in_updates(&self) -> TargetUpdate {
+        match self.learn.target {
+            TargetUpdate::Hard { every } => TargetUpdate::Hard {
+                every: (every / self.windows_per_update()).max(1),
+            },
+            soft => soft,
+        }
+    }
+
     pub fn validate(&self) -> Result<(), ConfigError> {
         let bad = |key, msg: &str| {
             Err(ConfigError::Invalid {

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use env_server::world::scripted::builtin_commands;
 use env_server::world::{
     BuiltIn, Command, EnvBatch, EnvStep, RecordedFrame, TeamId, WorldConfig, N_ROBOTS,
-    ROBOTS_PER_TEAM,
+    ROBOTS_PER_TEAM, STOP_ACTION,
 };
 
 use crate::agents::{argmax, Actor, AgentSet};
@@ -34,6 +34,27 @@ pub struct Summary {
     pub score_concede_rate: f64,
     pub win_rate: f64,
     pub draw_rate: f64,
+}
+
+/// The paper's headline figure (docs/metrics.md): over games played in order against one
+/// opponent, the best score-concede rate of `n` consecutive games (goals summed over the `n`;
+/// 0.5 where none fell). `None` with fewer than `n` games.
+pub fn max_consecutive_rate(games: &[[u32; 2]], n: usize) -> Option<f64> {
+    if n == 0 || games.len() < n {
+        return None;
+    }
+    games
+        .windows(n)
+        .map(|w| {
+            let s: u32 = w.iter().map(|g| g[0]).sum();
+            let c: u32 = w.iter().map(|g| g[1]).sum();
+            if s + c > 0 {
+                s as f64 / (s + c) as f64
+            } else {
+                0.5
+            }
+        })
+        .reduce(f64::max)
 }
 
 fn mean_std(v: &[f64]) -> (f64, f64) {
@@ -80,18 +101,24 @@ impl Side<'_> {
     ) -> Vec<[Command; ROBOTS_PER_TEAM]> {
         match (self.policy, self.actor.as_mut()) {
             (Policy::Agents(agents), Some(actor)) => {
-                let obs: Vec<_> = batch
+                let views: Vec<_> = batch
                     .envs()
                     .iter()
-                    .map(|e| e.observe()[team.index()].obs)
+                    .map(|e| e.observe()[team.index()].clone())
                     .collect();
-                let refs: Vec<_> = obs.iter().collect();
+                let refs: Vec<_> = views.iter().map(|v| &v.obs).collect();
                 let q = actor.q_values(agents, &refs);
                 q.iter()
                     .enumerate()
                     .map(|(i, qs)| {
-                        let acts: [u8; ROBOTS_PER_TEAM] =
-                            std::array::from_fn(|s| argmax(&qs[s]) as u8);
+                        // a robot the rules hold plays "stop", as in training
+                        let acts: [u8; ROBOTS_PER_TEAM] = std::array::from_fn(|s| {
+                            if views[i].active[s] {
+                                argmax(&qs[s]) as u8
+                            } else {
+                                STOP_ACTION as u8
+                            }
+                        });
                         actor.record(i, &acts);
                         acts.map(|a| Command::from_action(a as u32).unwrap_or(Command::STOP))
                     })
@@ -224,6 +251,32 @@ pub fn play_games_recorded(
     Ok((scores, frames))
 }
 
+/// Full games as [`play_games`], with the home team's mean total reward per decision in
+/// each game beside its score.
+pub fn play_games_rewards(
+    home: &Policy,
+    away: &Policy,
+    games: usize,
+    minutes: f32,
+    world: &WorldConfig,
+    seed: u64,
+) -> anyhow::Result<(Vec<[u32; 2]>, Vec<f64>)> {
+    let mut batch = EnvBatch::new(&game_config(world, minutes), games, seed)?;
+    let mut sums = vec![(0.0f64, 0u64); games];
+    drive(home, away, &mut batch, seed ^ 0xE7A1, |i, s, b| {
+        sums[i].0 += s.teams[0].rewards.total as f64;
+        sums[i].1 += 1;
+        b.envs()[i].game_over()
+    })?;
+    let scores = batch
+        .envs()
+        .iter()
+        .map(|e| e.world().referee().score)
+        .collect();
+    let rewards = sums.iter().map(|(t, n)| t / (*n).max(1) as f64).collect();
+    Ok((scores, rewards))
+}
+
 /// Mean total reward per window of `home` playing greedily against `away`: `windows` games,
 /// one training window each (from kickoff). Measures learning on the quantity that is trained.
 pub fn window_return(
@@ -274,5 +327,17 @@ mod tests {
         // population std of [3, 0, 1]: mean 4/3, var = (25/9 + 16/9 + 1/9) / 3 = 14/9
         assert!((s.score_std - (14.0f64 / 9.0).sqrt()).abs() < 1e-12);
         assert_eq!(Summary::of(&[[0, 0]]).score_concede_rate, 0.5);
+    }
+
+    #[test]
+    fn best_run_of_consecutive_games_by_hand() {
+        // runs of 2: (1-1, 3-0) = 4/5, (3-0, 0-2) = 3/5, (0-2, 0-0) = 0/2
+        let g = [[1, 1], [3, 0], [0, 2], [0, 0]];
+        assert_eq!(max_consecutive_rate(&g, 2), Some(0.8));
+        // all four: 4/7; one at a time, the 3-0 game
+        assert_eq!(max_consecutive_rate(&g, 4), Some(4.0 / 7.0));
+        assert_eq!(max_consecutive_rate(&g, 1), Some(1.0));
+        assert_eq!(max_consecutive_rate(&g, 5), None);
+        assert_eq!(max_consecutive_rate(&[[0, 0]], 1), Some(0.5));
     }
 }

@@ -9,7 +9,7 @@ use candle_core::{Device, Tensor, Var};
 use rand::Rng;
 use rayon::prelude::*;
 
-use env_server::world::{N_ACTIONS, ROBOTS_PER_TEAM, STATE_DIM};
+use env_server::world::{N_ACTIONS, ROBOTS_PER_TEAM, STATE_DIM, STOP_ACTION};
 
 use crate::agent_net::{Adam, AgentKind};
 use crate::agents::{argmax, AgentSet, SLOT_ROLE};
@@ -237,7 +237,10 @@ impl VdLearner {
                     let u = batch.actions[i] as usize;
                     chosen[i] = self.on.q_at(batch, e, slot, s)[u];
                     let tq = &self.tnext[i * N_ACTIONS..(i + 1) * N_ACTIONS];
-                    next[i] = if self.cfg.double_q {
+                    // a robot the rules hold next may only stop: its max runs over that alone
+                    next[i] = if batch.is_frozen(e, s + 1, slot) {
+                        tq[STOP_ACTION as usize]
+                    } else if self.cfg.double_q {
                         tq[argmax(self.on.q_at(batch, e, slot, s + 1))]
                     } else {
                         tq[argmax(tq)]
@@ -713,6 +716,59 @@ pub fn clip(g: &mut [f32], max: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::SeedableRng;
+
+    /// A robot the rules hold at the next step may only stop: its target is the target
+    /// network's value of "stop", not the max over all 20 actions (the online network's
+    /// argmax under double Q); a free robot's is the usual one.
+    #[test]
+    fn a_frozen_robots_target_takes_only_stop() {
+        let net = NetConfig {
+            hidden: 16,
+            rnn: 8,
+            head: 8,
+            ..NetConfig::default()
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut l = VdLearner::new(
+            Algo::Vdn,
+            AgentKind::Drqn,
+            &net,
+            &LearnConfig::default(),
+            &Device::Cpu,
+            &mut rng,
+        )
+        .expect("learner");
+        let mut eps: Vec<Episode> = (0..2).map(|_| Episode::random(&mut rng, 6)).collect();
+        // window 0: F1 (slot 3) held by the rules at observation 2
+        eps[0].active[2 * ROBOTS_PER_TEAM + 3] = false;
+        let refs: Vec<&Episode> = eps.iter().collect();
+        let batch = TrainBatch::new(&refs, 1, 1.0);
+        assert!(batch.is_frozen(0, 2, 3) && !batch.is_frozen(0, 2, 4) && !batch.is_frozen(1, 2, 3));
+        l.forward_both(&batch);
+        let g = l.gather(&batch);
+        let t = batch.t;
+        let tq = |e: usize, s: usize, slot: usize| {
+            let i = (e * t + s) * ROBOTS_PER_TEAM + slot;
+            l.tnext[i * N_ACTIONS..(i + 1) * N_ACTIONS].to_vec()
+        };
+        // decision 1 of window 0 leads to observation 2, where F1 is held
+        let i = ROBOTS_PER_TEAM + 3;
+        assert_eq!(g.next[i], tq(0, 1, 3)[STOP_ACTION as usize]);
+        let greedy = argmax(l.on.q_at(&batch, 0, 3, 2));
+        assert_ne!(
+            greedy, STOP_ACTION as usize,
+            "pick another seed: the test needs a difference"
+        );
+        assert_ne!(g.next[i], tq(0, 1, 3)[greedy]);
+        // F2 beside it and F1 in window 1 take the online network's greedy action
+        assert_eq!(
+            g.next[ROBOTS_PER_TEAM + 4],
+            tq(0, 1, 4)[argmax(l.on.q_at(&batch, 0, 4, 2))]
+        );
+        let j = (t + 1) * ROBOTS_PER_TEAM + 3;
+        assert_eq!(g.next[j], tq(1, 1, 3)[argmax(l.on.q_at(&batch, 1, 3, 2))]);
+    }
 
     // Two rows, VDN over all five slots, γ = 0.5. Row 0: Q = 5·1 = 5, y = 1 + 0.5·(5·2) = 6,
     // δ = −1. Row 1 is terminal: Q = 5·3 = 15, y = 2, δ = 13. Row 2 is padding (mask 0).

@@ -11,7 +11,7 @@ use crate::agents::{epsilon_greedy, AgentSet};
 use crate::batch::TrainBatch;
 use crate::checkpoint::TensorDict;
 use crate::coma::{softmax, ComaLearner};
-use crate::config::{Algo, TrainConfig};
+use crate::config::{Algo, LearnConfig, TrainConfig};
 use crate::learner::{UpdateStats, VdLearner};
 use crate::mixer::{sorted_vars, TensorAdam};
 use crate::replay::{Episode, Replay};
@@ -119,12 +119,16 @@ impl Learner {
         device: &Device,
         rng: &mut impl Rng,
     ) -> candle_core::Result<Learner> {
+        let learn = LearnConfig {
+            target: cfg.target_in_updates(),
+            ..cfg.learn.clone()
+        };
         Ok(match cfg.algo {
             Algo::Coma => Learner::Coma(Box::new(ComaLearner::new(
-                cfg.agent, &cfg.net, &cfg.learn, device, rng,
+                cfg.agent, &cfg.net, &learn, device, rng,
             )?)),
             algo => Learner::Vd(Box::new(VdLearner::new(
-                algo, cfg.agent, &cfg.net, &cfg.learn, device, rng,
+                algo, cfg.agent, &cfg.net, &learn, device, rng,
             )?)),
         })
     }

@@ -15,6 +15,7 @@ pub mod learners;
 pub mod linalg;
 pub mod mixer;
 pub mod plot;
+pub mod policy;
 pub mod remote;
 pub mod replay;
 pub mod runner;

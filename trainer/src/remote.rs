@@ -121,11 +121,15 @@ pub fn team_obs(w: &pb::WorldStep) -> anyhow::Result<TeamObs> {
     }
     let mut state = [0.0; STATE_DIM];
     state.copy_from_slice(&w.state);
-    Ok((obs, state))
+    let mut active = [true; ROBOTS_PER_TEAM];
+    for (a, v) in active.iter_mut().zip(&w.active) {
+        *a = *v;
+    }
+    Ok((obs, state, active))
 }
 
 fn team_step(w: &pb::WorldStep) -> anyhow::Result<TeamStep> {
-    let (obs, state) = team_obs(w)?;
+    let (obs, state, active) = team_obs(w)?;
     let mut rewards = Rewards {
         team: w.team_reward,
         total: w.total_reward,
@@ -152,10 +156,6 @@ fn team_step(w: &pb::WorldStep) -> anyhow::Result<TeamStep> {
         pb::ResetReason::Halftime => ResetReason::HalfTime,
         pb::ResetReason::EpisodeEnd => ResetReason::EpisodeEnd,
     };
-    let mut active = [false; ROBOTS_PER_TEAM];
-    for (a, v) in active.iter_mut().zip(&w.active) {
-        *a = *v;
-    }
     Ok(TeamStep {
         obs,
         state,
@@ -434,9 +434,9 @@ impl Backend for Remote {
                 let home = team_step(w)?;
                 let away_obs = match r.other_worlds.get(k) {
                     Some(a) => team_obs(a)?,
-                    None => (home.obs, home.state),
+                    None => (home.obs, home.state, home.active),
                 };
-                self.obs[i] = [(home.obs, home.state), away_obs];
+                self.obs[i] = [(home.obs, home.state, home.active), away_obs];
                 self.over[i] = w.game_over;
                 let frames = w.frame.saturating_sub(self.frame[i]);
                 self.frame[i] = w.frame;

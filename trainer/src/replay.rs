@@ -21,18 +21,30 @@ pub struct Episode {
     pub team_reward: Vec<f32>,
     /// len
     pub total_reward: Vec<f32>,
+    /// (len + 1) × 5: which robots the rules let move at each observation. A frozen robot
+    /// plays "stop" whatever it is told, so that is the action stored for it, and at the next
+    /// step "stop" is the only action its target may take (docs/trainer.md, frozen robots).
+    pub active: Vec<bool>,
+    /// The exploration rate the window was played with (COMA differentiates the policy that
+    /// acted, ε-mixed).
+    pub eps: f32,
     /// The last decision ended in a terminal event (no bootstrap).
     pub terminated: bool,
 }
 
 impl Episode {
-    /// A window that starts from `obs` (5 × OBS_DIM) and `state`.
-    pub fn start(obs: &[[f32; OBS_DIM]; ROBOTS_PER_TEAM], state: &[f32; STATE_DIM]) -> Episode {
+    /// A window that starts from `obs` (5 × OBS_DIM), `state` and who may move.
+    pub fn start(
+        obs: &[[f32; OBS_DIM]; ROBOTS_PER_TEAM],
+        state: &[f32; STATE_DIM],
+        active: &[bool; ROBOTS_PER_TEAM],
+    ) -> Episode {
         let mut e = Episode::default();
         for o in obs {
             e.obs.extend_from_slice(o);
         }
         e.state.extend_from_slice(state);
+        e.active.extend_from_slice(active);
         e
     }
 
@@ -46,8 +58,10 @@ impl Episode {
         total: f32,
         obs: &[[f32; OBS_DIM]; ROBOTS_PER_TEAM],
         state: &[f32; STATE_DIM],
+        active: &[bool; ROBOTS_PER_TEAM],
     ) {
         self.actions.extend_from_slice(actions);
+        self.active.extend_from_slice(active);
         self.role_reward.extend_from_slice(&role);
         self.team_reward.push(team);
         self.total_reward.push(total);
@@ -56,6 +70,15 @@ impl Episode {
         }
         self.state.extend_from_slice(state);
         self.len += 1;
+    }
+
+    /// Could robot `slot` move at observation `step`? (Windows without the record, from
+    /// older code, count every robot as free.)
+    pub fn is_active(&self, step: usize, slot: usize) -> bool {
+        self.active
+            .get(step * ROBOTS_PER_TEAM + slot)
+            .copied()
+            .unwrap_or(true)
     }
 
     /// Sum of the total reward over the window.
@@ -81,6 +104,8 @@ impl Episode {
             role_reward: (0..t * 3).map(|_| rng.random_range(0.0..3.0)).collect(),
             team_reward: (0..t).map(|_| rng.random_range(0.0..5.0)).collect(),
             total_reward: (0..t).map(|_| rng.random_range(0.0..10.0)).collect(),
+            active: vec![true; (t + 1) * ROBOTS_PER_TEAM],
+            eps: 0.0,
             terminated: false,
         }
     }

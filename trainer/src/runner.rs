@@ -12,7 +12,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use env_server::world::{derive_seed, BuiltIn, Command, TeamId, ROBOTS_PER_TEAM};
+use env_server::world::{derive_seed, BuiltIn, Command, TeamId, ROBOTS_PER_TEAM, STOP_ACTION};
 
 use crate::agents::{argmax, Actor, AgentSet};
 use crate::backend::{Away, Backend, InProcess};
@@ -71,6 +71,7 @@ struct RunState {
     next_eval: u64,
     next_ckpt: u64,
     next_snapshot: u64,
+    next_policy: u64,
     rng_act: ChaCha8Rng,
     rng_sample: ChaCha8Rng,
     backend: Vec<u8>,
@@ -81,6 +82,8 @@ struct RunState {
     opponents: Opponents,
     recent: Recent,
     last_eval: Option<Summary>,
+    /// Every training-time evaluation game in order (learner's goals, opponent's).
+    eval_games: Vec<[u32; 2]>,
     /// The last evaluation is in the metrics file already (each is logged once, at the
     /// episode it was played).
     eval_logged: bool,
@@ -176,8 +179,8 @@ impl Run {
         let backend = make_backend(&cfg, games)?;
         let rnn = cfg.net.rnn;
         let episodes = (0..cfg.envs).map(|i| {
-            let (o, s) = backend.observe(i, TeamId::Home);
-            Episode::start(&o, &s)
+            let (o, s, a) = backend.observe(i, TeamId::Home);
+            Episode::start(&o, &s, &a)
         });
         let st = RunState {
             windows: 0,
@@ -193,6 +196,11 @@ impl Run {
             },
             next_ckpt: cfg.checkpoint_every,
             next_snapshot: cfg.selfplay.snapshot_every,
+            next_policy: if cfg.policy_every > 0 {
+                cfg.policy_every
+            } else {
+                u64::MAX
+            },
             rng_act: ChaCha8Rng::seed_from_u64(derive_seed(cfg.seed, 2)),
             rng_sample: ChaCha8Rng::seed_from_u64(derive_seed(cfg.seed, 3)),
             backend: Vec::new(),
@@ -207,6 +215,7 @@ impl Run {
             opponents: Opponents::default(),
             recent: Recent::default(),
             last_eval: None,
+            eval_games: Vec::new(),
             eval_logged: false,
             config: cfg,
         };
@@ -300,6 +309,17 @@ impl Run {
         template: &AgentSet,
     ) -> anyhow::Result<Option<AgentSet>> {
         match &cfg.selfplay.opponent {
+            OpponentSpec::Checkpoint(path) if crate::policy::is_policy(path) => {
+                let (a, meta) = crate::policy::load(path)?;
+                anyhow::ensure!(
+                    a.net.shape == template.net.shape,
+                    "opponent policy {}: its networks ({:?}, {:?}) are not this run's",
+                    path.display(),
+                    meta.agent,
+                    meta.net
+                );
+                Ok(Some(a))
+            }
             OpponentSpec::Checkpoint(path) => {
                 let loaded = checkpoint::load(path)?;
                 Ok(Some(agents_from(&loaded.weights, template).with_context(
@@ -346,14 +366,21 @@ impl Run {
             },
             OpponentSpec::SelfPlay => {
                 let pool = &self.st.opponents.pool;
-                if pool.is_empty() {
+                // with `keep_warmup` the warm-up team takes the turn after the last snapshot
+                let seats = pool.len() + usize::from(cfg.keep_warmup && !pool.is_empty());
+                let turn = if seats == 0 {
+                    0
+                } else {
+                    self.st.opponents.turn % seats
+                };
+                if turn == pool.len() {
                     Policy::BuiltIn(match cfg.warmup_opponent {
                         WarmupOpponent::Scripted => BuiltIn::Scripted,
                         WarmupOpponent::Random => BuiltIn::Random,
                         WarmupOpponent::Idle => BuiltIn::Idle,
                     })
                 } else {
-                    let s = &pool[self.st.opponents.turn % pool.len()];
+                    let s = &pool[turn];
                     let mut a = self.learner.agents().clone();
                     a.params = s.params.clone();
                     Policy::Agents(Box::new(a))
@@ -370,9 +397,21 @@ impl Run {
         self.st.last_eval = Some(summary);
         self.st.eval_logged = false;
         self.log_line()?;
+        self.save_policy()?;
         self.checkpoint()?;
         self.plot()?;
         Ok(Some(summary))
+    }
+
+    /// Keeps the acting networks as they are now in `RUN/policies/<windows>/`.
+    pub fn save_policy(&self) -> anyhow::Result<()> {
+        crate::policy::save(
+            &crate::policy::snapshot_dir(&self.dir, self.st.windows),
+            self.st.config.algo.name(),
+            self.st.windows,
+            &self.st.config.net,
+            self.learner.agents(),
+        )
     }
 
     /// Collects and trains until `total` windows (no final evaluation: a run stopped here is
@@ -508,6 +547,10 @@ impl Run {
             self.st.next_snapshot += cfg.selfplay.snapshot_every;
             changed |= self.snapshot();
         }
+        if self.st.windows >= self.st.next_policy {
+            self.st.next_policy += cfg.policy_every;
+            self.save_policy()?;
+        }
         if self.st.windows >= self.st.next_eval {
             self.st.next_eval += cfg.eval.every;
             self.st.last_eval = Some(self.evaluate()?);
@@ -583,7 +626,7 @@ impl Run {
                 changed = true;
             }
         }
-        if o.pool.len() > 1 {
+        if o.pool.len() + usize::from(cfg.keep_warmup) > 1 {
             o.turn += 1;
             changed = true;
         }
@@ -597,8 +640,9 @@ impl Run {
         crate::evaluate::window_return(&me, away, windows, &self.st.config.world, seed)
     }
 
-    /// Greedy games against the scripted team (the fixed evaluation opponent).
-    fn evaluate(&self) -> anyhow::Result<Summary> {
+    /// Greedy games against the scripted team (the fixed evaluation opponent); the games join
+    /// the run's record of evaluation games.
+    fn evaluate(&mut self) -> anyhow::Result<Summary> {
         let cfg = &self.st.config;
         let me = Policy::Agents(Box::new(self.learner.agents().clone()));
         let results = play_games(
@@ -609,6 +653,7 @@ impl Run {
             &cfg.world,
             derive_seed(cfg.seed, 1000 + self.st.windows),
         )?;
+        self.st.eval_games.extend_from_slice(&results);
         Ok(Summary::of(&results))
     }
 
@@ -655,6 +700,10 @@ impl Run {
             put("charts/concede", s.concede_mean.into());
             put("charts/score_concede_rate", s.score_concede_rate.into());
             put("charts/eval_games", (s.games as u64).into());
+            // the paper's figure: the best 10 consecutive evaluation games so far
+            if let Some(best) = crate::evaluate::max_consecutive_rate(&self.st.eval_games, 10) {
+                put("charts/max_score_concede_rate_10", best.into());
+            }
         }
         self.st.eval_logged = true;
         put("perf/env_frames_per_s", self.frames_per_s().into());
@@ -730,14 +779,16 @@ impl Acting<'_> {
         let n = cfg.envs;
         let eps = cfg.explore.at(*self.decisions);
         let home: Vec<_> = (0..n)
-            .map(|i| self.backend.observe(i, TeamId::Home).0)
+            .map(|i| self.backend.observe(i, TeamId::Home))
             .collect();
-        let refs: Vec<_> = home.iter().collect();
+        let refs: Vec<_> = home.iter().map(|h| &h.0).collect();
         let q = self.actor.q_values(agents, &refs);
         let mut actions = vec![[0u8; ROBOTS_PER_TEAM]; n];
         for i in 0..n {
             for s in 0..ROBOTS_PER_TEAM {
-                actions[i][s] = act(on_policy, &q[i][s], eps, self.rng);
+                let a = act(on_policy, &q[i][s], eps, self.rng);
+                // a robot the rules hold plays "stop" whatever it is told: that is what it did
+                actions[i][s] = if home[i].2[s] { a } else { STOP_ACTION as u8 };
             }
             self.actor.record(i, &actions[i]);
         }
@@ -770,6 +821,7 @@ impl Acting<'_> {
                 h.rewards.total,
                 &h.obs,
                 &h.state,
+                &h.active,
             );
             let r = &mut *self.recent;
             r.decisions += 1;
@@ -782,14 +834,15 @@ impl Acting<'_> {
                     r.role[k] += (0..ep.len).map(|t| ep.role_reward[t * 3 + k]).sum::<f32>() as f64;
                 }
                 ep.terminated = s.terminated;
+                ep.eps = eps;
                 self.finished.push(ep);
                 self.actor.reset(i, cfg.net.rnn);
                 self.opp_actor.reset(i, cfg.net.rnn);
                 if self.backend.game_over(i) {
                     self.backend.reset(i)?;
                 }
-                let (o, st) = self.backend.observe(i, TeamId::Home);
-                self.episodes[i] = Episode::start(&o, &st);
+                let (o, st, a) = self.backend.observe(i, TeamId::Home);
+                self.episodes[i] = Episode::start(&o, &st, &a);
             }
         }
         Ok(())
@@ -799,13 +852,19 @@ impl Acting<'_> {
     fn agent_commands(&mut self, agents: &AgentSet) -> Vec<[Command; ROBOTS_PER_TEAM]> {
         let n = self.cfg.envs;
         let away: Vec<_> = (0..n)
-            .map(|i| self.backend.observe(i, TeamId::Away).0)
+            .map(|i| self.backend.observe(i, TeamId::Away))
             .collect();
-        let refs: Vec<_> = away.iter().collect();
+        let refs: Vec<_> = away.iter().map(|a| &a.0).collect();
         let q = self.opp_actor.q_values(agents, &refs);
         (0..n)
             .map(|i| {
-                let acts: [u8; ROBOTS_PER_TEAM] = std::array::from_fn(|s| argmax(&q[i][s]) as u8);
+                let acts: [u8; ROBOTS_PER_TEAM] = std::array::from_fn(|s| {
+                    if away[i].2[s] {
+                        argmax(&q[i][s]) as u8
+                    } else {
+                        STOP_ACTION as u8
+                    }
+                });
                 self.opp_actor.record(i, &acts);
                 acts.map(|a| Command::from_action(a as u32).unwrap_or(Command::STOP))
             })
@@ -892,4 +951,46 @@ pub fn bench_frames_per_s(cfg: &TrainConfig, seconds: f64) -> anyhow::Result<f64
     let fps = run.st.frames as f64 / t0.elapsed().as_secs_f64();
     let _ = std::fs::remove_dir_all(&dir);
     Ok(fps)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A robot the rules hold plays "stop" whatever it is told: that is the action stored for
+    /// it, and the window records who was held (kickoffs hold all but one robot).
+    #[test]
+    fn a_frozen_robots_stored_action_is_the_stop_it_played() {
+        let mut cfg = TrainConfig::quick();
+        cfg.envs = 2;
+        cfg.eval.every = 0;
+        cfg.selfplay.opponent = OpponentSpec::Scripted;
+        let dir = std::env::temp_dir().join(format!("runner-frozen-{}", std::process::id()));
+        let mut run = Run::new(cfg, &dir, &Device::Cpu).expect("run").quiet();
+        let opp = run.opponent();
+        while run.st.replay.len() < 4 {
+            run.step(&opp, u64::MAX).expect("steps");
+        }
+        let (mut held, mut free_moves) = (0, 0);
+        for (_, ep) in run.st.replay.windows() {
+            assert_eq!(ep.active.len(), (ep.len + 1) * ROBOTS_PER_TEAM);
+            for s in 0..ep.len {
+                for slot in 0..ROBOTS_PER_TEAM {
+                    let a = ep.actions[s * ROBOTS_PER_TEAM + slot];
+                    if !ep.is_active(s, slot) {
+                        assert_eq!(a as u32, STOP_ACTION, "held robot {slot} at {s}");
+                        held += 1;
+                    } else if a as u32 != STOP_ACTION {
+                        free_moves += 1;
+                    }
+                }
+            }
+        }
+        // the first window starts at a kickoff; ε = 1 at the start: free robots move at random
+        assert!(
+            held > 0 && free_moves > 0,
+            "held {held}, free moves {free_moves}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

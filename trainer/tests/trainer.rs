@@ -247,6 +247,89 @@ fn weights(run: &Run) -> Vec<u32> {
         .collect()
 }
 
+fn preset(name: &str) -> TrainConfig {
+    TrainConfig::from_file(&PathBuf::from(format!(
+        "{}/../configs/{name}.toml",
+        env!("CARGO_MANIFEST_DIR")
+    )))
+    .unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// The paper compares the four algorithms with DRQN agents and stage 1 without a team term;
+/// TSHCT with Dueling DRQN is its ablation; the authors' code's 0.33 is a named variant. The
+/// scaled presets follow the same split.
+#[test]
+fn paper_presets_are_the_papers() {
+    for a in ["tshct", "qmix", "vdn", "coma"] {
+        for dir in ["paper", "replication"] {
+            let c = preset(&format!("{dir}/{a}"));
+            assert_eq!(c.algo.name(), a);
+            assert_eq!(c.agent, AgentKind::Drqn, "{dir}/{a}");
+            assert_eq!(c.learn.team_coef, 0.0, "{dir}/{a}");
+            assert_eq!(c.selfplay.opponent, OpponentSpec::SelfPlay, "{dir}/{a}");
+        }
+    }
+    let p = preset("paper/tshct");
+    assert_eq!(
+        (p.learn.lr, p.learn.batch, p.learn.replay),
+        (4e-5, 64, 5000)
+    );
+    assert_eq!(p.episodes, 200_000);
+    for dir in ["paper", "replication"] {
+        let d = preset(&format!("{dir}/tshct_dueling"));
+        assert_eq!((d.algo, d.agent), (Algo::Tshct, AgentKind::Dueling));
+        assert_eq!(d.learn.team_coef, 0.0);
+    }
+    assert_eq!(preset("paper/tshct_authors").learn.team_coef, 0.33);
+}
+
+/// The target period counts windows for every learner: COMA updates once a batch of 64
+/// windows, so the paper's 16000 is a copy every 250 of its updates (counted in updates, it
+/// was never reached in 200k windows), and a value learner updating every window copies every
+/// 16000 updates.
+#[test]
+fn coma_copies_its_target_critic_on_the_papers_schedule() {
+    let paper = preset("paper/coma");
+    assert_eq!(paper.target_in_updates(), TargetUpdate::Hard { every: 250 });
+    assert_eq!(
+        preset("paper/qmix").target_in_updates(),
+        TargetUpdate::Hard { every: 16000 }
+    );
+    // the same rule at a size that runs: batch 8, a copy every 24 windows = 3 updates
+    let mut cfg = tiny(Algo::Coma, 100);
+    cfg.learn.batch = 8;
+    cfg.learn.target = TargetUpdate::Hard { every: 24 };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let mut l = Learner::new(&cfg, &Device::Cpu, &mut rng).expect("learner");
+    let mut replay = Replay::new(64);
+    for _ in 0..16 {
+        replay.push(Episode::random(&mut rng, 12));
+    }
+    let critic = |l: &Learner| -> (Vec<f32>, Vec<f32>) {
+        let Learner::Coma(c) = l else { panic!("COMA") };
+        let (on, tg) = c.critic_maps();
+        let flat = |m: &candle_nn::VarMap| -> Vec<f32> {
+            sorted_vars(m)
+                .iter()
+                .flat_map(|(_, v)| {
+                    v.as_tensor()
+                        .flatten_all()
+                        .unwrap()
+                        .to_vec1::<f32>()
+                        .unwrap()
+                })
+                .collect()
+        };
+        (flat(on), flat(tg))
+    };
+    for u in 1..=6 {
+        l.update(&replay, cfg.learn.batch, 1.0, &mut rng)
+            .expect("update");
+        let (on, tg) = critic(&l);
+        assert_eq!(on == tg, u % 3 == 0, "after update {u}");
+    }
+}
+
 #[test]
 fn same_seed_gives_the_same_run() {
     let (a, b) = (tmp("seed-a"), tmp("seed-b"));
@@ -270,10 +353,10 @@ fn resumed_run_continues_bit_identically() {
             tmp(&format!("resume-a-{}", algo.name())),
             tmp(&format!("resume-b-{}", algo.name())),
         );
-        // target copies every 16 updates: the straight run's cached target values span the
-        // kill, the resumed run starts without them
+        // target copies every 32 windows (16 TSHCT updates, 2 of COMA): the straight run's
+        // cached target values span the kill, the resumed run starts without them
         let mut cfg = tiny(algo, 112);
-        cfg.learn.target = TargetUpdate::Hard { every: 16 };
+        cfg.learn.target = TargetUpdate::Hard { every: 32 };
         let mut straight = Run::new(cfg.clone(), &a, &Device::Cpu)
             .expect("run")
             .quiet();
@@ -349,9 +432,10 @@ fn corrupt_checkpoint_is_refused_with_its_path() {
 /// preset against it (acting and learning overlapped, the default), summed over seeds 0, 1 and 2:
 /// one seed's untrained network can be a lucky one (seed 1's scores 477 where seeds 0 and 2
 /// score ~210, and short training takes every algorithm below it), so a single seed says little
-/// either way. Measured (README): TSHCT +19%, QMIX +33% after 1000 windows; VDN +6% after 2000
-/// (−20% after 1000); COMA +15% after 600. The margins are below these and above what a
-/// network that did not learn would show.
+/// either way. Measured with `learn_check` (README) on the 2-core Intel Xeon (AVX-512), with a
+/// goal ending the window as a truncation and held robots stopping: TSHCT +25%, QMIX +46% after
+/// 1000 windows; VDN +43% after 2000; COMA +13% after 600. The margins are below these and above
+/// what a network that did not learn would show.
 #[test]
 fn short_training_improves_on_the_untrained_policy() {
     for (algo, windows, margin) in [
