@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The whole test suite: every Rust crate's unit, crate and end-to-end tests, then the Python
-# client's tests against the real server and evaluator.
+# client's tests against the real server and evaluator, and the replication pipeline at smoke size.
 # Installs what the tests need by itself; nothing but Rust and Python is assumed:
 # - Debian's chromium (the replay page is tested in a headless browser), when missing;
 # - a virtual environment in target/pyenv with the Python client and its test dependencies.
@@ -17,6 +17,11 @@ fi
 # the binaries the Python tests start (env_server, eval, trainer)
 cargo build --workspace --bins
 cargo test --workspace --all-targets "$@"
+
+# the paper's experiment end to end at smoke size (a few hundred windows a run, one game a
+# pairing), from scratch: every stage of scripts/replicate.sh must leave its files
+rm -rf target/replication_smoke
+bash scripts/replicate.sh --smoke
 
 PY="${PYTHON:-python3}"
 VENV=target/pyenv
