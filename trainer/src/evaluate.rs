@@ -229,26 +229,52 @@ pub fn play_games_recorded(
     seed: u64,
     record: bool,
 ) -> anyhow::Result<(Vec<[u32; 2]>, Recording)> {
+    let g = play_full_games(home, away, games, minutes, world, seed, record)?;
+    Ok((g.scores, g.frames))
+}
+
+/// What [`play_full_games`] returns, game by game.
+struct Played {
+    scores: Vec<[u32; 2]>,
+    /// The home team's mean total reward per decision.
+    reward_per_decision: Vec<f64>,
+    /// Every frame, when recording.
+    frames: Recording,
+}
+
+/// Full games of `home` against `away`: the one loop behind [`play_games_recorded`] and
+/// [`play_games_rewards`], so that both play the same games from the same seed.
+fn play_full_games(
+    home: &Policy,
+    away: &Policy,
+    games: usize,
+    minutes: f32,
+    world: &WorldConfig,
+    seed: u64,
+    record: bool,
+) -> anyhow::Result<Played> {
     let mut batch = EnvBatch::new(&game_config(world, minutes), games, seed)?;
     if record {
         for e in batch.envs_mut() {
             e.record();
         }
     }
-    drive(home, away, &mut batch, seed ^ 0xE7A1, |i, _, b| {
+    let mut sums = vec![(0.0f64, 0u64); games];
+    drive(home, away, &mut batch, seed ^ 0xE7A1, |i, s, b| {
+        sums[i].0 += s.teams[0].rewards.total as f64;
+        sums[i].1 += 1;
         b.envs()[i].game_over()
     })?;
-    let scores = batch
-        .envs()
-        .iter()
-        .map(|e| e.world().referee().score)
-        .collect();
-    let frames = if record {
-        batch.envs().iter().map(|e| e.recorded().to_vec()).collect()
-    } else {
-        Vec::new()
-    };
-    Ok((scores, frames))
+    let envs = batch.envs();
+    Ok(Played {
+        scores: envs.iter().map(|e| e.world().referee().score).collect(),
+        reward_per_decision: sums.iter().map(|(t, n)| t / (*n).max(1) as f64).collect(),
+        frames: if record {
+            envs.iter().map(|e| e.recorded().to_vec()).collect()
+        } else {
+            Vec::new()
+        },
+    })
 }
 
 /// Full games as [`play_games`], with the home team's mean total reward per decision in
@@ -261,20 +287,8 @@ pub fn play_games_rewards(
     world: &WorldConfig,
     seed: u64,
 ) -> anyhow::Result<(Vec<[u32; 2]>, Vec<f64>)> {
-    let mut batch = EnvBatch::new(&game_config(world, minutes), games, seed)?;
-    let mut sums = vec![(0.0f64, 0u64); games];
-    drive(home, away, &mut batch, seed ^ 0xE7A1, |i, s, b| {
-        sums[i].0 += s.teams[0].rewards.total as f64;
-        sums[i].1 += 1;
-        b.envs()[i].game_over()
-    })?;
-    let scores = batch
-        .envs()
-        .iter()
-        .map(|e| e.world().referee().score)
-        .collect();
-    let rewards = sums.iter().map(|(t, n)| t / (*n).max(1) as f64).collect();
-    Ok((scores, rewards))
+    let g = play_full_games(home, away, games, minutes, world, seed, false)?;
+    Ok((g.scores, g.reward_per_decision))
 }
 
 /// Mean total reward per window of `home` playing greedily against `away`: `windows` games,
