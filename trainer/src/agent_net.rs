@@ -1,4 +1,4 @@
-//! The recurrent agent networks of DESIGN §7, written by hand over `linalg::matmul`: forward
+//! The recurrent agent networks of docs/trainer.md, written by hand over `linalg::matmul`: forward
 //! through time and backpropagation through time, over one flat parameter vector.
 //!
 //! Why by hand: autograd over the 41-step unroll in candle 0.11 took 850-1100 ms per paper-shaped

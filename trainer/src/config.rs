@@ -57,7 +57,7 @@ pub enum Stage2 {
     Reuse,
 }
 
-/// Network sizes (DESIGN §7 defaults).
+/// Network sizes (defaults: the agents of docs/trainer.md).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NetConfig {
@@ -185,7 +185,7 @@ pub enum OpponentSpec {
     Remote,
 }
 
-/// Self-play: snapshot and opponent-swap schedule (DESIGN §7).
+/// Self-play: snapshot and opponent-swap schedule (docs/trainer.md).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SelfPlayConfig {

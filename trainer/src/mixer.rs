@@ -1,4 +1,4 @@
-//! The monotonic hypernetwork mixer (QMIX-style, DESIGN §7) in candle: |W| from
+//! The monotonic hypernetwork mixer (QMIX-style, docs/trainer.md) in candle: |W| from
 //! hypernetworks conditioned on the global state, so ∂Q_tot/∂Q_a ≥ 0.
 
 use candle_core::{DType, Device, Result, Tensor, Var};

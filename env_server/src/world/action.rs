@@ -1,4 +1,4 @@
-//! Robot commands: the raw AIWC command and the 20 discrete actions of DESIGN §3, with
+//! Robot commands: the raw AIWC command and the 20 discrete actions of docs/world.md, actions, with
 //! validation that names the robot and the bad value.
 
 use serde::{Deserialize, Serialize};

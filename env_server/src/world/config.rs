@@ -1,5 +1,5 @@
 //! The world's typed configuration: timing, rule switches and reward coefficients, with the
-//! defaults of `shared/DESIGN.md` §2, §4 and §6. Deserialises from TOML or JSON and names any
+//! defaults of docs/world.md (field and robots, rules, rewards). Deserialises from TOML or JSON and names any
 //! unknown key.
 
 use serde::{Deserialize, Serialize};
@@ -56,7 +56,7 @@ impl TimingConfig {
     }
 }
 
-/// Each rule of DESIGN §4 can be switched off (for curricula and for tests of one rule alone).
+/// Each rule of docs/world.md, rules can be switched off (for curricula and for tests of one rule alone).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RuleSwitches {
@@ -85,7 +85,7 @@ impl Default for RuleSwitches {
     }
 }
 
-/// Reward coefficients of DESIGN §6.
+/// Reward coefficients of docs/world.md, rewards.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardConfig {
@@ -105,7 +105,7 @@ pub struct RewardConfig {
     pub team_ball_speed: f32,
     /// Paid to the team on scoring.
     pub score: f32,
-    /// Subtracted from the team on conceding (DESIGN default 0).
+    /// Subtracted from the team on conceding (default 0).
     pub concede: f32,
 }
 

@@ -1,4 +1,4 @@
-//! Field geometry of AIWC 2020 (DESIGN §2): dimensions, areas, formation positions, and the
+//! Field geometry of AIWC 2020 (docs/world.md, field and robots): dimensions, areas, formation positions, and the
 //! static rapier colliders (floor, walls, corner fillets, goals).
 //!
 //! Coordinates: x along the field, y across, z up, origin at the centre spot. Functions that
@@ -25,7 +25,7 @@ pub const FILLET: f32 = 0.1;
 /// Goal mouth width and depth.
 pub const GOAL_WIDTH: f32 = 1.0;
 pub const GOAL_DEPTH: f32 = 0.45;
-/// Height under which a ball in the goal counts (DESIGN §4).
+/// Height under which a ball in the goal counts (docs/world.md, rules).
 pub const GOAL_HEIGHT: f32 = 0.33;
 /// Penalty area depth (x) and width (y).
 pub const PENALTY_DEPTH: f32 = 0.9;

@@ -1,4 +1,4 @@
-//! Per-agent observations and the global state (DESIGN §5), in the view of the team that
+//! Per-agent observations and the global state (docs/world.md, observations), in the view of the team that
 //! observes (it attacks +x). The layout is defined once: the same writer fills values and,
 //! run with a name-collecting sink, produces the documented index → meaning table.
 
@@ -95,7 +95,7 @@ impl TeamView {
 }
 
 /// Expected position of robot `slot` of a team given the ball, both in the team's view
-/// (DESIGN §5). `closest` is true for the team's robot closest to the ball.
+/// (docs/world.md, observations). `closest` is true for the team's robot closest to the ball.
 pub fn expected_position(slot: usize, ball: (f32, f32), closest: bool) -> (f32, f32) {
     let (bx, by) = ball;
     if closest {

@@ -1,4 +1,4 @@
-//! The AIWC supervisor's rules (DESIGN §4) as plain state and pure logic: it reads what
+//! The AIWC supervisor's rules (docs/world.md, rules) as plain state and pure logic: it reads what
 //! happened in a frame and says what the world must do (place robots and ball for a restart,
 //! reposition a robot, send one to the foul zone, bring one back). It never touches physics.
 
@@ -22,7 +22,7 @@ pub enum Call {
     HalfTime,
 }
 
-/// The reset reason a team's client sees (DESIGN §4; team-relative for goals).
+/// The reset reason a team's client sees (docs/world.md, rules; team-relative for goals).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum ResetReason {
     None = 0,

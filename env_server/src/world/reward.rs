@@ -1,4 +1,4 @@
-//! Rewards of DESIGN §6: per-robot role rewards, the team reward and the total, each team from
+//! Rewards of docs/world.md, rewards: per-robot role rewards, the team reward and the total, each team from
 //! its own view. The terms are plain functions so that tests can check them by hand.
 
 use serde::{Deserialize, Serialize};

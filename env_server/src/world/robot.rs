@@ -1,8 +1,8 @@
-//! The robot model: role parameters (DESIGN §2) and the actuators — two torque-limited wheel
+//! The robot model: role parameters (docs/world.md, field and robots) and the actuators — two torque-limited wheel
 //! feet, a front kick slider and a bottom jump slider — applied to one rigid chassis.
 //!
 //! Why no wheel or slider bodies: jointed wheels and sliders cost 3-6× the step time here
-//! (DESIGN §10). The wheels are modelled as traction forces at their contact points, each
+//! (docs/world.md, robot model). The wheels are modelled as traction forces at their contact points, each
 //! capped by the role's wheel torque over the wheel radius and by wheel-floor friction; the kick
 //! slider is a stroke- and force-limited impulse on the ball when it lies in the slider's reach;
 //! the jump slider pushes the chassis with a bounded force over its stroke.
@@ -47,7 +47,7 @@ pub struct RoleParams {
 }
 
 impl RoleParams {
-    /// DESIGN §2's table.
+    /// The role table of docs/world.md (field and robots).
     pub fn of(role: Role) -> RoleParams {
         match role {
             Role::Goalkeeper => RoleParams {
@@ -165,7 +165,7 @@ pub fn apply_drive(
     }
     // Jump slider: push with twice the robot's weight (capped at the slider's 200 N) until the
     // stroke is used, then let the chassis fly. A stiff position motor at 200 N throws robots
-    // half a metre and topples them (DESIGN §10).
+    // half a metre and topples them (docs/world.md, robot model).
     if act.jump_push_left > 0.0 {
         let risen = body.translation().z - act.jump_start_z;
         if risen >= act.jump_push_left || !upright(body.rotation()) {

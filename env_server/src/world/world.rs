@@ -14,7 +14,7 @@ use super::ids::{RobotId, TeamId, N_ROBOTS, ROBOTS_PER_TEAM};
 use super::referee::{Call, FrameView, Placement, Referee, SetPiece};
 use super::robot::{self, ActuatorState, RoleParams};
 
-/// Ball radius and mass (DESIGN §2).
+/// Ball radius and mass (docs/world.md, field and robots).
 pub const BALL_RADIUS: f32 = 0.05;
 pub const BALL_MASS: f32 = 0.0184;
 /// Rolling resistance of the ball, as linear and angular damping.
@@ -481,7 +481,7 @@ impl World {
         self.last_touch_frame[i]
     }
 
-    /// Does robot `i` possess the ball (DESIGN §5)?
+    /// Does robot `i` possess the ball (docs/world.md, observations)?
     pub fn possesses(&self, i: usize) -> bool {
         let ball = self.ball_body();
         possesses(self.robot_body(i), ball.translation(), ball.linvel())
@@ -523,7 +523,7 @@ impl World {
     }
 }
 
-/// DESIGN §5: ball within 0.075 + r + 0.13·max(0.5, relative speed) of the robot, within ±45°
+/// docs/world.md, observations: ball within 0.075 + r + 0.13·max(0.5, relative speed) of the robot, within ±45°
 /// of its heading, and both on the floor (|Δz| < 0.01).
 pub fn possesses(body: &RigidBody, ball_pos: Vector, ball_vel: Vector) -> bool {
     let p = body.translation();

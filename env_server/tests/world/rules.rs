@@ -1,4 +1,4 @@
-//! One scripted scenario per rule of DESIGN §4, each showing its restart.
+//! One scripted scenario per rule of docs/world.md, rules, each showing its restart.
 
 use env_server::world::field::{self, HALF_LENGTH};
 use env_server::world::referee::Phase;
