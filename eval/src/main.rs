@@ -409,18 +409,10 @@ fn run_curve(
         .with_context(|| format!("--opponent {opponent}"))?;
     let mut planned = Vec::new();
     for r in runs {
-        let (name, dir) = match r.split_once('=') {
-            Some((n, d)) if !n.is_empty() && !n.contains(['/', ':']) => {
-                (n.to_string(), PathBuf::from(d))
-            }
-            _ => {
-                let dir = PathBuf::from(r);
-                let name = dir
-                    .file_name()
-                    .map(|n| n.to_string_lossy().to_string())
-                    .unwrap_or_else(|| r.clone());
-                (name, dir)
-            }
+        // `[NAME=]RUN_DIR`, named as tournament entrants are
+        let (name, dir) = match entrant(r)? {
+            (name, Spec::Checkpoint(dir)) => (name, dir),
+            (_, spec) => anyhow::bail!("{r}: a run directory, not {}", spec.name()),
         };
         let snaps = trainer::policy::list(&dir)?;
         anyhow::ensure!(

@@ -72,8 +72,8 @@ impl Episode {
         self.len += 1;
     }
 
-    /// Could robot `slot` move at observation `step`? (Windows without the record, from
-    /// older code, count every robot as free.)
+    /// Could robot `slot` move at observation `step`? (A window built without the record,
+    /// as some tests build them, counts every robot as free.)
     pub fn is_active(&self, step: usize, slot: usize) -> bool {
         self.active
             .get(step * ROBOTS_PER_TEAM + slot)
