@@ -571,6 +571,7 @@ pub fn create_request(
             foul_zone: cfg.rules.foul_zone,
             no_kick_in_opponent_penalty_area: cfg.rules.no_kick_in_opponent_penalty_area,
             halves: cfg.rules.halves,
+            no_goal_from_kickoff: cfg.rules.no_goal_from_kickoff,
         }),
         reward: Some(pb::RewardCoefficients {
             target: cfg.reward.target,

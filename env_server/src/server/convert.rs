@@ -111,6 +111,7 @@ pub fn world_config(req: &pb::CreateMatchRequest) -> Result<WorldConfig, ServerE
             foul_zone: r.foul_zone,
             no_kick_in_opponent_penalty_area: r.no_kick_in_opponent_penalty_area,
             halves: r.halves,
+            no_goal_from_kickoff: r.no_goal_from_kickoff,
         };
     }
     if let Some(r) = &req.reward {

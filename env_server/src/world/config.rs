@@ -68,6 +68,9 @@ pub struct RuleSwitches {
     pub foul_zone: bool,
     pub no_kick_in_opponent_penalty_area: bool,
     pub halves: bool,
+    /// No goal straight from a kickoff: until a robot other than the kicking team's F2 touches
+    /// the ball, the ball entering the defenders' goal gives them a goal kick (docs/world.md, rules).
+    pub no_goal_from_kickoff: bool,
 }
 
 impl Default for RuleSwitches {
@@ -81,6 +84,7 @@ impl Default for RuleSwitches {
             foul_zone: true,
             no_kick_in_opponent_penalty_area: true,
             halves: true,
+            no_goal_from_kickoff: true,
         }
     }
 }

@@ -141,6 +141,10 @@ pub struct Referee {
     fallen_frames: [u32; N_ROBOTS],
     /// Frame at which a robot in the foul zone comes back.
     pub foul_until: [Option<u32>; N_ROBOTS],
+    /// The team kicking off, from its kickoff until a robot other than its F2 touches the ball
+    /// (the `no_goal_from_kickoff` rule, docs/world.md, rules).
+    #[serde(default)]
+    pub kickoff_untouched: Option<TeamId>,
 }
 
 /// Frames of the pause after a goal, of a set piece, and of the reposition / fall / foul timers.
@@ -168,6 +172,7 @@ impl Referee {
             gk_outside_frames: [0; 2],
             fallen_frames: [0; N_ROBOTS],
             foul_until: [None; N_ROBOTS],
+            kickoff_untouched: None,
         }
     }
 
@@ -220,6 +225,7 @@ impl Referee {
             SetPiece::Kickoff => self.rules.kickoff,
             _ => true,
         };
+        self.kickoff_untouched = (piece == SetPiece::Kickoff).then_some(team);
         self.phase = if enabled {
             Phase::SetPiece {
                 piece,
@@ -263,7 +269,11 @@ impl Referee {
         self.frame += 1;
         for (i, touched) in view.touched.iter().enumerate() {
             if *touched {
-                self.last_touch = Some(RobotId::from_index(i).team);
+                let id = RobotId::from_index(i);
+                self.last_touch = Some(id.team);
+                if self.kickoff_untouched != Some(id.team) || id.slot != RobotId::F2 {
+                    self.kickoff_untouched = None;
+                }
             }
         }
         // Foul-zone returns come first: they are due whatever else happens.
@@ -290,8 +300,13 @@ impl Referee {
         for team in TeamId::BOTH {
             let s = self.attack_sign(team);
             if field::in_goal(bx, by, s) && bz < field::GOAL_HEIGHT {
-                self.score[team.index()] += 1;
                 let conceding = team.other();
+                if self.rules.no_goal_from_kickoff && self.kickoff_untouched == Some(team) {
+                    // straight from the kickoff: no goal, a goal kick to the defenders
+                    orders.place = Some(self.restart(SetPiece::GoalKick, conceding, by));
+                    return (Call::GoalKick { team: conceding }, orders);
+                }
+                self.score[team.index()] += 1;
                 let placement = Placement {
                     piece: SetPiece::Kickoff,
                     team: conceding,

@@ -96,6 +96,54 @@ fn goal_scores_pauses_and_gives_kickoff_to_the_conceding_team() {
     );
 }
 
+/// Rolls the ball at 2 m/s into the goal the home team attacks in the first half, from 0.1 m out,
+/// past the goalkeeper.
+fn shoot_into_away_goal(w: &mut World) -> Vec<Call> {
+    let mut s = w.field_state();
+    // beside the goalkeeper, who stands on the goal's centre line
+    s.ball = body(HALF_LENGTH - 0.1, 0.35, 0.05, 0.0);
+    s.ball.linvel = rapier3d::prelude::Vector::new(2.0, 0.0, 0.0);
+    w.set_field_state(&s);
+    run(w, &stop(), 5)
+}
+
+#[test]
+fn no_goal_straight_from_a_kickoff() {
+    let rules = only(|r| {
+        r.kickoff = true;
+        r.no_goal_from_kickoff = true;
+    });
+    // the ball reaches the goal with no robot but the kicking team's F2 touching it
+    let mut w = world_with(rules.clone());
+    let calls = shoot_into_away_goal(&mut w);
+    assert!(
+        calls.contains(&Call::GoalKick { team: TeamId::Away }),
+        "{calls:?}"
+    );
+    assert_eq!(w.referee().score, [0, 0], "no goal");
+    // after another robot (here home F1) has touched the ball, a goal is a goal
+    let mut w = world_with(rules.clone());
+    let f1 = w.robot_body(3).translation(); // home F1
+    let mut s = w.field_state();
+    s.ball = body(f1.x + 0.3, f1.y, 0.05, 0.0);
+    s.ball.linvel = rapier3d::prelude::Vector::new(-2.0, 0.0, 0.0);
+    w.set_field_state(&s);
+    run(&mut w, &stop(), 10);
+    assert_eq!(w.referee().kickoff_untouched, None, "F1 touched the ball");
+    let calls = shoot_into_away_goal(&mut w);
+    assert!(
+        calls.contains(&Call::Goal {
+            scorer: TeamId::Home
+        }),
+        "{calls:?}"
+    );
+    assert_eq!(w.referee().score, [1, 0]);
+    // and with the rule off, straight from the kickoff is a goal too
+    let mut w = world_with(only(|r| r.kickoff = true));
+    shoot_into_away_goal(&mut w);
+    assert_eq!(w.referee().score, [1, 0]);
+}
+
 #[test]
 fn halves_swap_sides_and_the_game_ends() {
     let mut cfg = WorldConfig::default();

@@ -14,6 +14,7 @@ pub fn no_rules() -> RuleSwitches {
         foul_zone: false,
         no_kick_in_opponent_penalty_area: false,
         halves: false,
+        no_goal_from_kickoff: false,
     }
 }
 
