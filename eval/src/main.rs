@@ -358,7 +358,7 @@ fn run_plot(runs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
             "{}: metrics.jsonl has no lines",
             dir.display()
         );
-        let algo = trainer::checkpoint::load(&dir.join("checkpoint"))
+        let algo = trainer::checkpoint::load(dir)
             .ok()
             .and_then(|l| trainer::runner::config_of(&l).ok())
             .map(|c| c.algo.name().to_string());

@@ -1,7 +1,11 @@
 //! Checkpoints: weights and optimizer moments as safetensors, the rest of the run (counters,
 //! RNGs, games, replay) as bincode, and a manifest with each file's length and hash written
-//! last. Every file goes to a temporary name first and is renamed into place, so a kill leaves
-//! the previous checkpoint whole. A corrupt or mismatched checkpoint is refused with its path.
+//! last. A checkpoint is atomic as a whole: it is written into `RUN/checkpoint.new/` (every
+//! file and the directory fsynced), the current `RUN/checkpoint/` is renamed to
+//! `checkpoint.old/`, the new one renamed into its place, the run directory fsynced, and only
+//! then the old one removed. A kill at any instant leaves `checkpoint/` whole, or (between
+//! the two renames) `checkpoint.old/` whole, and `load` finds whichever is there. A corrupt or
+//! mismatched checkpoint is refused with its path.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -86,21 +90,81 @@ const WEIGHTS: &str = "weights.safetensors";
 const STATE: &str = "state.bin";
 const MANIFEST: &str = "manifest.json";
 
-/// Writes a checkpoint into `dir`.
+/// The current checkpoint of run directory `run`, its previous one, and the one being written.
+const CURRENT: &str = "checkpoint";
+const PREVIOUS: &str = "checkpoint.old";
+const PARTIAL: &str = "checkpoint.new";
+
+/// Fsyncs a directory, so that the renames inside it survive a power cut (a no-op where the
+/// platform cannot open a directory).
+fn sync_dir(dir: &Path) -> anyhow::Result<()> {
+    #[cfg(unix)]
+    std::fs::File::open(dir)
+        .and_then(|f| f.sync_all())
+        .with_context(|| format!("syncing {}", dir.display()))?;
+    #[cfg(not(unix))]
+    let _ = dir;
+    Ok(())
+}
+
+/// A test hook: with `TRAINER_FAULT_SAVE=k` in the environment the process aborts at the k-th
+/// step of its checkpoint saves (counted over the whole process, 1-based), as a kill would.
+fn fault_point() {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    use std::sync::OnceLock;
+    static AT: OnceLock<Option<u64>> = OnceLock::new();
+    static STEP: AtomicU64 = AtomicU64::new(0);
+    let at = AT.get_or_init(|| {
+        std::env::var("TRAINER_FAULT_SAVE")
+            .ok()
+            .and_then(|v| v.parse().ok())
+    });
+    if let Some(at) = at {
+        if STEP.fetch_add(1, Ordering::SeqCst) + 1 == *at {
+            std::process::abort();
+        }
+    }
+}
+
+/// Steps of one save at which `TRAINER_FAULT_SAVE` can stop it.
+pub const SAVE_STEPS: u64 = 8;
+
+/// Writes `bytes` to `path` and fsyncs it.
+fn write_synced(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut f =
+        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    f.write_all(bytes)
+        .and_then(|_| f.sync_all())
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+/// Writes a checkpoint of the run in `run` (as `run/checkpoint/`), atomically as a whole.
 pub fn save(
-    dir: &Path,
+    run: &Path,
     algo: &str,
     windows: u64,
     weights: &TensorDict,
     state: &[u8],
 ) -> anyhow::Result<()> {
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let wtmp = dir.join("weights.tmp.safetensors");
-    candle_core::safetensors::save(&weights.0, &wtmp)
-        .with_context(|| format!("writing {}", wtmp.display()))?;
-    let wbytes = std::fs::read(&wtmp)?;
-    std::fs::rename(&wtmp, dir.join(WEIGHTS))?;
-    write_atomic(&dir.join(STATE), state)?;
+    std::fs::create_dir_all(run).with_context(|| format!("creating {}", run.display()))?;
+    let (current, previous, partial) = (run.join(CURRENT), run.join(PREVIOUS), run.join(PARTIAL));
+    if partial.exists() {
+        // a save that was killed: never complete, never read
+        std::fs::remove_dir_all(&partial)
+            .with_context(|| format!("removing {}", partial.display()))?;
+    }
+    std::fs::create_dir(&partial).with_context(|| format!("creating {}", partial.display()))?;
+    let wpath = partial.join(WEIGHTS);
+    candle_core::safetensors::save(&weights.0, &wpath)
+        .with_context(|| format!("writing {}", wpath.display()))?;
+    std::fs::File::open(&wpath)
+        .and_then(|f| f.sync_all())
+        .with_context(|| format!("syncing {}", wpath.display()))?;
+    let wbytes = std::fs::read(&wpath)?;
+    fault_point();
+    write_synced(&partial.join(STATE), state)?;
+    fault_point();
     let manifest = Manifest {
         format: FORMAT,
         algo: algo.into(),
@@ -110,10 +174,54 @@ pub fn save(
             (STATE.into(), state.len() as u64, fnv1a(state)),
         ],
     };
-    write_atomic(
-        &dir.join(MANIFEST),
+    write_synced(
+        &partial.join(MANIFEST),
         serde_json::to_string_pretty(&manifest)?.as_bytes(),
-    )
+    )?;
+    fault_point();
+    sync_dir(&partial)?;
+    fault_point();
+    if current.exists() {
+        if previous.exists() {
+            // left by a save killed after its second rename: `current` is newer and whole
+            std::fs::remove_dir_all(&previous)
+                .with_context(|| format!("removing {}", previous.display()))?;
+        }
+        std::fs::rename(&current, &previous)
+            .with_context(|| format!("renaming {} to {}", current.display(), previous.display()))?;
+    }
+    fault_point();
+    std::fs::rename(&partial, &current)
+        .with_context(|| format!("renaming {} to {}", partial.display(), current.display()))?;
+    fault_point();
+    sync_dir(run)?;
+    fault_point();
+    if previous.exists() {
+        std::fs::remove_dir_all(&previous)
+            .with_context(|| format!("removing {}", previous.display()))?;
+    }
+    fault_point();
+    Ok(())
+}
+
+/// The checkpoint directory `load` reads for `path`: `path` itself when it holds a manifest,
+/// else the run's `checkpoint/`, else (a save killed between its renames) `checkpoint.old/`;
+/// `None` when the run has none yet.
+pub fn find(path: &Path) -> Option<PathBuf> {
+    [path.to_path_buf(), path.join(CURRENT), path.join(PREVIOUS)]
+        .into_iter()
+        .find(|d| d.join(MANIFEST).exists() || (d.ends_with(CURRENT) && d.is_dir()))
+}
+
+/// Removes every checkpoint of the run in `run` (a fresh run in an old directory).
+pub fn clear(run: &Path) -> anyhow::Result<()> {
+    for name in [CURRENT, PREVIOUS, PARTIAL] {
+        let d = run.join(name);
+        if d.exists() {
+            std::fs::remove_dir_all(&d).with_context(|| format!("removing {}", d.display()))?;
+        }
+    }
+    Ok(())
 }
 
 /// A checkpoint read back and verified.
@@ -125,13 +233,9 @@ pub struct Loaded {
     pub dir: PathBuf,
 }
 
-/// Reads and verifies the checkpoint in `dir` (a run directory or its `checkpoint/`).
-pub fn load(dir: &Path) -> anyhow::Result<Loaded> {
-    let dir = if dir.join(MANIFEST).exists() {
-        dir.to_path_buf()
-    } else {
-        dir.join("checkpoint")
-    };
+/// Reads and verifies the checkpoint of `path` (a run directory or a checkpoint directory).
+pub fn load(path: &Path) -> anyhow::Result<Loaded> {
+    let dir = find(path).unwrap_or_else(|| path.join(CURRENT));
     let refuse = |why: String| anyhow::anyhow!("checkpoint {} refused: {why}", dir.display());
     let text = std::fs::read_to_string(dir.join(MANIFEST))
         .map_err(|e| refuse(format!("no readable {MANIFEST} ({e})")))?;

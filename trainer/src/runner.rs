@@ -159,6 +159,9 @@ fn make_backend(cfg: &TrainConfig, games: &Games) -> anyhow::Result<Box<dyn Back
     })
 }
 
+/// The run's config, written when it starts (`RUN/config.json`).
+pub const CONFIG_FILE: &str = "config.json";
+
 impl Run {
     /// A fresh run of `cfg` writing into `dir`.
     pub fn new(cfg: TrainConfig, dir: &Path, device: &Device) -> anyhow::Result<Run> {
@@ -220,8 +223,14 @@ impl Run {
             config: cfg,
         };
         let fixed_opponent = Self::load_fixed_opponent(&st.config, learner.agents())?;
-        // a fresh run starts a fresh metrics file
+        // a fresh run starts a fresh metrics file and keeps its config, so that `--resume`
+        // can start it over when it is killed before its first checkpoint
         let _ = std::fs::remove_file(dir.join("metrics.jsonl"));
+        checkpoint::clear(dir)?;
+        checkpoint::write_atomic(
+            &dir.join(CONFIG_FILE),
+            serde_json::to_string_pretty(&st.config)?.as_bytes(),
+        )?;
         Ok(Run::assemble(st, learner, backend, fixed_opponent, dir))
     }
 
@@ -237,7 +246,28 @@ impl Run {
         device: &Device,
         games: &Games,
     ) -> anyhow::Result<Run> {
+        if checkpoint::find(dir).is_none() && dir.join(CONFIG_FILE).exists() {
+            let path = dir.join(CONFIG_FILE);
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            let mut cfg: TrainConfig = serde_json::from_str(&text)
+                .with_context(|| format!("{} is corrupt", path.display()))?;
+            if let Some(n) = episodes {
+                cfg.episodes = n;
+            }
+            eprintln!(
+                "no checkpoint in {} yet: starting the run from the beginning",
+                dir.display()
+            );
+            return Self::new_on(cfg, dir, device, games);
+        }
         let loaded = checkpoint::load(dir)?;
+        eprintln!(
+            "resuming {} from its checkpoint at {} windows ({})",
+            dir.display(),
+            loaded.manifest.windows,
+            loaded.dir.display()
+        );
         let mut st: RunState = bincode::deserialize(&loaded.state).map_err(|e| {
             anyhow::anyhow!(
                 "checkpoint {} refused: state.bin is corrupt ({e})",
@@ -733,7 +763,7 @@ impl Run {
         let state = bincode::serialize(&self.st)?;
         self.st.backend.clear();
         checkpoint::save(
-            &self.dir.join("checkpoint"),
+            &self.dir,
             self.st.config.algo.name(),
             self.st.windows,
             &d,

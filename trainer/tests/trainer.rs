@@ -472,3 +472,71 @@ fn short_training_improves_on_the_untrained_policy() {
         );
     }
 }
+
+/// `trainer train` of the config in `cfg_file` into `out`, aborted at save step `fault`
+/// (`TRAINER_FAULT_SAVE`) when one is given; whether it finished, and its stderr.
+fn trainer_process(
+    cfg_file: &Path,
+    out: &Path,
+    resume: bool,
+    fault: Option<u64>,
+) -> (bool, String) {
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_trainer"));
+    cmd.arg("train").arg("--out").arg(out);
+    if resume {
+        cmd.arg("--resume");
+    } else {
+        cmd.arg("--config").arg(cfg_file);
+    }
+    cmd.env_remove("TRAINER_FAULT_SAVE");
+    if let Some(k) = fault {
+        cmd.env("TRAINER_FAULT_SAVE", k.to_string());
+    }
+    let out = cmd.output().expect("starts the trainer");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn a_kill_at_any_step_of_a_checkpoint_save_costs_at_most_the_windows_since_the_last() {
+    use trainer::checkpoint::SAVE_STEPS;
+    // checkpoints at 24 and 48 windows and at the end (64)
+    let mut cfg = tiny(Algo::Qmix, 64);
+    cfg.envs = 2;
+    cfg.log_every = 8;
+    cfg.checkpoint_every = 24;
+    cfg.eval.every = 0;
+    let root = tmp("fault");
+    std::fs::create_dir_all(&root).expect("dir");
+    let cfg_file = root.join("tiny.toml");
+    std::fs::write(&cfg_file, toml::to_string(&cfg).expect("toml")).expect("config");
+    let straight = root.join("straight");
+    assert!(trainer_process(&cfg_file, &straight, false, None).0);
+    let want = core_metrics(&straight);
+    assert!(want.len() >= 8, "a line every 8 windows");
+    // every step of the first save (no checkpoint yet: killed before its rename, `--resume`
+    // starts over) and of the second (the first checkpoint is there to fall back on)
+    for k in 1..=2 * SAVE_STEPS {
+        let run = root.join(format!("killed-{k}"));
+        assert!(
+            !trainer_process(&cfg_file, &run, false, Some(k)).0,
+            "step {k}: the fault hook stops the run"
+        );
+        let (ok, log) = trainer_process(&cfg_file, &run, true, None);
+        assert!(ok, "step {k}: --resume continues the run: {log}");
+        // steps: 1-4 write the new checkpoint, 5 and 6 rename it into place, 7 and 8 tidy up
+        let from = match k {
+            1..=5 => "starting the run from the beginning".to_string(),
+            6..=13 => "from its checkpoint at 24 windows".to_string(),
+            _ => "from its checkpoint at 48 windows".to_string(),
+        };
+        assert!(log.contains(&from), "step {k}: wanted `{from}`: {log}");
+        assert_eq!(core_metrics(&run), want, "step {k}: metric for metric");
+        assert!(
+            !run.join("checkpoint.new").exists() && !run.join("checkpoint.old").exists(),
+            "step {k}: nothing left over"
+        );
+    }
+}
