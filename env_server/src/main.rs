@@ -4,7 +4,7 @@ use std::net::SocketAddr;
 use std::time::Duration;
 
 use clap::Parser;
-use env_server::server::{serve, Limits, ServerConfig};
+use env_server::server::{serve, Limits, ServerConfig, SnapshotKey};
 
 /// Robot soccer environment server (gRPC, soccer.v1).
 #[derive(Parser, Debug)]
@@ -37,6 +37,11 @@ struct Args {
     /// Largest request or response in MiB.
     #[arg(long, default_value_t = 64)]
     max_message_mib: usize,
+    /// Seal snapshots with the key in FILE (at least 16 bytes), so that the servers of one
+    /// deployment accept each other's; by default a key is drawn at start and only this
+    /// process accepts its snapshots.
+    #[arg(long, value_name = "FILE")]
+    snapshot_key: Option<std::path::PathBuf>,
 }
 
 async fn shutdown_signal() {
@@ -74,7 +79,18 @@ async fn main() {
         eprintln!("error: binding {} (not loopback) needs --auth-token TOKEN, or --insecure to serve without one", args.bind);
         std::process::exit(2);
     }
+    let snapshot_key = match &args.snapshot_key {
+        Some(path) => match SnapshotKey::from_file(path) {
+            Ok(k) => Some(k),
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                std::process::exit(2);
+            }
+        },
+        None => None,
+    };
     let cfg = ServerConfig {
+        snapshot_key,
         limits: Limits {
             max_matches: args.max_matches,
             max_worlds: args.max_worlds,

@@ -656,5 +656,280 @@ async fn health_checking_and_reflection_answer() {
         }
         other => panic!("unexpected reflection answer {other:?}"),
     }
+    // the older v1alpha service too (grpcurl, Python's grpcio-reflection speak it)
+    {
+        use tonic_reflection::pb::v1alpha::server_reflection_client::ServerReflectionClient;
+        use tonic_reflection::pb::v1alpha::server_reflection_request::MessageRequest;
+        use tonic_reflection::pb::v1alpha::server_reflection_response::MessageResponse;
+        use tonic_reflection::pb::v1alpha::ServerReflectionRequest;
+        let channel = tonic::transport::Channel::from_shared(format!("http://{}", server.addr))
+            .expect("uri")
+            .connect()
+            .await
+            .expect("connect");
+        let req = ServerReflectionRequest {
+            host: String::new(),
+            message_request: Some(MessageRequest::ListServices(String::new())),
+        };
+        let resp = ServerReflectionClient::new(channel)
+            .server_reflection_info(tokio_stream::iter(vec![req]))
+            .await
+            .expect("v1alpha reflection")
+            .into_inner()
+            .message()
+            .await
+            .expect("answer")
+            .expect("one message");
+        match resp.message_response {
+            Some(MessageResponse::ListServicesResponse(l)) => {
+                assert!(l.service.iter().any(|s| s.name == "soccer.v1.Soccer"));
+            }
+            other => panic!("unexpected v1alpha answer {other:?}"),
+        }
+    }
+    server.stop().await;
+}
+
+/// A match of `seed` with one client team against the scripted team, reset; its id and token.
+async fn client_vs_scripted(
+    c: &mut soccer_proto::v1::soccer_client::SoccerClient<tonic::transport::Channel>,
+    seed: u64,
+) -> (String, String) {
+    let m = c
+        .create_match(create(seed, 1, pb::Driver::Client, pb::Driver::Scripted))
+        .await
+        .expect("create")
+        .into_inner();
+    c.reset(pb::ResetRequest {
+        match_id: m.match_id.clone(),
+        token: m.home_token.clone(),
+        worlds: vec![],
+    })
+    .await
+    .expect("reset");
+    (m.match_id, m.home_token)
+}
+
+fn step_req(mid: &str, t: &str, ids: [u32; 5]) -> pb::StepRequest {
+    pb::StepRequest {
+        match_id: mid.into(),
+        token: t.into(),
+        worlds: discrete(1, ids),
+        ..Default::default()
+    }
+}
+
+async fn snapshot_of(
+    c: &mut soccer_proto::v1::soccer_client::SoccerClient<tonic::transport::Channel>,
+    mid: &str,
+    t: &str,
+) -> Vec<u8> {
+    c.snapshot(pb::SnapshotRequest {
+        match_id: mid.into(),
+        token: t.into(),
+    })
+    .await
+    .expect("snapshot")
+    .into_inner()
+    .data
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn altered_or_foreign_snapshots_are_refused_before_decoding() {
+    use tonic_health::pb::health_client::HealthClient;
+    let server = TestServer::default().await;
+    let mut c = server.client().await;
+    let mut health = HealthClient::new(
+        tonic::transport::Channel::from_shared(format!("http://{}", server.addr))
+            .expect("uri")
+            .connect()
+            .await
+            .expect("connect"),
+    );
+    let (mid, t) = client_vs_scripted(&mut c, 7).await;
+    for k in 0..30 {
+        c.step(step_req(&mid, &t, [k % 20, 1, 2, 17, 4]))
+            .await
+            .expect("step");
+    }
+    let snap = snapshot_of(&mut c, &mid, &t).await;
+    // the same match's own snapshot restores
+    c.restore(pb::RestoreRequest {
+        match_id: mid.clone(),
+        token: t.clone(),
+        data: snap.clone(),
+    })
+    .await
+    .expect("its own snapshot");
+    // a snapshot of another match of another seed, made by this server
+    let (mid2, t2) = client_vs_scripted(&mut c, 8).await;
+    let other = snapshot_of(&mut c, &mid2, &t2).await;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    for i in 0..1000 {
+        let mut b = snap.clone();
+        match i % 4 {
+            0 => {
+                for _ in 0..rng.random_range(1..=4) {
+                    let k = rng.random_range(12..b.len());
+                    b[k] ^= rng.random_range(1..=255u8);
+                }
+            }
+            1 => b.truncate(rng.random_range(12..b.len())),
+            2 => b.extend((0..rng.random_range(1..64)).map(|_| rng.random::<u8>())),
+            _ => b = other.clone(),
+        }
+        let err = c
+            .restore(pb::RestoreRequest {
+                match_id: mid.clone(),
+                token: t.clone(),
+                data: b,
+            })
+            .await
+            .expect_err("refused");
+        assert_eq!(err.code(), Code::InvalidArgument, "mutation {i}: {err:?}");
+        assert!(
+            err.message().contains("MAC") || err.message().contains("not a soccer.v1"),
+            "{}",
+            err.message()
+        );
+        // the match plays on from where it was
+        c.step(step_req(&mid, &t, [0, 1, 2, 3, 4]))
+            .await
+            .expect("the match still steps");
+        if i % 100 == 0 {
+            let s = health
+                .check(tonic_health::pb::HealthCheckRequest {
+                    service: "soccer.v1.Soccer".into(),
+                })
+                .await
+                .expect("health answers")
+                .into_inner();
+            assert_eq!(
+                s.status,
+                tonic_health::pb::health_check_response::ServingStatus::Serving as i32
+            );
+        }
+    }
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn servers_given_one_snapshot_key_accept_each_others_snapshots() {
+    let key = env_server::server::SnapshotKey::random();
+    let keyed = || ServerConfig {
+        snapshot_key: Some(key.clone()),
+        ..ServerConfig::default()
+    };
+    let (a, b, other) = (
+        TestServer::start(keyed()).await,
+        TestServer::start(keyed()).await,
+        TestServer::default().await,
+    );
+    let (mut ca, mut cb, mut co) = (a.client().await, b.client().await, other.client().await);
+    let (mid, t) = client_vs_scripted(&mut ca, 3).await;
+    for k in 0..10 {
+        ca.step(step_req(&mid, &t, [k, 1, 2, 3, 4]))
+            .await
+            .expect("step");
+    }
+    let snap = snapshot_of(&mut ca, &mid, &t).await;
+    let want = ca
+        .step(step_req(&mid, &t, [0, 0, 0, 0, 0]))
+        .await
+        .expect("step")
+        .into_inner();
+    // the same match (seed, worlds, config) on a server of the same key continues it
+    let (mid_b, t_b) = client_vs_scripted(&mut cb, 3).await;
+    cb.restore(pb::RestoreRequest {
+        match_id: mid_b.clone(),
+        token: t_b.clone(),
+        data: snap.clone(),
+    })
+    .await
+    .expect("same key: accepted");
+    let got = cb
+        .step(step_req(&mid_b, &t_b, [0, 0, 0, 0, 0]))
+        .await
+        .expect("step")
+        .into_inner();
+    assert_eq!(got, want, "the restored match continues bit for bit");
+    // a server with a key of its own refuses it
+    let (mid_o, t_o) = client_vs_scripted(&mut co, 3).await;
+    let err = co
+        .restore(pb::RestoreRequest {
+            match_id: mid_o,
+            token: t_o,
+            data: snap,
+        })
+        .await
+        .expect_err("another key: refused");
+    assert_eq!(err.code(), Code::InvalidArgument);
+    a.stop().await;
+    b.stop().await;
+    other.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_panic_fails_its_match_alone() {
+    const DOOMED: u64 = 0xD00D;
+    let server = TestServer::start(ServerConfig {
+        panic_on_seed: Some(DOOMED),
+        ..ServerConfig::default()
+    })
+    .await;
+    let mut c = server.client().await;
+    let (ok_id, ok_t) = client_vs_scripted(&mut c, 1).await;
+    let (bad_id, bad_t) = client_vs_scripted(&mut c, DOOMED).await;
+    // the healthy match steps all along, on another connection, while the doomed one panics
+    let addr = server.addr;
+    let (ok_id2, ok_t2) = (ok_id.clone(), ok_t.clone());
+    let healthy = tokio::spawn(async move {
+        let mut c =
+            soccer_proto::v1::soccer_client::SoccerClient::connect(format!("http://{addr}"))
+                .await
+                .expect("connect");
+        for k in 0..200 {
+            c.step(step_req(&ok_id2, &ok_t2, [k % 20, 1, 2, 3, 4]))
+                .await
+                .expect("the other match steps");
+        }
+    });
+    let err = c
+        .step(step_req(&bad_id, &bad_t, [0, 1, 2, 3, 4]))
+        .await
+        .expect_err("the panic comes back as a status");
+    assert_eq!(err.code(), Code::Internal, "{err:?}");
+    assert!(
+        err.message().contains(&bad_id) && err.message().contains("panicked"),
+        "{}",
+        err.message()
+    );
+    for _ in 0..3 {
+        let err = c
+            .step(step_req(&bad_id, &bad_t, [0, 1, 2, 3, 4]))
+            .await
+            .expect_err("failed");
+        assert_eq!(err.code(), Code::FailedPrecondition, "{err:?}");
+        assert!(err.message().contains("failed"), "{}", err.message());
+    }
+    let err = c
+        .observe(pb::ObserveRequest {
+            match_id: bad_id.clone(),
+            token: bad_t.clone(),
+        })
+        .await
+        .expect_err("failed");
+    assert_eq!(err.code(), Code::FailedPrecondition);
+    healthy.await.expect("the other match was untouched");
+    c.step(step_req(&ok_id, &ok_t, [0, 1, 2, 3, 4]))
+        .await
+        .expect("still stepping");
+    // a failed match can still be closed
+    c.close_match(pb::CloseMatchRequest {
+        match_id: bad_id,
+        token: bad_t,
+    })
+    .await
+    .expect("close");
     server.stop().await;
 }

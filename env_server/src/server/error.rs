@@ -46,6 +46,7 @@ impl From<WorldError> for ServerError {
             WorldError::Snapshot(_) | WorldError::Config(_) => {
                 ServerError::InvalidArgument(e.to_string())
             }
+            WorldError::Broken(_) => ServerError::Internal(e.to_string()),
         }
     }
 }

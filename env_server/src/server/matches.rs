@@ -18,6 +18,7 @@ use crate::world::{
 
 use super::convert::Driver;
 use super::error::ServerError;
+use super::seal::{SnapshotKey, TAG_BYTES};
 
 /// Server-wide limits.
 #[derive(Debug, Clone)]
@@ -64,6 +65,12 @@ pub struct Match {
     joined: [bool; 2],
     /// Closed (CloseMatch or reaped): a Step waiting in lockstep returns NOT_FOUND at once.
     pub closed: bool,
+    /// Why the match failed (a panic while it ran): every later call says so.
+    pub failed: Option<String>,
+    /// What a snapshot of this match is bound to: seed, world count and world config.
+    binding: Vec<u8>,
+    /// Test hook: the first decision panics (`ServerConfig::panic_on_seed`).
+    panic_on_step: bool,
     tx: watch::Sender<u64>,
 }
 
@@ -87,7 +94,8 @@ struct MatchState {
 }
 
 const SNAPSHOT_MAGIC: &[u8; 8] = b"SOCCERM\0";
-const SNAPSHOT_VERSION: u32 = 1;
+/// 2: sealed with a MAC (`seal`).
+const SNAPSHOT_VERSION: u32 = 2;
 
 fn new_token(rng: &mut impl Rng) -> String {
     format!("{:016x}{:016x}", rng.random::<u64>(), rng.random::<u64>())
@@ -107,6 +115,17 @@ impl Match {
             "match {}: the token does not drive a team of this match",
             self.id
         )))
+    }
+
+    /// Refuses every call on a match that failed.
+    pub fn check_failed(&self) -> Result<(), ServerError> {
+        match &self.failed {
+            Some(why) => Err(ServerError::FailedPrecondition(format!(
+                "match {} failed ({why}); close it and create a new one",
+                self.id
+            ))),
+            None => Ok(()),
+        }
     }
 
     fn check_started(&self) -> Result<(), ServerError> {
@@ -192,6 +211,9 @@ impl Match {
 
     /// Plays the decision with what is pending; a client team with nothing pending plays stop.
     fn advance(&mut self) {
+        if self.panic_on_step {
+            panic!("test hook: match {} panics in its first decision", self.id);
+        }
         let n = self.envs.len();
         let mut team_cmds: [TeamCommands; 2] = [Vec::new(), Vec::new()];
         for t in TeamId::BOTH {
@@ -220,12 +242,27 @@ impl Match {
             .collect();
         // a world whose game is over stays as it is until Reset (its orders are ignored); the
         // commands are validated, so stepping a live world cannot fail
-        let steps: Vec<Option<EnvStep>> = self
+        let steps: Vec<Result<Option<EnvStep>, crate::world::WorldError>> = self
             .envs
             .par_iter_mut()
             .zip(cmds.par_iter())
-            .map(|(e, c)| if e.game_over() { None } else { e.step(c).ok() })
+            .map(|(e, c)| {
+                if e.game_over() {
+                    Ok(None)
+                } else {
+                    e.step(c).map(Some)
+                }
+            })
             .collect();
+        // the orders are validated, so only a broken world (its physics panicked) fails here
+        if let Some((i, e)) = steps
+            .iter()
+            .enumerate()
+            .find_map(|(i, s)| s.as_ref().err().map(|e| (i, e)))
+        {
+            panic!("world {i}: {e}");
+        }
+        let steps = steps.into_iter().map(|s| s.ok().flatten()).collect();
         self.last = Some(Arc::new(steps));
         self.generation += 1;
         self.tx.send_replace(self.generation);
@@ -274,8 +311,9 @@ impl Match {
         }
     }
 
-    /// Opaque, versioned bytes of the match.
-    pub fn snapshot(&self) -> Result<Vec<u8>, ServerError> {
+    /// Opaque, versioned bytes of the match, sealed with `key` for this match's seed, world
+    /// count and config.
+    pub fn snapshot(&self, key: &SnapshotKey) -> Result<Vec<u8>, ServerError> {
         let st = MatchState {
             worlds: self.envs.iter().map(|e| e.snapshot()).collect(),
             started: self.started,
@@ -287,13 +325,17 @@ impl Match {
         out.extend(
             bincode::serialize(&st).map_err(|e| ServerError::Internal(format!("snapshot: {e}")))?,
         );
+        let tag = key.tag(&self.binding, &out);
+        out.extend_from_slice(&tag);
         Ok(out)
     }
 
-    /// Replaces the match's state by a snapshot's; refuses bytes of another shape.
-    pub fn restore(&mut self, bytes: &[u8]) -> Result<(), ServerError> {
+    /// Replaces the match's state by a snapshot's. Bytes whose MAC does not verify (made by a
+    /// server of another key, for a match of another seed, world count or config, or altered)
+    /// are refused before anything is decoded; decoded worlds are validated before use.
+    pub fn restore(&mut self, bytes: &[u8], key: &SnapshotKey) -> Result<(), ServerError> {
         let bad = |m: String| ServerError::InvalidArgument(format!("Restore: {m}"));
-        if bytes.len() < 12 || &bytes[..8] != SNAPSHOT_MAGIC {
+        if bytes.len() < 12 + TAG_BYTES || &bytes[..8] != SNAPSHOT_MAGIC {
             return Err(bad("not a soccer.v1 match snapshot".into()));
         }
         let v = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
@@ -302,8 +344,16 @@ impl Match {
                 "snapshot version {v}, this server reads {SNAPSHOT_VERSION}"
             )));
         }
-        let st: MatchState = bincode::deserialize(&bytes[12..])
-            .map_err(|e| bad(format!("corrupt snapshot: {e}")))?;
+        let (body, tag) = bytes.split_at(bytes.len() - TAG_BYTES);
+        if !key.verify(&self.binding, body, tag) {
+            return Err(bad(
+                "the snapshot's MAC does not verify: it was made by a server with another \
+                 snapshot key, for a match of another seed, world count or config, or altered"
+                    .into(),
+            ));
+        }
+        let st: MatchState =
+            bincode::deserialize(&body[12..]).map_err(|e| bad(format!("corrupt snapshot: {e}")))?;
         if st.worlds.len() != self.envs.len() {
             return Err(bad(format!(
                 "the snapshot has {} worlds, this match {}",
@@ -330,14 +380,20 @@ impl Match {
 /// All matches of a server.
 pub struct Registry {
     pub limits: Limits,
+    /// What snapshots are sealed with.
+    pub key: SnapshotKey,
+    /// Test hook: a match created with this seed panics in its first decision.
+    pub panic_on_seed: Option<u64>,
     matches: std::sync::Mutex<HashMap<String, Arc<Mutex<Match>>>>,
     counter: std::sync::atomic::AtomicU64,
 }
 
 impl Registry {
-    pub fn new(limits: Limits) -> Registry {
+    pub fn new(limits: Limits, key: SnapshotKey) -> Registry {
         Registry {
             limits,
+            key,
+            panic_on_seed: None,
             matches: std::sync::Mutex::new(HashMap::new()),
             counter: std::sync::atomic::AtomicU64::new(0),
         }
@@ -381,6 +437,8 @@ impl Registry {
             .counter
             .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let id = format!("m{n}-{:08x}", os.random::<u32>());
+        let binding = bincode::serialize(&(opts.seed, worlds as u64, &cfg))
+            .map_err(|e| ServerError::Internal(format!("CreateMatch: {e}")))?;
         let m = Match {
             id: id.clone(),
             tokens: tokens.clone(),
@@ -400,6 +458,9 @@ impl Registry {
                 .unwrap_or(self.limits.default_join_timeout),
             joined: [false; 2],
             closed: false,
+            failed: None,
+            binding,
+            panic_on_step: self.panic_on_seed == Some(opts.seed),
             tx: watch::channel(0).0,
         };
         let mut map = self.map();

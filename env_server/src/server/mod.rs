@@ -4,6 +4,7 @@
 pub mod convert;
 pub mod error;
 pub mod matches;
+pub mod seal;
 pub mod service;
 
 use std::future::Future;
@@ -16,6 +17,7 @@ use tonic::service::interceptor::InterceptedService;
 use tonic::{Request, Status};
 
 pub use matches::{Limits, Registry};
+pub use seal::SnapshotKey;
 pub use service::SoccerService;
 
 /// How a server runs.
@@ -27,6 +29,12 @@ pub struct ServerConfig {
     pub max_message_bytes: usize,
     /// How often idle matches are looked for.
     pub reap_every: Duration,
+    /// What snapshots are sealed with; `None` draws a key at start (snapshots only this server
+    /// process accepts).
+    pub snapshot_key: Option<SnapshotKey>,
+    /// Test hook: a match created with this seed panics in its first decision (tests of panic
+    /// containment). Never set by the `env_server` binary.
+    pub panic_on_seed: Option<u64>,
 }
 
 impl Default for ServerConfig {
@@ -36,6 +44,8 @@ impl Default for ServerConfig {
             auth_token: None,
             max_message_bytes: 64 << 20,
             reap_every: Duration::from_secs(5),
+            snapshot_key: None,
+            panic_on_seed: None,
         }
     }
 }
@@ -61,7 +71,10 @@ pub async fn serve(
     cfg: ServerConfig,
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> anyhow::Result<()> {
-    let registry = Arc::new(Registry::new(cfg.limits.clone()));
+    let key = cfg.snapshot_key.clone().unwrap_or_else(SnapshotKey::random);
+    let mut registry = Registry::new(cfg.limits.clone(), key);
+    registry.panic_on_seed = cfg.panic_on_seed;
+    let registry = Arc::new(registry);
     let reaper = {
         let registry = registry.clone();
         let every = cfg.reap_every;
@@ -84,9 +97,13 @@ pub async fn serve(
     health_reporter
         .set_serving::<SoccerServer<SoccerService>>()
         .await;
+    // both reflection versions: many tools (grpcurl, Python's grpcio-reflection) speak v1alpha
     let reflection = tonic_reflection::server::Builder::configure()
         .register_encoded_file_descriptor_set(soccer_proto::v1::FILE_DESCRIPTOR_SET)
         .build_v1()?;
+    let reflection_alpha = tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(soccer_proto::v1::FILE_DESCRIPTOR_SET)
+        .build_v1alpha()?;
     let auth = cfg.auth_token.clone();
     let interceptor = move |req: Request<()>| -> Result<Request<()>, Status> {
         check_auth(&auth, &req)?;
@@ -95,6 +112,10 @@ pub async fn serve(
     let result = tonic::transport::Server::builder()
         .add_service(InterceptedService::new(health, interceptor.clone()))
         .add_service(InterceptedService::new(reflection, interceptor.clone()))
+        .add_service(InterceptedService::new(
+            reflection_alpha,
+            interceptor.clone(),
+        ))
         .add_service(InterceptedService::new(soccer, interceptor))
         .serve_with_incoming_shutdown(
             // no Nagle: a Step is a small request that wants its answer at once

@@ -13,6 +13,40 @@ use super::convert;
 use super::error::ServerError;
 use super::matches::{Match, MatchOptions, Registry};
 
+/// The text of a panic's payload.
+fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
+    p.downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| p.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a panic".into())
+}
+
+/// Runs `f` on match `arc` under its lock, off the async runtime (a blocking thread), so that
+/// stepping worlds never holds up a tokio worker. A panic inside `f` is contained: the call
+/// answers INTERNAL naming the match, the match is marked failed (every later call on it
+/// answers FAILED_PRECONDITION), and every other match goes on untouched.
+async fn on_match<T: Send + 'static>(
+    arc: &Arc<tokio::sync::Mutex<Match>>,
+    f: impl FnOnce(&mut Match) -> Result<T, ServerError> + Send + 'static,
+) -> Result<T, ServerError> {
+    let mut m = arc.clone().lock_owned().await;
+    tokio::task::spawn_blocking(move || {
+        m.check_failed()?;
+        match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(&mut m))) {
+            Ok(r) => r,
+            Err(p) => {
+                let why = format!("the server panicked while running it: {}", panic_text(&*p));
+                tracing::error!(match_id = %m.id, %why, "match failed");
+                m.failed = Some(why.clone());
+                m.close();
+                Err(ServerError::Internal(format!("match {}: {why}", m.id)))
+            }
+        }
+    })
+    .await
+    .map_err(|e| ServerError::Internal(format!("the match's worker thread: {e}")))?
+}
+
 /// The soccer.v1 service.
 #[derive(Clone)]
 pub struct SoccerService {
@@ -80,7 +114,10 @@ impl Soccer for SoccerService {
             deadline: ms(r.deadline_ms),
             join_timeout: ms(r.join_timeout_ms),
         };
-        let (id, tokens) = self.registry.create(cfg, worlds, opts)?;
+        let registry = self.registry.clone();
+        let (id, tokens) = tokio::task::spawn_blocking(move || registry.create(cfg, worlds, opts))
+            .await
+            .map_err(|e| ServerError::Internal(format!("CreateMatch: {e}")))??;
         tracing::info!(match_id = %id, worlds, ?drivers, "match created");
         let [home, away] = tokens;
         Ok(Response::new(pb::CreateMatchResponse {
@@ -95,81 +132,89 @@ impl Soccer for SoccerService {
         req: Request<pb::ResetRequest>,
     ) -> Result<Response<pb::StepResponse>, Status> {
         let r = req.into_inner();
-        let m = self.registry.get(&r.match_id)?;
-        let mut m = m.lock().await;
-        let team = m.team_of(&r.token)?;
-        m.reset(&r.worlds)?;
-        let late = m.late[team.index()];
-        Ok(Response::new(pb::StepResponse {
-            worlds: view(&m, team, None),
-            late_decisions: late,
-            other_worlds: Vec::new(),
-        }))
+        let arc = self.registry.get(&r.match_id)?;
+        let resp = on_match(&arc, move |m| {
+            let team = m.team_of(&r.token)?;
+            m.reset(&r.worlds)?;
+            Ok(pb::StepResponse {
+                worlds: view(m, team, None),
+                late_decisions: m.late[team.index()],
+                other_worlds: Vec::new(),
+            })
+        })
+        .await?;
+        Ok(Response::new(resp))
     }
 
     async fn step(
         &self,
         req: Request<pb::StepRequest>,
     ) -> Result<Response<pb::StepResponse>, Status> {
-        let r = req.into_inner();
+        let r = Arc::new(req.into_inner());
         let arc = self.registry.get(&r.match_id)?;
-        let mut m = arc.lock().await;
-        let team = m.team_of(&r.token)?;
-        let mine = m.validate(team, &orders(&r.worlds)?)?;
-        // both teams in one call (self-play by one client)
-        let other = if r.other_token.is_empty() {
-            None
-        } else {
-            let t = m.team_of(&r.other_token)?;
-            if t == team {
-                return Err(ServerError::InvalidArgument(
-                    "other_token drives the same team as token".into(),
-                )
-                .into());
+        let req = r.clone();
+        let (team, generation, mut rx, wait) = on_match(&arc, move |m| {
+            let r = req;
+            let team = m.team_of(&r.token)?;
+            let mine = m.validate(team, &orders(&r.worlds)?)?;
+            // both teams in one call (self-play by one client)
+            let other = if r.other_token.is_empty() {
+                None
+            } else {
+                let t = m.team_of(&r.other_token)?;
+                if t == team {
+                    return Err(ServerError::InvalidArgument(
+                        "other_token drives the same team as token".into(),
+                    ));
+                }
+                Some((t, m.validate(t, &orders(&r.other_worlds)?)?))
+            };
+            let generation = m.generation();
+            let rx = m.subscribe();
+            let mut advanced = false;
+            if let Some((t, cmds)) = other {
+                advanced |= m.submit(t, cmds);
             }
-            Some((t, m.validate(t, &orders(&r.other_worlds)?)?))
-        };
-        let generation = m.generation();
-        let mut rx = m.subscribe();
-        let mut advanced = false;
-        if let Some((t, cmds)) = other {
-            advanced |= m.submit(t, cmds);
-        }
-        advanced |= m.submit(team, mine);
-        if !advanced {
-            // lockstep: wait for the other team, up to the deadline (or, before its first
-            // Step, the join timeout)
-            let deadline = m.wait_for_other(team);
-            drop(m);
-            let timed_out = tokio::time::timeout(deadline, rx.wait_for(|g| *g > generation))
+            advanced |= m.submit(team, mine);
+            // lockstep: unless this call played the decision, wait for the other team up to
+            // the deadline (or, before its first Step, the join timeout)
+            let wait = (!advanced).then(|| m.wait_for_other(team));
+            Ok((team, generation, rx, wait))
+        })
+        .await?;
+        let timed_out = match wait {
+            Some(deadline) => tokio::time::timeout(deadline, rx.wait_for(|g| *g > generation))
                 .await
-                .is_err();
-            m = arc.lock().await;
+                .is_err(),
+            None => false,
+        };
+        let resp = on_match(&arc, move |m| {
             if m.closed {
                 return Err(ServerError::NotFound(format!(
                     "match {} was closed while this Step waited for the other team",
                     m.id
-                ))
-                .into());
+                )));
             }
             if timed_out {
                 tracing::warn!(match_id = %m.id, ?team, "the other team missed the deadline: it plays stop");
                 m.force(generation);
             }
-        }
-        let last = m
-            .last()
-            .ok_or_else(|| ServerError::Internal("no decision result".into()))?;
-        let other_worlds = if r.other_token.is_empty() {
-            Vec::new()
-        } else {
-            view(&m, team.other(), Some(&last))
-        };
-        Ok(Response::new(pb::StepResponse {
-            worlds: view(&m, team, Some(&last)),
-            late_decisions: m.late[team.index()],
-            other_worlds,
-        }))
+            let last = m
+                .last()
+                .ok_or_else(|| ServerError::Internal("no decision result".into()))?;
+            let other_worlds = if r.other_token.is_empty() {
+                Vec::new()
+            } else {
+                view(m, team.other(), Some(&last))
+            };
+            Ok(pb::StepResponse {
+                worlds: view(m, team, Some(&last)),
+                late_decisions: m.late[team.index()],
+                other_worlds,
+            })
+        })
+        .await?;
+        Ok(Response::new(resp))
     }
 
     async fn observe(
@@ -177,14 +222,17 @@ impl Soccer for SoccerService {
         req: Request<pb::ObserveRequest>,
     ) -> Result<Response<pb::StepResponse>, Status> {
         let r = req.into_inner();
-        let m = self.registry.get(&r.match_id)?;
-        let m = m.lock().await;
-        let team = m.team_of(&r.token)?;
-        Ok(Response::new(pb::StepResponse {
-            worlds: view(&m, team, None),
-            late_decisions: m.late[team.index()],
-            other_worlds: Vec::new(),
-        }))
+        let arc = self.registry.get(&r.match_id)?;
+        let resp = on_match(&arc, move |m| {
+            let team = m.team_of(&r.token)?;
+            Ok(pb::StepResponse {
+                worlds: view(m, team, None),
+                late_decisions: m.late[team.index()],
+                other_worlds: Vec::new(),
+            })
+        })
+        .await?;
+        Ok(Response::new(resp))
     }
 
     async fn snapshot(
@@ -192,12 +240,14 @@ impl Soccer for SoccerService {
         req: Request<pb::SnapshotRequest>,
     ) -> Result<Response<pb::SnapshotResponse>, Status> {
         let r = req.into_inner();
-        let m = self.registry.get(&r.match_id)?;
-        let m = m.lock().await;
-        m.team_of(&r.token)?;
-        Ok(Response::new(pb::SnapshotResponse {
-            data: m.snapshot()?,
-        }))
+        let arc = self.registry.get(&r.match_id)?;
+        let key = self.registry.key.clone();
+        let data = on_match(&arc, move |m| {
+            m.team_of(&r.token)?;
+            m.snapshot(&key)
+        })
+        .await?;
+        Ok(Response::new(pb::SnapshotResponse { data }))
     }
 
     async fn restore(
@@ -205,10 +255,13 @@ impl Soccer for SoccerService {
         req: Request<pb::RestoreRequest>,
     ) -> Result<Response<pb::RestoreResponse>, Status> {
         let r = req.into_inner();
-        let m = self.registry.get(&r.match_id)?;
-        let mut m = m.lock().await;
-        m.team_of(&r.token)?;
-        m.restore(&r.data)?;
+        let arc = self.registry.get(&r.match_id)?;
+        let key = self.registry.key.clone();
+        on_match(&arc, move |m| {
+            m.team_of(&r.token)?;
+            m.restore(&r.data, &key)
+        })
+        .await?;
         Ok(Response::new(pb::RestoreResponse {}))
     }
 
@@ -219,6 +272,7 @@ impl Soccer for SoccerService {
         let r = req.into_inner();
         let arc = self.registry.get(&r.match_id)?;
         {
+            // a failed match can still be closed
             let mut m = arc.lock().await;
             m.team_of(&r.token)?;
             m.close();

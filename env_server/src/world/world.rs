@@ -20,9 +20,15 @@ pub const BALL_MASS: f32 = 0.0184;
 /// Rolling resistance of the ball, as linear and angular damping.
 const BALL_DAMPING: f32 = 0.4;
 
-/// Snapshot header: magic and format version.
+/// Snapshot header: magic and format version (2: a SHA-256 digest at the end).
 const SNAPSHOT_MAGIC: &[u8; 8] = b"SOCCERW\0";
-const SNAPSHOT_VERSION: u32 = 1;
+const SNAPSHOT_VERSION: u32 = 2;
+const DIGEST_BYTES: usize = 32;
+
+fn digest(bytes: &[u8]) -> [u8; DIGEST_BYTES] {
+    use sha2::Digest;
+    sha2::Sha256::digest(bytes).into()
+}
 
 /// Errors of a world's own operations.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -31,6 +37,10 @@ pub enum WorldError {
     GameOver { frame: u32 },
     #[error("snapshot: {0}")]
     Snapshot(String),
+    /// The physics panicked while stepping (an inconsistent state, e.g. restored from altered
+    /// bytes): the game cannot go on; every later step says so.
+    #[error("the game is broken and cannot be stepped: {0}")]
+    Broken(String),
     #[error(transparent)]
     Config(#[from] ConfigError),
 }
@@ -107,6 +117,9 @@ pub struct World {
     last_call: Call,
     /// Ball position and velocity at the end of the last frame, before any restart moved it.
     ball_at_frame_end: (Vector, Vector),
+    /// Why the game broke (a panic while stepping): set once, then every step refuses.
+    #[serde(skip)]
+    broken: Option<String>,
 }
 
 impl std::fmt::Debug for World {
@@ -174,6 +187,7 @@ impl World {
             commands: [Command::STOP; N_ROBOTS],
             last_call: Call::GameStart,
             ball_at_frame_end: (Vector::new(0.0, 0.0, BALL_RADIUS), Vector::ZERO),
+            broken: None,
         };
         let start = world.referee.start();
         world.place(&start);
@@ -196,8 +210,29 @@ impl World {
     }
 
     /// Plays one 50 ms frame with one command per robot (world index order, home first).
-    /// Robots the rules freeze play `Command::STOP` whatever they were told.
+    /// Robots the rules freeze play `Command::STOP` whatever they were told. A panic inside
+    /// (the physics of an inconsistent state) is contained: the game is marked broken and this
+    /// and every later step answer `WorldError::Broken`.
     pub fn step_frame(&mut self, cmds: &[Command; N_ROBOTS]) -> Result<Call, WorldError> {
+        if let Some(why) = &self.broken {
+            return Err(WorldError::Broken(why.clone()));
+        }
+        let stepped = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            self.step_frame_unguarded(cmds)
+        }));
+        stepped.unwrap_or_else(|p| {
+            let why = p
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| p.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "a panic".into());
+            let why = format!("frame {}: {why}", self.referee.frame);
+            self.broken = Some(why.clone());
+            Err(WorldError::Broken(why))
+        })
+    }
+
+    fn step_frame_unguarded(&mut self, cmds: &[Command; N_ROBOTS]) -> Result<Call, WorldError> {
         if self.referee.ended() {
             return Err(WorldError::GameOver {
                 frame: self.referee.frame,
@@ -501,11 +536,15 @@ impl World {
         if let Err(e) = bincode::serialize_into(&mut out, self) {
             unreachable!("world serialisation failed: {e}");
         }
+        let d = digest(&out);
+        out.extend_from_slice(&d);
         out
     }
 
     /// Rebuilds a game from `snapshot`'s bytes; refuses bytes that are not a world snapshot
-    /// of this version.
+    /// of this version, or whose state fails `validate_restored`. Rapier's own structures
+    /// (islands, broad and narrow phase) cannot be checked from outside: should stepping one
+    /// panic later, `step_frame` contains it and the game reports itself broken.
     pub fn restore(bytes: &[u8]) -> Result<World, WorldError> {
         if bytes.len() < 12 || &bytes[..8] != SNAPSHOT_MAGIC {
             return Err(WorldError::Snapshot("not a soccer world snapshot".into()));
@@ -516,10 +555,95 @@ impl World {
                 "snapshot version {version}, this build reads {SNAPSHOT_VERSION}"
             )));
         }
-        let world: World = bincode::deserialize(&bytes[12..])
+        // a digest against torn or damaged bytes (not against forgery: the server's snapshots
+        // carry a MAC for that, server::seal)
+        let Some(body_len) = bytes.len().checked_sub(DIGEST_BYTES).filter(|n| *n >= 12) else {
+            return Err(WorldError::Snapshot("truncated snapshot".into()));
+        };
+        let (body, d) = bytes.split_at(body_len);
+        if digest(body) != d {
+            return Err(WorldError::Snapshot(
+                "the snapshot's digest does not match (torn or damaged)".into(),
+            ));
+        }
+        let world: World = bincode::deserialize(&body[12..])
             .map_err(|e| WorldError::Snapshot(format!("corrupt snapshot: {e}")))?;
         world.cfg.validate()?;
+        world.validate_restored()?;
         Ok(world)
+    }
+
+    /// Checks a decoded snapshot before use: every handle the world holds exists, the sets
+    /// have the sizes this config builds, every collider's and joint's bodies exist, every
+    /// number is finite and every body near the field, and the rules' clock is in range.
+    fn validate_restored(&self) -> Result<(), WorldError> {
+        let bad = |m: String| Err(WorldError::Snapshot(m));
+        let p = &self.physics;
+        let fresh = World::new(self.cfg.clone(), 0)?;
+        let q = &fresh.physics;
+        let sizes = [
+            ("bodies", p.bodies.len(), q.bodies.len()),
+            ("colliders", p.colliders.len(), q.colliders.len()),
+            ("joints", p.impulse_joints.len(), q.impulse_joints.len()),
+            (
+                "multibody joints",
+                p.multibody_joints.iter().count(),
+                q.multibody_joints.iter().count(),
+            ),
+        ];
+        for (what, got, want) in sizes {
+            if got != want {
+                return bad(format!("{got} {what}, this config builds {want}"));
+            }
+        }
+        let bodies_ok = self
+            .robot_bodies
+            .iter()
+            .chain([&self.ball_body])
+            .all(|h| p.bodies.get(*h).is_some());
+        let colliders_ok = self
+            .robot_colliders
+            .iter()
+            .chain([&self.ball_collider])
+            .all(|h| p.colliders.get(*h).is_some());
+        if !bodies_ok || !colliders_ok {
+            return bad("a robot or ball handle names no body or collider".into());
+        }
+        for (_, c) in p.colliders.iter() {
+            if c.parent().is_some_and(|b| p.bodies.get(b).is_none()) {
+                return bad("a collider's body does not exist".into());
+            }
+        }
+        for (_, j) in p.impulse_joints.iter() {
+            if p.bodies.get(j.body1()).is_none() || p.bodies.get(j.body2()).is_none() {
+                return bad("a joint's body does not exist".into());
+            }
+        }
+        let near = |v: Vector| {
+            v.is_finite()
+                && v.x.abs() <= field::HALF_LENGTH + 3.0
+                && v.y.abs() <= field::HALF_WIDTH + 3.0
+                && (-2.0..=10.0).contains(&v.z)
+        };
+        let bounded = |v: Vector| v.is_finite() && v.length() <= 1000.0;
+        for (_, b) in p.bodies.iter() {
+            let r = b.rotation();
+            let rot_ok = [r.x, r.y, r.z, r.w].iter().all(|c| c.is_finite())
+                && (r.length() - 1.0).abs() < 1e-3;
+            if !near(b.translation()) || !rot_ok || !bounded(b.linvel()) || !bounded(b.angvel()) {
+                return bad(
+                    "a body's pose or velocity is not finite or lies far off the field".into(),
+                );
+            }
+        }
+        let r = &self.referee;
+        if !(1..=2).contains(&r.half) || r.frame > 2 * r.half_frames + 1 {
+            return bad(format!(
+                "half {} at frame {}: out of range",
+                r.half, r.frame
+            ));
+        }
+        Ok(())
     }
 }
 

@@ -179,3 +179,87 @@ fn scoring_pays_the_team_reward_and_truncates_the_window() {
     assert!((home.rewards.total - sum).abs() < 1e-4);
     assert!((home.rewards.role[1] - (home.rewards.robot[1] + home.rewards.robot[2])).abs() < 1e-5);
 }
+
+/// `bytes` altered one of four ways, as a client could send them: a few bytes flipped past
+/// the header, truncated, extended, or (`other`) another game's snapshot.
+pub fn mutate(bytes: &[u8], other: &[u8], rng: &mut impl Rng) -> Vec<u8> {
+    let mut b = bytes.to_vec();
+    match rng.random_range(0..4) {
+        0 => {
+            for _ in 0..rng.random_range(1..=4) {
+                let k = rng.random_range(12..b.len());
+                b[k] ^= rng.random_range(1..=255u8);
+            }
+        }
+        1 => b.truncate(rng.random_range(12..b.len())),
+        2 => b.extend((0..rng.random_range(1..64)).map(|_| rng.random::<u8>())),
+        _ => b = other.to_vec(),
+    }
+    b
+}
+
+/// Past the MAC (the server refuses all of these before decoding, tests/e2e/server.rs): the
+/// world's digest refuses damaged bytes, another game's snapshot plays on, and a state that
+/// decodes but is wrong (numbers not finite, bodies far off the field) is refused by the
+/// checks of `World::restore`. Should a game still break while stepping, the world contains
+/// the panic and says so.
+#[test]
+fn mutated_snapshots_are_refused_or_play_on_without_a_panic() {
+    let mut a = World::new(WorldConfig::default(), 3).expect("valid");
+    play(&mut a, 2, 150);
+    let mut c = World::new(WorldConfig::default(), 8).expect("valid");
+    play(&mut c, 5, 90);
+    let (bytes, other) = (a.snapshot(), c.snapshot());
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let (mut refused, mut played, mut broke) = (0, 0, 0);
+    for _ in 0..1000 {
+        let b = mutate(&bytes, &other, &mut rng);
+        match World::restore(&b) {
+            Err(WorldError::Snapshot(_) | WorldError::Config(_)) => refused += 1,
+            Err(e) => panic!("refused as {e:?}"),
+            Ok(mut w) => {
+                played += 1;
+                for _ in 0..40 {
+                    match w.step_frame(&random_cmds(&mut rng)) {
+                        Ok(_) => {}
+                        Err(WorldError::GameOver { .. }) => break,
+                        Err(WorldError::Broken(_)) => {
+                            // contained: the game refuses to go on, and says so again
+                            assert!(matches!(
+                                w.step_frame(&random_cmds(&mut rng)),
+                                Err(WorldError::Broken(_))
+                            ));
+                            broke += 1;
+                            break;
+                        }
+                        Err(e) => panic!("stepping: {e:?}"),
+                    }
+                }
+            }
+        }
+    }
+    eprintln!("{refused} refused, {played} played on, {broke} of them broke and said so");
+    assert!(refused > 0 && played > 0);
+}
+
+#[test]
+fn a_restored_state_that_is_not_finite_or_off_the_field_is_refused() {
+    let w = World::new(WorldConfig::default(), 3).expect("valid");
+    type Change = fn(&mut FieldState);
+    let cases: [(&str, Change); 4] = [
+        ("NaN position", |s| s.robots[2].pos.x = f32::NAN),
+        ("ball 100 m away", |s| s.ball.pos.y = 100.0),
+        ("infinite speed", |s| s.robots[7].linvel.z = f32::INFINITY),
+        ("zero rotation", |s| {
+            s.robots[0].rot = rapier3d::prelude::Rotation::from_xyzw(0.0, 0.0, 0.0, 0.0)
+        }),
+    ];
+    for (what, change) in cases {
+        let mut bad = World::restore(&w.snapshot()).expect("restores");
+        let mut s = bad.field_state();
+        change(&mut s);
+        bad.set_field_state(&s);
+        let e = World::restore(&bad.snapshot()).expect_err(what);
+        assert!(matches!(e, WorldError::Snapshot(_)), "{what}: {e:?}");
+    }
+}
