@@ -57,3 +57,27 @@ def test_bad_calls_raise_with_the_servers_status_and_message(server):
             c.create_match(away="nobody")
         # the match is unharmed by the refused calls
         assert c.step(m.match_id, m.home_token, [[0] * 5]).worlds[0].frame == 2
+
+
+def test_reflection_answers_python_grpcio_reflection(server):
+    # grpcio-reflection's client speaks grpc.reflection.v1alpha
+    from grpc_reflection.v1alpha.proto_reflection_descriptor_database import (
+        ProtoReflectionDescriptorDatabase,
+    )
+
+    with grpc.insecure_channel(server) as ch:
+        db = ProtoReflectionDescriptorDatabase(ch)
+        assert "soccer.v1.Soccer" in list(db.get_services())
+        step = db.FindFileContainingSymbol("soccer.v1.Soccer")
+        assert step.package == "soccer.v1"
+
+
+def test_an_altered_snapshot_is_refused(server):
+    with SoccerClient(server) as c:
+        m = c.create_match(seed=4, away="scripted")
+        c.reset(m.match_id, m.home_token)
+        snap = bytearray(c.snapshot(m.match_id, m.home_token))
+        snap[len(snap) // 2] ^= 0x40
+        with pytest.raises(SoccerError) as e:
+            c.restore(m.match_id, m.home_token, bytes(snap))
+        assert e.value.code == grpc.StatusCode.INVALID_ARGUMENT and "MAC" in str(e.value)
