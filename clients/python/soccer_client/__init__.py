@@ -3,7 +3,8 @@
 - `SoccerClient`: one method per RPC; refused calls raise `SoccerError` (status and message).
 - `SoccerParallelEnv`: PettingZoo ParallelEnv, one agent per robot of the team it drives.
 - `SoccerGymEnv`: Gymnasium multi-agent env for EPyMARL's gymma wrapper, registered as
-  `soccer_client/Soccer-v1`.
+  `soccer_client/Soccer-v1` (from outside: `gymnasium.make("soccer_client:soccer_client/Soccer-v1")`,
+  which imports this package first).
 - `python -m soccer_client.opponent`: a scripted Python team that joins a match.
 """
 

@@ -16,18 +16,25 @@ class SoccerGymEnv(gym.Env):
 
     `step(list of 5 ids) -> (obs tuple, team total reward, terminated, truncated, info)`;
     an episode is one training window, `info["episode_limit"]` is set when it was cut by its
-    decision limit or half time. Every info value is a number, as EPyMARL logs them. The
-    global state for centralised training: `state_size` and `get_state()`; action masks:
-    `get_avail_actions()`.
+    decision limit or half time. Every info value is a number, as EPyMARL logs them.
+
+    The state: EPyMARL's `gymma` wrapper builds it itself by concatenating the five
+    observations and reads its size from `state_size`, so by default `state_size` is
+    5 × 46 = 230 and `get_state()` is that concatenation. `global_state=True` makes them the
+    server's 76-value global state instead (for code that calls `get_state()` itself);
+    `get_global_state()` gives it either way. Action masks: `get_avail_actions()`.
+
+    `server=None` takes `$SOCCER_SERVER`, a server on 127.0.0.1:50051, or starts a local one.
     """
 
     metadata = {"render_modes": []}
 
-    def __init__(self, server: str = "127.0.0.1:50051", **session):
+    def __init__(self, server: Optional[str] = None, global_state: bool = False, **session):
         self.session = TeamSession(server, **session)
         s = self.session
         self.n_agents = s.n_agents
-        self.state_size = s.state_dim
+        self.global_state = global_state
+        self.state_size = s.state_dim if global_state else s.n_agents * s.obs_dim
         obs = spaces.Box(s.obs_low, s.obs_high, dtype=np.float32)
         self.observation_space = spaces.Tuple([obs] * s.n_agents)
         self.action_space = spaces.Tuple([spaces.Discrete(s.n_actions)] * s.n_agents)
@@ -71,6 +78,11 @@ class SoccerGymEnv(gym.Env):
         )
 
     def get_state(self) -> np.ndarray:
+        if self.global_state:
+            return self.session.state(self._last)
+        return np.concatenate(self.session.obs(self._last)).astype(np.float32)
+
+    def get_global_state(self) -> np.ndarray:
         return self.session.state(self._last)
 
     def get_avail_actions(self) -> list:

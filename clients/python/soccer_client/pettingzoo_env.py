@@ -17,12 +17,13 @@ class SoccerParallelEnv(ParallelEnv):
 
     An episode is one training window. Rewards are each robot's role reward; `infos[agent]`
     holds `action_mask` (only "stop" while the rules freeze the robot), the team and total
-    rewards and the score. `state()` is the global state in this team's view.
+    rewards and the score. `state()` is the global state in this team's view. `server=None`
+    takes `$SOCCER_SERVER`, a server on 127.0.0.1:50051, or starts a local one.
     """
 
     metadata = {"name": "soccer_v1", "render_modes": [], "is_parallelizable": True}
 
-    def __init__(self, server: str, **session):
+    def __init__(self, server: Optional[str] = None, **session):
         self.session = TeamSession(server, **session)
         s = self.session
         self.possible_agents = list(s.slots)

@@ -7,6 +7,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from soccer_client.client import SoccerClient
+from soccer_client.local_server import resolve
 from soccer_client.v1 import soccer_pb2 as pb
 
 
@@ -16,11 +17,13 @@ class TeamSession:
     An episode is one training window (the server's `window_decisions` decisions, cut short
     by a goal or half time); the game goes on across windows and a new game starts when it is
     over. A seeded reset starts a new match, so that the same seed gives the same episode.
+    `server=None` takes `$SOCCER_SERVER`, a server on 127.0.0.1:50051, or starts a local one
+    (`soccer_client.local_server`), stopped by `close()`.
     """
 
     def __init__(
         self,
-        server: str,
+        server: Optional[str] = None,
         *,
         team: str = "home",
         opponent: str = "scripted",
@@ -33,7 +36,8 @@ class TeamSession:
             raise ValueError(f"team={team!r}: 'home' or 'away'")
         if opponent not in ("scripted", "random", "idle"):
             raise ValueError(f"opponent={opponent!r}: 'scripted', 'random' or 'idle'")
-        self.client = SoccerClient(server, auth_token=auth_token)
+        self.server, self.local = resolve(server)
+        self.client = SoccerClient(self.server, auth_token=auth_token)
         self.spec = self.client.spec()
         self.team = team
         self.opponent = opponent
@@ -101,6 +105,9 @@ class TeamSession:
     def close(self) -> None:
         self._close_match()
         self.client.close()
+        if self.local is not None:
+            self.local.stop()
+            self.local = None
 
     # --- views of a world step --------------------------------------------------------------
 

@@ -41,5 +41,10 @@ def server():
 
 
 @pytest.fixture(scope="session")
+def env_server_bin():
+    return binary("env_server")
+
+
+@pytest.fixture(scope="session")
 def python():
     return sys.executable
