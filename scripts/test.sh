@@ -28,7 +28,7 @@ VENV=target/pyenv
 if [ ! -x "$VENV/bin/python" ]; then
     "$PY" -m venv "$VENV"
 fi
-"$VENV/bin/python" -m pip install -q --disable-pip-version-check setuptools wheel "grpcio-tools>=1.60" "grpcio-reflection>=1.60" "pytest>=7"
+"$VENV/bin/python" -m pip install -q --disable-pip-version-check setuptools wheel "grpcio-tools>=1.60" "grpcio-reflection>=1.60" "supersuit>=3.9" "pytest>=7"
 # the stubs are generated from proto/ by the package's build (grpcio-tools, above)
 "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-build-isolation ./clients/python
 SOCCER_BIN_DIR="$PWD/target/debug" "$VENV/bin/python" -m pytest -q clients/python/tests

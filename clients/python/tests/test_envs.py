@@ -137,3 +137,18 @@ def test_no_server_and_no_binary_says_how_to_get_one(monkeypatch, tmp_path):
     monkeypatch.setattr(local_server, "_candidates", lambda: [tmp_path / "env_server"])
     with pytest.raises(RuntimeError, match="cargo build --release -p env_server"):
         SoccerGymEnv()
+
+
+def test_supersuit_turns_the_pettingzoo_env_into_a_vector_env(server):
+    # the light check of a third-party library in the main suite; TorchRL trains on the env in
+    # tests/test_torchrl.py (bash scripts/test_marl_libs.sh)
+    import supersuit as ss
+
+    env = SoccerParallelEnv(server, half_frames=400, window_decisions=20)
+    vec = ss.pettingzoo_env_to_vec_env_v1(env)
+    obs, _ = vec.reset(seed=1)
+    assert obs.shape == (5, 46)
+    for _ in range(30):
+        obs, rew, term, trunc, _ = vec.step(np.zeros(5, dtype=np.int64))
+        assert obs.shape == (5, 46) and rew.shape == (5,) and np.isfinite(rew).all()
+    vec.close()
