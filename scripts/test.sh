@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The whole test suite: every Rust crate's unit, crate and end-to-end tests, then the Python
 # client's tests against the real server and evaluator, and the replication pipeline at smoke size.
-# Installs what the tests need by itself; nothing but Rust and Python is assumed:
+# Formatting and clippy warnings fail it first. Installs what the tests need by itself; nothing
+# but Rust and Python is assumed:
 # - Debian's chromium (the replay page is tested in a headless browser), when missing;
 # - a virtual environment in target/pyenv with the Python client and its test dependencies.
 set -euo pipefail
@@ -13,6 +14,10 @@ if [ -z "${CHROMIUM:-}" ] && ! command -v chromium >/dev/null 2>&1; then
     $SUDO apt-get update -qq
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq chromium >/dev/null
 fi
+
+# formatting and lints first: a warning fails the suite
+cargo fmt --all -- --check
+cargo clippy --workspace --all-targets -- -D warnings
 
 # the binaries the Python tests start (env_server, eval, trainer)
 cargo build --workspace --bins

@@ -45,7 +45,7 @@ pub enum TargetUpdate {
 }
 
 /// What TSHCT's stage 2 mixes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Stage2 {
     /// The agents' Q values run again after stage 1's step (the stages strictly in series: stage

@@ -9,17 +9,24 @@ use trainer::config::{Algo, OpponentSpec, Stage2, TrainConfig};
 use trainer::evaluate::{window_return, Policy};
 use trainer::runner::Run;
 
+/// Greedy window return before and after a short quick-preset run of each algorithm.
+#[derive(clap::Parser, Debug)]
+#[command(name = "learn_check")]
+struct Args {
+    /// Training windows a run.
+    #[arg(default_value_t = 1000)]
+    windows: u64,
+    /// One algorithm (default: all four).
+    #[arg(value_enum)]
+    algo: Option<Algo>,
+}
+
 fn main() -> anyhow::Result<()> {
-    let windows: u64 = std::env::args()
-        .nth(1)
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(1000);
-    let algos: Vec<Algo> = match std::env::args().nth(2).as_deref() {
-        Some("tshct") => vec![Algo::Tshct],
-        Some("qmix") => vec![Algo::Qmix],
-        Some("vdn") => vec![Algo::Vdn],
-        Some("coma") => vec![Algo::Coma],
-        _ => vec![Algo::Tshct, Algo::Qmix, Algo::Vdn, Algo::Coma],
+    let args = <Args as clap::Parser>::parse();
+    let windows = args.windows;
+    let algos: Vec<Algo> = match args.algo {
+        Some(a) => vec![a],
+        None => vec![Algo::Tshct, Algo::Qmix, Algo::Vdn, Algo::Coma],
     };
     let seeds: Vec<u64> = std::env::var("SEEDS")
         .unwrap_or_else(|_| "0,1,2".into())

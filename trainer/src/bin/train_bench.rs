@@ -165,33 +165,48 @@ fn gemm_gflops(threads: usize) -> (f64, f64) {
     (one, all.iter().sum::<f64>() / all.len().max(1) as f64)
 }
 
+/// The learner's update against the PyTorch reference's shapes; the last line is JSON.
+#[derive(clap::Parser, Debug)]
+#[command(name = "train_bench")]
+struct Args {
+    /// Updates timed per figure.
+    #[arg(long, default_value_t = 10)]
+    updates: usize,
+    /// What TSHCT's stage 2 mixes (with --only).
+    #[arg(long, value_enum, default_value = "fresh")]
+    stage2: Stage2,
+    /// Time this algorithm's update alone (for a profiler).
+    #[arg(long, value_enum)]
+    only: Option<BenchAlgo>,
+    /// With --only: the steady state (windows collected between updates), not cold updates.
+    #[arg(long, requires = "only")]
+    steady: bool,
+}
+
+/// The algorithms whose update the bench times.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum BenchAlgo {
+    Qmix,
+    Tshct,
+    Vdn,
+}
+
 fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let updates = args
-        .windows(2)
-        .find(|w| w[0] == "--updates")
-        .and_then(|w| w[1].parse().ok())
-        .unwrap_or(10);
+    let args = <Args as clap::Parser>::parse();
+    let updates = args.updates;
     let threads = rayon::current_num_threads();
     let (gflops, gflops_all) = gemm_gflops(threads);
     eprintln!(
         "machine check: a 1024³ GEMM runs at {gflops:.0} GFLOP/s on one thread, {gflops_all:.0} a thread on all {threads}"
     );
-    let stage2 = match args.windows(2).find(|w| w[0] == "--stage2") {
-        None => Stage2::Fresh,
-        Some(w) if w[1] == "fresh" => Stage2::Fresh,
-        Some(w) if w[1] == "reuse" => Stage2::Reuse,
-        Some(w) => panic!("--stage2 takes fresh or reuse, not {}", w[1]),
-    };
-    // `--only qmix|tshct` times that update alone (for a profiler)
-    if let Some(only) = args.windows(2).find(|w| w[0] == "--only") {
-        let algo = match only[1].as_str() {
-            "qmix" => Algo::Qmix,
-            "tshct" => Algo::Tshct,
-            "vdn" => Algo::Vdn,
-            other => panic!("--only takes qmix, tshct or vdn, not {other}"),
+    let stage2 = args.stage2;
+    if let Some(only) = args.only {
+        let algo = match only {
+            BenchAlgo::Qmix => Algo::Qmix,
+            BenchAlgo::Tshct => Algo::Tshct,
+            BenchAlgo::Vdn => Algo::Vdn,
         };
-        if args.iter().any(|a| a == "--steady") {
+        if args.steady {
             let (_, window, ms) = time_steady(algo, stage2, updates);
             let name = algo.name();
             println!(
