@@ -1,9 +1,11 @@
 """Builds the package with its protobuf and gRPC modules generated from the repository's
 proto/soccer/v1/soccer.proto by grpcio-tools (never copied by hand).
 
-The proto is looked for in $SOCCER_PROTO_DIR, then ../../proto (this folder inside the
-repository). It is compiled as soccer_client/v1/soccer.proto so that the generated modules
-import each other inside this package; the protobuf package stays soccer.v1.
+The modules are generated in the build step (`build_py`), into the build directory: nothing is
+written into the source tree, and a setuptools call that builds nothing (metadata, egg-info)
+runs no protoc. The proto is looked for in $SOCCER_PROTO_DIR, then ../../proto (this folder
+inside the repository). It is compiled as soccer_client/v1/soccer.proto so that the generated
+modules import each other inside this package; the protobuf package stays soccer.v1.
 """
 
 import os
@@ -12,6 +14,7 @@ import tempfile
 from pathlib import Path
 
 from setuptools import setup
+from setuptools.command.build_py import build_py
 
 HERE = Path(__file__).resolve().parent
 
@@ -51,7 +54,13 @@ def generate(out_dir: Path) -> None:
     init.write_text('"""Generated from proto/soccer/v1/soccer.proto at build time."""\n')
 
 
-# every build step (metadata, wheel, editable) starts here: the modules are generated into
-# the source tree first, then packaged like any other module
-generate(HERE)
-setup()
+class BuildPyWithStubs(build_py):
+    """build_py, then the generated modules beside the package's own in the build directory."""
+
+    def run(self):
+        super().run()
+        if not self.dry_run:
+            generate(Path(self.build_lib))
+
+
+setup(cmdclass={"build_py": BuildPyWithStubs})

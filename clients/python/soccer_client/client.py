@@ -129,7 +129,9 @@ class SoccerClient:
             ),
         )
 
-    def step_raw(self, match_id: str, token: str, commands) -> pb.StepResponse:
+    def step_raw(
+        self, match_id: str, token: str, commands: Sequence[Sequence[dict]]
+    ) -> pb.StepResponse:
         """One decision with raw commands: `commands[world][slot]` dicts of RawCommand fields."""
         return self._call(
             "Step",

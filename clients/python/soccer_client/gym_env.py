@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Optional
+from typing import Any, List, Optional, Sequence, Tuple
 
 import gymnasium as gym
 import numpy as np
@@ -53,7 +53,9 @@ class SoccerGymEnv(gym.Env):
             info["episode_limit"] = True
         return info
 
-    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+    def reset(
+        self, *, seed: Optional[int] = None, options: Optional[dict] = None
+    ) -> Tuple[Tuple[np.ndarray, ...], dict]:
         super().reset(seed=seed)
         if seed is not None:
             w = self.session.start(seed)
@@ -62,7 +64,9 @@ class SoccerGymEnv(gym.Env):
         self._last = w
         return tuple(self.session.obs(w)), self._info(w)
 
-    def step(self, actions):
+    def step(
+        self, actions: Sequence[int]
+    ) -> Tuple[Tuple[np.ndarray, ...], float, bool, bool, dict]:
         ids = [int(a) for a in actions]
         if len(ids) != self.n_agents:
             raise ValueError(f"{len(ids)} actions for {self.n_agents} agents")
@@ -85,8 +89,8 @@ class SoccerGymEnv(gym.Env):
     def get_global_state(self) -> np.ndarray:
         return self.session.state(self._last)
 
-    def get_avail_actions(self) -> list:
+    def get_avail_actions(self) -> List[List[Any]]:
         return [m.tolist() for m in self.session.action_masks(self._last)]
 
-    def close(self):
+    def close(self) -> None:
         self.session.close()

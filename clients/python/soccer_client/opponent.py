@@ -14,16 +14,20 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from typing import TYPE_CHECKING, List, Optional, Sequence
 
 import grpc
 
 from soccer_client.client import SoccerClient, SoccerError
 
+if TYPE_CHECKING:
+    from soccer_client.v1 import soccer_pb2 as pb
+
 DIAGONAL_M = 9.080886  # the field's diagonal: distances in the observation are over it
 
 
 class ScriptedTeam:
-    def __init__(self, spec):
+    def __init__(self, spec: "pb.Spec"):
         self.idx = {f.name: f.index for f in spec.observation}
         self.n = spec.robots_per_team
         self.obs_dim = spec.obs_dim
@@ -40,7 +44,7 @@ class ScriptedTeam:
         turn = max(-1.0, min(1.0, bearing / (math.pi / 2)))
         return fwd - 0.6 * turn, fwd + 0.6 * turn
 
-    def robot(self, o, slot: int) -> int:
+    def robot(self, o: Sequence[float], slot: int) -> int:
         g = lambda name: o[self.idx[name]]  # noqa: E731
         if g("self.active") < 0.5:
             return self.stop
@@ -62,12 +66,18 @@ class ScriptedTeam:
         left, right = self._drive(ball_b)
         return self._nearest(self.moves, left, right)
 
-    def team(self, world) -> list:
+    def team(self, world: "pb.WorldStep") -> List[int]:
         o = world.obs
         return [self.robot(o[s * self.obs_dim:(s + 1) * self.obs_dim], s) for s in range(self.n)]
 
 
-def play(server: str, match_id: str, token: str, auth_token=None, until_closed=False) -> tuple:
+def play(
+    server: str,
+    match_id: str,
+    token: str,
+    auth_token: Optional[str] = None,
+    until_closed: bool = False,
+) -> tuple:
     """Plays until every game of the match is over (or, `until_closed`, until the match is
     closed: a trainer starts new games); returns (decisions, [(mine, theirs)])."""
     with SoccerClient(server, auth_token=auth_token) as c:
@@ -84,7 +94,7 @@ def play(server: str, match_id: str, token: str, auth_token=None, until_closed=F
         return decisions, [(w.score_mine, w.score_theirs) for w in view.worlds]
 
 
-def main(argv=None) -> int:
+def main(argv: Optional[Sequence[str]] = None) -> int:
     p = argparse.ArgumentParser(prog="python -m soccer_client.opponent", description=__doc__.splitlines()[0])
     p.add_argument("--server", required=True, help="host:port of the soccer.v1 server")
     p.add_argument("--match", required=True, help="the match id")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import functools
-from typing import Optional
+from typing import Any, Dict, Optional, Tuple
 
 import numpy as np
 from gymnasium import spaces
@@ -36,11 +36,11 @@ class SoccerParallelEnv(ParallelEnv):
         self._last = None
 
     @functools.lru_cache(maxsize=None)
-    def observation_space(self, agent):
+    def observation_space(self, agent: str) -> spaces.Box:
         return self._obs_space
 
     @functools.lru_cache(maxsize=None)
-    def action_space(self, agent):
+    def action_space(self, agent: str) -> spaces.Discrete:
         return self._act_space
 
     def _views(self, w):
@@ -59,7 +59,9 @@ class SoccerParallelEnv(ParallelEnv):
         }
         return obs, infos
 
-    def reset(self, seed: Optional[int] = None, options: Optional[dict] = None):
+    def reset(
+        self, seed: Optional[int] = None, options: Optional[dict] = None
+    ) -> Tuple[Dict[str, np.ndarray], Dict[str, dict]]:
         if seed is not None:
             self._rng = np.random.default_rng(seed)
             w = self.session.start(seed)
@@ -69,7 +71,7 @@ class SoccerParallelEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         return self._views(w)
 
-    def step(self, actions: dict):
+    def step(self, actions: Dict[str, int]) -> Tuple[Dict[str, Any], ...]:
         if not self.agents:
             raise RuntimeError("the episode is over: call reset()")
         s = self.session
@@ -89,8 +91,8 @@ class SoccerParallelEnv(ParallelEnv):
             raise RuntimeError("call reset() first")
         return self.session.state(self._last)
 
-    def render(self):
+    def render(self) -> None:
         return None
 
-    def close(self):
+    def close(self) -> None:
         self.session.close()

@@ -81,3 +81,15 @@ def test_an_altered_snapshot_is_refused(server):
         with pytest.raises(SoccerError) as e:
             c.restore(m.match_id, m.home_token, bytes(snap))
         assert e.value.code == grpc.StatusCode.INVALID_ARGUMENT and "MAC" in str(e.value)
+
+
+def test_the_installed_package_is_typed_and_its_generated_modules_come_from_the_build():
+    from pathlib import Path
+
+    import soccer_client
+
+    pkg = Path(soccer_client.__file__).parent
+    assert (pkg / "py.typed").is_file()
+    assert (pkg / "v1" / "soccer_pb2.pyi").is_file() and (pkg / "v1" / "soccer_pb2_grpc.py").is_file()
+    source = Path(__file__).resolve().parents[1] / "soccer_client"
+    assert not (source / "v1").exists(), "the build writes nothing into the source tree"
