@@ -6,9 +6,9 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use env_server::world::{derive_seed, WorldConfig};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use soccer_world::{derive_seed, WorldConfig};
 use trainer::checkpoint::write_atomic;
 use trainer::evaluate::{max_consecutive_rate, play_games_rewards, Policy, Summary};
 use trainer::plot::{plot_panels, Series};
@@ -205,7 +205,7 @@ fn mean(v: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use env_server::world::BuiltIn;
+    use soccer_world::BuiltIn;
     use std::sync::atomic::{AtomicUsize, Ordering};
     use trainer::agent_net::AgentKind;
     use trainer::agents::AgentSet;

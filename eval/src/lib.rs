@@ -9,7 +9,7 @@ pub mod tournament;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use env_server::world::BuiltIn;
+use soccer_world::BuiltIn;
 use trainer::checkpoint;
 use trainer::evaluate::{Policy, Summary};
 

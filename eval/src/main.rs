@@ -5,11 +5,11 @@ use std::process::Child;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use env_server::world::WorldConfig;
 use eval::remote::play_remote;
 use eval::replay::{Header, Replay};
 use eval::tournament;
 use eval::{table_csv, table_markdown, Spec};
+use soccer_world::WorldConfig;
 use trainer::checkpoint::write_atomic;
 use trainer::evaluate::{play_games_recorded, Summary};
 
@@ -208,7 +208,7 @@ fn run_match(a: &MatchArgs, out: &Path) -> anyhow::Result<()> {
                     away: w.name(),
                     seed: a.seed,
                     minutes: a.minutes,
-                    fps: 1.0 / env_server::world::TimingConfig::FRAME_S,
+                    fps: 1.0 / soccer_world::TimingConfig::FRAME_S,
                     scores: results.clone(),
                     halves: world.rules.halves,
                 },

@@ -6,9 +6,9 @@
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use env_server::world::{TeamId, WorldConfig, ROBOTS_PER_TEAM, STOP_ACTION};
 use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_client::SoccerClient;
+use soccer_world::{TeamId, WorldConfig, ROBOTS_PER_TEAM, STOP_ACTION};
 use tonic::transport::Channel;
 use trainer::agents::{argmax, Actor, AgentSet};
 use trainer::evaluate::game_config;

@@ -8,8 +8,8 @@
 use std::path::Path;
 
 use anyhow::Context;
-use env_server::world::{field, RecordedFrame, N_ROBOTS, ROBOTS_PER_TEAM};
 use serde::{Deserialize, Serialize};
+use soccer_world::{field, RecordedFrame, N_ROBOTS, ROBOTS_PER_TEAM};
 use trainer::checkpoint::fnv1a;
 
 const MAGIC: &[u8; 8] = b"SOCREPL\0";
@@ -183,9 +183,9 @@ impl Replay {
             "halves": self.header.halves,
             "frameBytes": FRAME_BYTES,
             "robotsPerTeam": ROBOTS_PER_TEAM,
-            "slots": env_server::world::ids::SLOT_NAMES,
-            "robotHalf": env_server::world::robot::HALF_SIZE,
-            "ballRadius": env_server::world::world::BALL_RADIUS,
+            "slots": soccer_world::ids::SLOT_NAMES,
+            "robotHalf": soccer_world::robot::HALF_SIZE,
+            "ballRadius": soccer_world::world::BALL_RADIUS,
             "field": {
                 "length": field::LENGTH, "width": field::WIDTH,
                 "goalWidth": field::GOAL_WIDTH, "goalDepth": field::GOAL_DEPTH,

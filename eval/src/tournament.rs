@@ -3,10 +3,10 @@
 
 use std::path::Path;
 
-use env_server::world::{derive_seed, WorldConfig};
 use plotters::prelude::*;
 use rayon::prelude::*;
 use serde::Serialize;
+use soccer_world::{derive_seed, WorldConfig};
 use trainer::evaluate::{play_games, Policy, Summary};
 
 /// One pairing's games, `home` entrant against `away` entrant.

@@ -4,10 +4,10 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use env_server::world::{BuiltIn, WorldConfig};
 use eval::remote::play_remote;
 use eval::replay::{Header, Replay};
 use eval::{tournament, Spec};
+use soccer_world::{BuiltIn, WorldConfig};
 use trainer::evaluate::{play_games, play_games_recorded, Policy};
 
 use crate::support::{stopping_client, TestServer};

@@ -4,9 +4,9 @@
 use std::time::Duration;
 
 use env_server::server::ServerConfig;
-use env_server::world::{derive_seed, Command, SoccerEnv, TeamAction, WorldConfig, N_ROBOTS};
 use rand::{Rng, SeedableRng};
 use soccer_proto::v1 as pb;
+use soccer_world::{derive_seed, Command, SoccerEnv, TeamAction, WorldConfig, N_ROBOTS};
 use tonic::Code;
 
 use crate::support::*;
@@ -569,8 +569,8 @@ async fn a_client_that_disconnects_mid_match_leaves_other_matches_alone() {
 
 #[test]
 fn scripted_team_beats_random_over_seeded_games() {
-    use env_server::world::scripted::builtin_commands;
-    use env_server::world::{BuiltIn, TeamId, World};
+    use soccer_world::scripted::builtin_commands;
+    use soccer_world::{BuiltIn, TeamId, World};
     let mut cfg = WorldConfig::default();
     cfg.timing.half_frames = 1200; // two 1-minute halves
     let (mut scripted, mut random) = (0, 0);

@@ -3,7 +3,7 @@
 
 use rand::Rng;
 
-use env_server::world::{Role, N_ACTIONS, OBS_DIM, ROBOTS_PER_TEAM};
+use soccer_world::{Role, N_ACTIONS, OBS_DIM, ROBOTS_PER_TEAM};
 
 use crate::agent_net::{AgentKind, NetShape, QNet, Tape};
 use crate::config::NetConfig;

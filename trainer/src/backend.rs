@@ -2,12 +2,12 @@
 //! the default; `Remote` drives matches on one or more soccer.v1 servers. Both give the same
 //! trajectory for the same seed and actions (the end-to-end tests check it).
 
-use env_server::world::scripted::builtin_commands;
-use env_server::world::{
+use rand_chacha::ChaCha8Rng;
+use soccer_world::scripted::builtin_commands;
+use soccer_world::{
     BuiltIn, Command, EnvBatch, EnvStep, SoccerEnv, TeamId, TeamStep, WorldConfig, N_ROBOTS,
     OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM,
 };
-use rand_chacha::ChaCha8Rng;
 
 /// Observations, global state and who may move, of one team in one game.
 pub type TeamObs = (

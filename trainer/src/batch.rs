@@ -4,7 +4,7 @@
 
 use rayon::prelude::*;
 
-use env_server::world::{N_ACTIONS, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM};
+use soccer_world::{N_ACTIONS, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM};
 
 use crate::agent_net::Tape;
 use crate::agents::{write_input, AgentSet, INPUT_DIM, ROLE_SIZE, SLOT_ROLE};

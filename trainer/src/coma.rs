@@ -6,7 +6,7 @@ use candle_core::{DType, Device, Module, Tensor, Var};
 use candle_nn::{Linear, VarBuilder, VarMap};
 use rand::Rng;
 
-use env_server::world::{N_ACTIONS, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM};
+use soccer_world::{N_ACTIONS, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM};
 
 use crate::agent_net::{Adam, AgentKind};
 use crate::agents::{AgentSet, INPUT_DIM};

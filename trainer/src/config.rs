@@ -3,8 +3,8 @@
 
 use std::path::{Path, PathBuf};
 
-use env_server::world::WorldConfig;
 use serde::{Deserialize, Serialize};
+use soccer_world::WorldConfig;
 
 use crate::agent_net::AgentKind;
 

@@ -5,8 +5,8 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use env_server::world::scripted::builtin_commands;
-use env_server::world::{
+use soccer_world::scripted::builtin_commands;
+use soccer_world::{
     BuiltIn, Command, EnvBatch, EnvStep, RecordedFrame, TeamId, WorldConfig, N_ROBOTS,
     ROBOTS_PER_TEAM, STOP_ACTION,
 };

@@ -9,7 +9,7 @@ use candle_core::{Device, Tensor, Var};
 use rand::Rng;
 use rayon::prelude::*;
 
-use env_server::world::{N_ACTIONS, ROBOTS_PER_TEAM, STATE_DIM, STOP_ACTION};
+use soccer_world::{N_ACTIONS, ROBOTS_PER_TEAM, STATE_DIM, STOP_ACTION};
 
 use crate::agent_net::{Adam, AgentKind};
 use crate::agents::{argmax, AgentSet, SLOT_ROLE};

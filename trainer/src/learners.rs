@@ -4,7 +4,7 @@
 use candle_core::Device;
 use rand::Rng;
 
-use env_server::world::N_ACTIONS;
+use soccer_world::N_ACTIONS;
 
 use crate::agent_net::Adam;
 use crate::agents::{epsilon_greedy, AgentSet};

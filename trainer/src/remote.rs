@@ -3,13 +3,13 @@
 //! team is the learner; the away team is the server's built-in team or driven by this client.
 
 use anyhow::Context;
-use env_server::world::{
-    BuiltIn, Command, ResetReason, Rewards, TeamId, TeamStep, WorldConfig, OBS_DIM,
-    ROBOTS_PER_TEAM, STATE_DIM,
-};
 use rand_chacha::ChaCha8Rng;
 use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_client::SoccerClient;
+use soccer_world::{
+    BuiltIn, Command, ResetReason, Rewards, TeamId, TeamStep, WorldConfig, OBS_DIM,
+    ROBOTS_PER_TEAM, STATE_DIM,
+};
 use tonic::transport::Channel;
 
 use crate::backend::{Away, Backend, Outcome, TeamObs};
@@ -209,7 +209,7 @@ impl Remote {
             let seed = if servers.len() == 1 {
                 seed
             } else {
-                env_server::world::derive_seed(seed, 10_000 + offset as u64)
+                soccer_world::derive_seed(seed, 10_000 + offset as u64)
             };
             let away_driver = match away {
                 RemoteAway::Server(b) => driver(b),

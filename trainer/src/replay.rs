@@ -3,7 +3,7 @@
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use env_server::world::{OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM};
+use soccer_world::{OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM};
 
 /// One training window of one team: `len` decisions, `len + 1` observations.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]

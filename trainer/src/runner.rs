@@ -12,7 +12,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use env_server::world::{derive_seed, BuiltIn, Command, TeamId, ROBOTS_PER_TEAM, STOP_ACTION};
+use soccer_world::{derive_seed, BuiltIn, Command, TeamId, ROBOTS_PER_TEAM, STOP_ACTION};
 
 use crate::agents::{argmax, Actor, AgentSet};
 use crate::backend::{Away, Backend, InProcess};

@@ -5,8 +5,8 @@
 use std::path::{Path, PathBuf};
 
 use candle_core::Device;
-use env_server::world::{BuiltIn, ROBOTS_PER_TEAM};
 use rand::SeedableRng;
+use soccer_world::{BuiltIn, ROBOTS_PER_TEAM};
 use trainer::agent_net::AgentKind;
 use trainer::agents::Actor;
 use trainer::batch::TrainBatch;
@@ -388,7 +388,7 @@ fn checkpoint_round_trip_gives_identical_q_values() {
         .quiet();
     run.run().expect("trains");
     let loaded = Run::resume(&dir, None, &Device::Cpu).expect("resumes");
-    let obs = [[0.3f32; env_server::world::OBS_DIM]; ROBOTS_PER_TEAM];
+    let obs = [[0.3f32; soccer_world::OBS_DIM]; ROBOTS_PER_TEAM];
     let q = |l: &Learner| {
         let mut actor = Actor::new(1, l.agents().net.shape.rnn);
         let q = actor.q_values(l.agents(), &[&obs]);

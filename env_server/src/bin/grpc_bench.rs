@@ -7,9 +7,9 @@
 use std::time::{Duration, Instant};
 
 use env_server::server::{serve, ServerConfig};
-use env_server::world::{Command, EnvBatch, WorldConfig, N_ROBOTS};
 use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_client::SoccerClient;
+use soccer_world::{Command, EnvBatch, WorldConfig, N_ROBOTS};
 use tonic::transport::Channel;
 
 fn actions(worlds: usize, k: u32) -> Vec<pb::TeamActions> {

@@ -2,9 +2,9 @@
 
 use soccer_proto::v1 as pb;
 
-use crate::world::action::{ACTION_NAMES, ACTION_TABLE};
-use crate::world::observation::{observation_layout, state_layout, FieldSpec};
-use crate::world::{
+use soccer_world::action::{ACTION_NAMES, ACTION_TABLE};
+use soccer_world::observation::{observation_layout, state_layout, FieldSpec};
+use soccer_world::{
     BuiltIn, Command, ConfigError, EnvStep, ResetReason, RewardConfig, RuleSwitches, TeamAction,
     TeamStep, WorldConfig, N_ACTIONS, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM,
 };
@@ -23,7 +23,7 @@ fn field(f: FieldSpec) -> pb::FieldSpec {
 
 /// The full spec a client builds its spaces from.
 pub fn spec(max_worlds: u32) -> pb::Spec {
-    let t = crate::world::TimingConfig::default();
+    let t = soccer_world::TimingConfig::default();
     let raw = [
         ("left", -1.0, 1.0),
         ("right", -1.0, 1.0),
@@ -35,7 +35,7 @@ pub fn spec(max_worlds: u32) -> pb::Spec {
     pb::Spec {
         protocol: "soccer.v1".into(),
         robots_per_team: ROBOTS_PER_TEAM as u32,
-        slot_names: crate::world::ids::SLOT_NAMES
+        slot_names: soccer_world::ids::SLOT_NAMES
             .iter()
             .map(|s| s.to_string())
             .collect(),
@@ -76,7 +76,7 @@ pub fn spec(max_worlds: u32) -> pb::Spec {
             .map(|s| s.to_string())
             .collect(),
         physics_dt_s: t.physics_dt(),
-        frame_s: crate::world::TimingConfig::FRAME_S,
+        frame_s: soccer_world::TimingConfig::FRAME_S,
         default_frame_skip: t.frame_skip,
         window_decisions: t.window_decisions,
         half_frames: t.half_frames,

@@ -1,6 +1,6 @@
 //! The server's error type and its one conversion into a gRPC status.
 
-use crate::world::{ActionError, WorldError};
+use soccer_world::{ActionError, WorldError};
 
 /// What went wrong with a request; each maps to the gRPC code a client can act on.
 #[derive(Debug, thiserror::Error)]

@@ -11,8 +11,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use tokio::sync::{watch, Mutex};
 
-use crate::world::scripted::builtin_commands;
-use crate::world::{
+use soccer_world::scripted::builtin_commands;
+use soccer_world::{
     derive_seed, Command, EnvStep, SoccerEnv, TeamId, WorldConfig, N_ROBOTS, ROBOTS_PER_TEAM,
 };
 
@@ -168,7 +168,7 @@ impl Match {
     pub fn validate(
         &self,
         team: TeamId,
-        orders: &[crate::world::TeamAction],
+        orders: &[soccer_world::TeamAction],
     ) -> Result<TeamCommands, ServerError> {
         self.check_started()?;
         if orders.len() != self.envs.len() {
@@ -242,7 +242,7 @@ impl Match {
             .collect();
         // a world whose game is over stays as it is until Reset (its orders are ignored); the
         // commands are validated, so stepping a live world cannot fail
-        let steps: Vec<Result<Option<EnvStep>, crate::world::WorldError>> = self
+        let steps: Vec<Result<Option<EnvStep>, soccer_world::WorldError>> = self
             .envs
             .par_iter_mut()
             .zip(cmds.par_iter())

@@ -7,7 +7,7 @@ use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_server::Soccer;
 use tonic::{Request, Response, Status};
 
-use crate::world::{EnvStep, TeamAction, TeamId};
+use soccer_world::{EnvStep, TeamAction, TeamId};
 
 use super::convert;
 use super::error::ServerError;

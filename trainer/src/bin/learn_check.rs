@@ -4,7 +4,7 @@
 //! (`SEEDS=0,1,2` picks the seeds, the default; `LR`, `BATCH` override the preset's, and
 //! `STAGE2=reuse` TSHCT's `learn.stage2`)
 use candle_core::Device;
-use env_server::world::BuiltIn;
+use soccer_world::BuiltIn;
 use trainer::config::{Algo, OpponentSpec, Stage2, TrainConfig};
 use trainer::evaluate::{window_return, Policy};
 use trainer::runner::Run;

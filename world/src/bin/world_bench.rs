@@ -2,13 +2,13 @@
 //! included; random discrete actions with kicks, and random jumps) on one thread for a fixed
 //! time, then a batch of worlds on all cores. Prints a final JSON line.
 //!
-//! `cargo run --release -p env_server --bin world_bench [-- --seconds S --worlds N]`
+//! `cargo run --release -p soccer-world --bin world_bench [-- --seconds S --worlds N]`
 
 use std::time::{Duration, Instant};
 
-use env_server::world::{Call, Command, EnvBatch, SoccerEnv, WorldConfig, N_ACTIONS, N_ROBOTS};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use soccer_world::{Call, Command, EnvBatch, SoccerEnv, WorldConfig, N_ACTIONS, N_ROBOTS};
 
 struct Tally {
     decisions: u64,

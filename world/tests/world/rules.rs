@@ -1,8 +1,8 @@
 //! One scripted scenario per rule of docs/world.md, rules, each showing its restart.
 
-use env_server::world::field::{self, HALF_LENGTH};
-use env_server::world::referee::Phase;
-use env_server::world::*;
+use soccer_world::field::{self, HALF_LENGTH};
+use soccer_world::referee::Phase;
+use soccer_world::*;
 
 use crate::support::*;
 

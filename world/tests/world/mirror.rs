@@ -1,10 +1,10 @@
 //! Mirroring: mirror twice is the identity; the away team's view of a world is the home team's
 //! view of the mirrored world.
 
-use env_server::world::observation::{global_state, observe};
-use env_server::world::*;
 use proptest::prelude::*;
 use rapier3d::prelude::{Rotation, Vector};
+use soccer_world::observation::{global_state, observe};
+use soccer_world::*;
 
 use crate::support::*;
 
@@ -121,6 +121,6 @@ fn layout_doc_is_current() {
     assert_eq!(
         doc,
         observation::layout_markdown(),
-        "regenerate: cargo run -p env_server --bin layout_doc"
+        "regenerate: cargo run -p soccer-world --bin layout_doc"
     );
 }

@@ -1,9 +1,9 @@
 //! Plays seeded games of one built-in team against another and prints the scores.
-//! `cargo run --release -p env_server --bin scripted_check -- [games] [minutes]`
+//! `cargo run --release -p soccer-world --bin scripted_check -- [games] [minutes]`
 
-use env_server::world::scripted::builtin_commands;
-use env_server::world::*;
 use rand::SeedableRng;
+use soccer_world::scripted::builtin_commands;
+use soccer_world::*;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();

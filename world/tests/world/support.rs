@@ -1,7 +1,7 @@
 //! Helpers: worlds with chosen rules, bodies placed by hand.
 
-use env_server::world::*;
 use rapier3d::prelude::{Rotation, Vector};
+use soccer_world::*;
 
 /// Every rule off: pure physics.
 pub fn no_rules() -> RuleSwitches {

@@ -191,7 +191,7 @@ pub enum ActionError {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::world::ids::TeamId;
+    use crate::ids::TeamId;
 
     #[test]
     fn bad_action_id_names_robot_and_value() {

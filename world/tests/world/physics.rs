@@ -1,7 +1,7 @@
 //! Physics sanity per role: top speed, acceleration by mass, kick speed and angle, jump.
 
-use env_server::world::robot::{RoleParams, JUMP_STROKE};
-use env_server::world::*;
+use soccer_world::robot::{RoleParams, JUMP_STROKE};
+use soccer_world::*;
 
 use crate::support::*;
 

@@ -1,5 +1,7 @@
 //! The soccer world: physics, rules, observations and rewards. Nothing here knows about
-//! gRPC, tokio or candle.
+//! gRPC, tokio or candle, and the crate's dependencies say so.
+
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
 pub mod action;
 pub mod batch;

@@ -498,8 +498,8 @@ fn layout_world() -> World {
 /// The layout tables as Markdown (docs/observation_layout.md is this text).
 pub fn layout_markdown() -> String {
     let mut md = String::from(
-        "# Observation and state layout\n\nGenerated from `env_server/src/world/observation.rs` \
-         (`cargo run -p env_server --bin layout_doc`). Every value is in the view of the team \
+        "# Observation and state layout\n\nGenerated from `world/src/observation.rs` \
+         (`cargo run -p soccer-world --bin layout_doc`). Every value is in the view of the team \
          that observes: it attacks +x. Bearings are relative to the robot's heading.\n\n",
     );
     for (title, layout) in [

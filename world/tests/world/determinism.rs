@@ -1,8 +1,8 @@
 //! Determinism and snapshots (compared with `to_bits`), batches, rewards at the env level, and
 //! bad input that must change nothing.
 
-use env_server::world::*;
 use rand::{Rng, SeedableRng};
+use soccer_world::*;
 
 fn state_bits(w: &World) -> Vec<u32> {
     let s = w.field_state();
