@@ -606,6 +606,23 @@ fn scripted_team_beats_random_over_seeded_games() {
     );
 }
 
+/// Health checking answers SERVING for soccer.v1.Soccer.
+async fn assert_serving(
+    health: &mut tonic_health::pb::health_client::HealthClient<tonic::transport::Channel>,
+) {
+    let status = health
+        .check(tonic_health::pb::HealthCheckRequest {
+            service: "soccer.v1.Soccer".into(),
+        })
+        .await
+        .expect("health answers")
+        .into_inner();
+    assert_eq!(
+        status.status,
+        tonic_health::pb::health_check_response::ServingStatus::Serving as i32
+    );
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn health_checking_and_reflection_answer() {
     use tonic_health::pb::health_client::HealthClient;
@@ -619,18 +636,7 @@ async fn health_checking_and_reflection_answer() {
         .connect()
         .await
         .expect("connect");
-    let mut health = HealthClient::new(channel.clone());
-    let status = health
-        .check(tonic_health::pb::HealthCheckRequest {
-            service: "soccer.v1.Soccer".into(),
-        })
-        .await
-        .expect("health")
-        .into_inner();
-    assert_eq!(
-        status.status,
-        tonic_health::pb::health_check_response::ServingStatus::Serving as i32
-    );
+    assert_serving(&mut HealthClient::new(channel.clone())).await;
     let mut refl = ServerReflectionClient::new(channel);
     let req = ServerReflectionRequest {
         host: String::new(),
@@ -797,17 +803,7 @@ async fn altered_or_foreign_snapshots_are_refused_before_decoding() {
             .await
             .expect("the match still steps");
         if i % 100 == 0 {
-            let s = health
-                .check(tonic_health::pb::HealthCheckRequest {
-                    service: "soccer.v1.Soccer".into(),
-                })
-                .await
-                .expect("health answers")
-                .into_inner();
-            assert_eq!(
-                s.status,
-                tonic_health::pb::health_check_response::ServingStatus::Serving as i32
-            );
+            assert_serving(&mut health).await;
         }
     }
     server.stop().await;

@@ -79,6 +79,15 @@ fn view(m: &Match, team: TeamId, steps: Option<&[Option<EnvStep>]>) -> Vec<pb::W
         .collect()
 }
 
+/// What `team` sees of every world now, outside a Step (Reset, Observe).
+fn observed(m: &Match, team: TeamId) -> pb::StepResponse {
+    pb::StepResponse {
+        worlds: view(m, team, None),
+        late_decisions: m.late[team.index()],
+        other_worlds: Vec::new(),
+    }
+}
+
 fn orders(worlds: &[pb::TeamActions]) -> Result<Vec<TeamAction>, ServerError> {
     worlds
         .iter()
@@ -136,11 +145,7 @@ impl Soccer for SoccerService {
         let resp = on_match(&arc, move |m| {
             let team = m.team_of(&r.token)?;
             m.reset(&r.worlds)?;
-            Ok(pb::StepResponse {
-                worlds: view(m, team, None),
-                late_decisions: m.late[team.index()],
-                other_worlds: Vec::new(),
-            })
+            Ok(observed(m, team))
         })
         .await?;
         Ok(Response::new(resp))
@@ -225,11 +230,7 @@ impl Soccer for SoccerService {
         let arc = self.registry.get(&r.match_id)?;
         let resp = on_match(&arc, move |m| {
             let team = m.team_of(&r.token)?;
-            Ok(pb::StepResponse {
-                worlds: view(m, team, None),
-                late_decisions: m.late[team.index()],
-                other_worlds: Vec::new(),
-            })
+            Ok(observed(m, team))
         })
         .await?;
         Ok(Response::new(resp))
