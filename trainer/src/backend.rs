@@ -36,6 +36,16 @@ pub struct Outcome {
     pub truncated: bool,
 }
 
+/// A seat that a remote client takes: the team it joins and the token that drives it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Seat {
+    pub addr: String,
+    pub match_id: String,
+    /// `home` or `away`.
+    pub team: &'static str,
+    pub token: String,
+}
+
 /// A batch of games the learner plays in.
 pub trait Backend: Send {
     /// Number of games.
@@ -60,7 +70,7 @@ pub trait Backend: Send {
     /// The whole batch as bytes (checkpoints).
     fn snapshot(&mut self) -> anyhow::Result<Vec<u8>>;
     /// The seats a remote opponent joins (remote games with a joined away team).
-    fn seats(&self) -> Vec<crate::remote::Seat> {
+    fn seats(&self) -> Vec<Seat> {
         Vec::new()
     }
 }

@@ -12,6 +12,7 @@ use soccer_world::{
 };
 use tonic::transport::Channel;
 
+pub use crate::backend::Seat;
 use crate::backend::{Away, Backend, Outcome, TeamObs};
 
 /// Who drives the away team of the remote matches.
@@ -23,16 +24,6 @@ pub enum RemoteAway {
     Client,
     /// Another client that joins with the away token (a remote opponent, any language).
     Joined,
-}
-
-/// A seat that a remote client takes: the team it joins and the token that drives it.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Seat {
-    pub addr: String,
-    pub match_id: String,
-    /// `home` or `away`.
-    pub team: &'static str,
-    pub token: String,
 }
 
 /// How long a decision waits for a joined opponent, and it for the learner (which pauses to

@@ -372,7 +372,7 @@ impl Run {
     }
 
     /// The seats a remote opponent joins (`selfplay.opponent = "remote"`), one per server.
-    pub fn seats(&self) -> Vec<crate::remote::Seat> {
+    pub fn seats(&self) -> Vec<crate::backend::Seat> {
         self.backend.seats()
     }
 
