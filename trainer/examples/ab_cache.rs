@@ -7,8 +7,8 @@ use std::time::Instant;
 use trainer::agent_net::AgentKind;
 use trainer::batch::TrainBatch;
 use trainer::config::{Algo, LearnConfig, NetConfig};
-use trainer::learner::VdLearner;
 use trainer::replay::{Episode, Replay};
+use trainer::value_decomposition::VdLearner;
 
 fn main() {
     let algo = match std::env::args().nth(1).as_deref() {

@@ -12,9 +12,9 @@ use crate::agent_net::{Adam, AgentKind};
 use crate::agents::{AgentSet, INPUT_DIM};
 use crate::batch::{TrainBatch, Unroll};
 use crate::config::{LearnConfig, NetConfig};
-use crate::learner::{clip, UpdateStats};
 use crate::mixer::{copy_vars, seeded_init, sorted_vars, TensorAdam};
 use crate::target::follow_map;
+use crate::value_decomposition::{clip, UpdateStats};
 
 /// Critic input: state, the agent's observation, the other agents' actions (one-hot), agent id.
 pub const CRITIC_IN: usize =

@@ -12,9 +12,9 @@ use crate::batch::TrainBatch;
 use crate::checkpoint::TensorDict;
 use crate::coma::{softmax, ComaLearner};
 use crate::config::{Algo, LearnConfig, TrainConfig};
-use crate::learner::{UpdateStats, VdLearner};
 use crate::mixer::{sorted_vars, TensorAdam};
 use crate::replay::{Episode, Replay};
+use crate::value_decomposition::{UpdateStats, VdLearner};
 
 /// The algorithm being trained.
 #[derive(Debug)]

@@ -19,11 +19,11 @@ use crate::backend::{Away, Backend, InProcess};
 use crate::checkpoint::{self, TensorDict};
 use crate::config::{OpponentSpec, TrainConfig, WarmupOpponent};
 use crate::evaluate::{play_games, Policy, Summary};
-use crate::learner::UpdateStats;
 use crate::learners::{act, agents_from, Learner};
 use crate::plot::{plot_panels, Series};
 use crate::remote::{Remote, RemoteAway};
 use crate::replay::{Episode, Replay};
+use crate::value_decomposition::UpdateStats;
 
 /// A frozen copy of the learner's networks.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

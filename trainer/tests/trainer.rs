@@ -12,11 +12,11 @@ use trainer::agents::Actor;
 use trainer::batch::TrainBatch;
 use trainer::config::{Algo, OpponentSpec, Stage2, TargetUpdate, TrainConfig};
 use trainer::evaluate::Policy;
-use trainer::learner::VdLearner;
 use trainer::learners::Learner;
 use trainer::mixer::sorted_vars;
 use trainer::replay::{Episode, Replay};
 use trainer::runner::{read_metrics, Run};
+use trainer::value_decomposition::VdLearner;
 
 fn quick() -> TrainConfig {
     TrainConfig::from_file(&PathBuf::from(concat!(

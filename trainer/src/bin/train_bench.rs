@@ -11,9 +11,9 @@ use rand::SeedableRng;
 use trainer::agent_net::AgentKind;
 use trainer::batch::TrainBatch;
 use trainer::config::{Algo, LearnConfig, NetConfig, Stage2, TargetUpdate, TrainConfig};
-use trainer::learner::VdLearner;
 use trainer::learners::Learner;
 use trainer::replay::{Episode, Replay};
+use trainer::value_decomposition::VdLearner;
 
 /// A learner with the paper's DRQN nets and hyper-parameters, and those hyper-parameters.
 fn paper_learner(algo: Algo, stage2: Stage2, rng: &mut impl rand::Rng) -> (VdLearner, LearnConfig) {
