@@ -34,7 +34,7 @@ RUNS=(tshct tshct_dueling qmix vdn coma)
 if [ "$SMOKE" = 1 ]; then
     OUT="${OUT:-target/replication_smoke}"
     RUNS_DIR="${RUNS_DIR:-$OUT/runs}"
-    EPISODES=(--episodes 300)
+    EPISODES=(--windows 300)
     CURVE_GAMES=1; CURVE_MIN=0.5
     MATCH_GAMES=1; MATCH_MIN=0.5
     SCRIPTED_GAMES=1

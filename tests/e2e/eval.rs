@@ -85,7 +85,7 @@ pub fn small_checkpoint(dir: &Path) -> PathBuf {
         "/../configs/quick.toml"
     )))
     .expect("quick preset");
-    c.episodes = 16;
+    c.windows = 16;
     c.envs = 4;
     c.eval.every = 0;
     let _ = std::fs::remove_dir_all(dir);

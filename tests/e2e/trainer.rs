@@ -13,7 +13,7 @@ fn cfg() -> TrainConfig {
         "/../configs/quick.toml"
     )))
     .expect("quick preset");
-    c.episodes = 64;
+    c.windows = 64;
     c.envs = 4;
     c.log_every = 16;
     c.checkpoint_every = 32;
@@ -86,7 +86,7 @@ async fn training_against_a_joined_remote_opponent() {
     let _ = std::fs::remove_dir_all(&base);
     tokio::task::spawn_blocking(move || {
         let mut c = cfg();
-        c.episodes = 32;
+        c.windows = 32;
         c.selfplay.opponent = OpponentSpec::Idle;
         let mut local = Run::new(c.clone(), &a, &candle_core::Device::Cpu)
             .expect("run")

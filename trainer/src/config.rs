@@ -257,8 +257,9 @@ pub struct TrainConfig {
     pub algo: Algo,
     pub agent: AgentKind,
     pub seed: u64,
-    /// Training windows to collect.
-    pub episodes: u64,
+    /// Training windows to collect (`episodes`, the paper's word for a window, is read too).
+    #[serde(alias = "episodes")]
+    pub windows: u64,
     /// Games stepped in parallel.
     pub envs: usize,
     /// Write a metrics line every this many windows.
@@ -282,7 +283,7 @@ impl Default for TrainConfig {
             algo: Algo::Tshct,
             agent: AgentKind::Dueling,
             seed: 0,
-            episodes: 200_000,
+            windows: 200_000,
             envs: 8,
             log_every: 100,
             checkpoint_every: 1000,

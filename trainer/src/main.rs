@@ -49,9 +49,9 @@ struct TrainArgs {
     /// Run seed.
     #[arg(long)]
     seed: Option<u64>,
-    /// Training windows to collect.
-    #[arg(long)]
-    episodes: Option<u64>,
+    /// Training windows to collect (also `--episodes`, the paper's word for a window).
+    #[arg(long, visible_alias = "episodes")]
+    windows: Option<u64>,
     /// Games stepped in parallel.
     #[arg(long)]
     envs: Option<usize>,
@@ -94,7 +94,7 @@ fn train(a: TrainArgs) -> anyhow::Result<()> {
     };
     let mut run = if a.resume {
         let out = a.out.context("--resume needs --out")?;
-        Run::resume_on(&out, a.episodes, &device, &games)?
+        Run::resume_on(&out, a.windows, &device, &games)?
     } else {
         let mut cfg = match &a.config {
             Some(path) => TrainConfig::from_file(path)?,
@@ -109,8 +109,8 @@ fn train(a: TrainArgs) -> anyhow::Result<()> {
         if let Some(v) = a.seed {
             cfg.seed = v;
         }
-        if let Some(v) = a.episodes {
-            cfg.episodes = v;
+        if let Some(v) = a.windows {
+            cfg.windows = v;
         }
         if let Some(v) = a.envs {
             cfg.envs = v;

@@ -235,14 +235,14 @@ impl Run {
     }
 
     /// Continues the run whose last checkpoint is in `dir`; `episodes` may extend it.
-    pub fn resume(dir: &Path, episodes: Option<u64>, device: &Device) -> anyhow::Result<Run> {
-        Self::resume_on(dir, episodes, device, &Games::InProcess)
+    pub fn resume(dir: &Path, windows: Option<u64>, device: &Device) -> anyhow::Result<Run> {
+        Self::resume_on(dir, windows, device, &Games::InProcess)
     }
 
     /// Continues a run with its games on `games` (the same kind as when it was saved).
     pub fn resume_on(
         dir: &Path,
-        episodes: Option<u64>,
+        windows: Option<u64>,
         device: &Device,
         games: &Games,
     ) -> anyhow::Result<Run> {
@@ -252,8 +252,8 @@ impl Run {
                 .with_context(|| format!("reading {}", path.display()))?;
             let mut cfg: TrainConfig = serde_json::from_str(&text)
                 .with_context(|| format!("{} is corrupt", path.display()))?;
-            if let Some(n) = episodes {
-                cfg.episodes = n;
+            if let Some(n) = windows {
+                cfg.windows = n;
             }
             eprintln!(
                 "no checkpoint in {} yet: starting the run from the beginning",
@@ -274,8 +274,8 @@ impl Run {
                 loaded.dir.display()
             )
         })?;
-        if let Some(n) = episodes {
-            st.config.episodes = n;
+        if let Some(n) = windows {
+            st.config.windows = n;
         }
         let mut rng = ChaCha8Rng::seed_from_u64(st.config.seed);
         let mut learner = Learner::new(&st.config, device, &mut rng)?;
@@ -422,7 +422,7 @@ impl Run {
     /// Runs until the configured number of windows, then evaluates, logs, checkpoints and
     /// plots; returns the final evaluation.
     pub fn run(&mut self) -> anyhow::Result<Option<Summary>> {
-        self.run_until(self.st.config.episodes)?;
+        self.run_until(self.st.config.windows)?;
         let summary = self.evaluate()?;
         self.st.last_eval = Some(summary);
         self.st.eval_logged = false;
@@ -968,7 +968,7 @@ pub fn metric_panels(
 pub fn bench_frames_per_s(cfg: &TrainConfig, seconds: f64) -> anyhow::Result<f64> {
     let dir = std::env::temp_dir().join(format!("train_bench_{}", std::process::id()));
     let mut cfg = cfg.clone();
-    cfg.episodes = u64::MAX;
+    cfg.windows = u64::MAX;
     cfg.eval.every = 0;
     cfg.checkpoint_every = u64::MAX;
     cfg.log_every = u64::MAX;

@@ -224,7 +224,7 @@ fn core_metrics(dir: &Path) -> Vec<String> {
 fn tiny(algo: Algo, windows: u64) -> TrainConfig {
     let mut cfg = quick();
     cfg.algo = algo;
-    cfg.episodes = windows;
+    cfg.windows = windows;
     cfg.envs = 4;
     cfg.log_every = 16;
     cfg.checkpoint_every = 48;
@@ -274,7 +274,7 @@ fn paper_presets_are_the_papers() {
         (p.learn.lr, p.learn.batch, p.learn.replay),
         (4e-5, 64, 5000)
     );
-    assert_eq!(p.episodes, 200_000);
+    assert_eq!(p.windows, 200_000);
     for dir in ["paper", "replication"] {
         let d = preset(&format!("{dir}/tshct_dueling"));
         assert_eq!((d.algo, d.agent), (Algo::Tshct, AgentKind::Dueling));
@@ -449,7 +449,7 @@ fn short_training_improves_on_the_untrained_policy() {
             let mut cfg = quick();
             cfg.algo = algo;
             cfg.seed = seed;
-            cfg.episodes = windows;
+            cfg.windows = windows;
             cfg.eval.every = 0;
             cfg.selfplay.opponent = OpponentSpec::Scripted;
             let dir = tmp(&format!("learn-{}-{seed}", algo.name()));

@@ -46,7 +46,7 @@ fn main() -> anyhow::Result<()> {
             let mut cfg = preset.clone();
             cfg.algo = algo;
             cfg.seed = seed;
-            cfg.episodes = windows;
+            cfg.windows = windows;
             cfg.eval.every = 0;
             cfg.selfplay.opponent = OpponentSpec::Scripted;
             if let Some(lr) = std::env::var("LR").ok().and_then(|s| s.parse().ok()) {
