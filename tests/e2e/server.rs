@@ -29,15 +29,7 @@ async fn a_full_game_over_grpc_matches_the_in_process_world_bit_for_bit() {
     let mut req = create(11, 2, pb::Driver::Client, pb::Driver::Idle);
     req.half_frames = 100;
     let m = c.create_match(req).await.expect("create").into_inner();
-    let first = c
-        .reset(pb::ResetRequest {
-            match_id: m.match_id.clone(),
-            token: m.home_token.clone(),
-            worlds: vec![],
-        })
-        .await
-        .expect("reset")
-        .into_inner();
+    let first = reset_all(&mut c, &m.match_id, &m.home_token).await;
     let mut cfg = WorldConfig::default();
     cfg.timing.half_frames = 100;
     let mut local: Vec<SoccerEnv> = (0..2)
@@ -127,13 +119,7 @@ async fn two_clients_in_lockstep_and_a_late_client_plays_stop() {
         ..Default::default()
     });
     let m = home.create_match(req).await.expect("create").into_inner();
-    home.reset(pb::ResetRequest {
-        match_id: m.match_id.clone(),
-        token: m.home_token.clone(),
-        worlds: vec![],
-    })
-    .await
-    .expect("reset");
+    reset_all(&mut home, &m.match_id, &m.home_token).await;
     // both send: one decision, both get it
     let (mid, ht, at) = (
         m.match_id.clone(),
@@ -217,13 +203,7 @@ async fn snapshot_and_restore_over_the_wire_continue_bit_identically() {
         .expect("create")
         .into_inner();
     let (mid, t) = (m.match_id.clone(), m.home_token.clone());
-    c.reset(pb::ResetRequest {
-        match_id: mid.clone(),
-        token: t.clone(),
-        worlds: vec![],
-    })
-    .await
-    .expect("reset");
+    reset_all(&mut c, &mid, &t).await;
     let step = |ids: [u32; 5]| pb::StepRequest {
         match_id: mid.clone(),
         token: t.clone(),
@@ -299,13 +279,7 @@ async fn every_bad_request_gets_its_status() {
         .await
         .expect_err("refused");
     assert_eq!(err.code(), Code::FailedPrecondition, "{err}");
-    c.reset(pb::ResetRequest {
-        match_id: mid.clone(),
-        token: t.clone(),
-        worlds: vec![],
-    })
-    .await
-    .expect("reset");
+    reset_all(&mut c, &mid, &t).await;
     // bad action id: INVALID_ARGUMENT naming the robot and value
     let err = c
         .step(pb::StepRequest {
@@ -518,27 +492,14 @@ async fn a_client_that_disconnects_mid_match_leaves_other_matches_alone() {
         .await
         .expect("create")
         .into_inner();
-    steady
-        .reset(pb::ResetRequest {
-            match_id: m2.match_id.clone(),
-            token: m2.home_token.clone(),
-            worlds: vec![],
-        })
-        .await
-        .expect("reset");
+    reset_all(&mut steady, &m2.match_id, &m2.home_token).await;
     {
         // a client creates a lockstep match, steps once (it waits on the other team) and vanishes
         let mut gone = server.client().await;
         let mut req = create(8, 1, pb::Driver::Client, pb::Driver::Client);
         req.deadline_ms = 5000;
         let m1 = gone.create_match(req).await.expect("create").into_inner();
-        gone.reset(pb::ResetRequest {
-            match_id: m1.match_id.clone(),
-            token: m1.home_token.clone(),
-            worlds: vec![],
-        })
-        .await
-        .expect("reset");
+        reset_all(&mut gone, &m1.match_id, &m1.home_token).await;
         let pending = tokio::spawn(async move {
             gone.step(pb::StepRequest {
                 match_id: m1.match_id,
@@ -706,13 +667,7 @@ async fn client_vs_scripted(
         .await
         .expect("create")
         .into_inner();
-    c.reset(pb::ResetRequest {
-        match_id: m.match_id.clone(),
-        token: m.home_token.clone(),
-        worlds: vec![],
-    })
-    .await
-    .expect("reset");
+    reset_all(c, &m.match_id, &m.home_token).await;
     (m.match_id, m.home_token)
 }
 

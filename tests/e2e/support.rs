@@ -156,3 +156,19 @@ pub fn stopping_client(seat: &Seat, until_closed: bool) -> std::thread::JoinHand
         })
     })
 }
+
+/// Resets every world of match `match_id` as the team of `token`; the first observations.
+pub async fn reset_all(
+    c: &mut SoccerClient<Channel>,
+    match_id: &str,
+    token: &str,
+) -> pb::StepResponse {
+    c.reset(pb::ResetRequest {
+        match_id: match_id.into(),
+        token: token.into(),
+        worlds: vec![],
+    })
+    .await
+    .expect("reset")
+    .into_inner()
+}

@@ -26,4 +26,4 @@ pub use observation::{OBS_DIM, STATE_DIM};
 pub use referee::{Call, ResetReason};
 pub use reward::Rewards;
 pub use scripted::BuiltIn;
-pub use world::{BodyState, FieldState, World, WorldError};
+pub use world::{panic_text, BodyState, FieldState, World, WorldError};

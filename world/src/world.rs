@@ -221,12 +221,7 @@ impl World {
             self.step_frame_unguarded(cmds)
         }));
         stepped.unwrap_or_else(|p| {
-            let why = p
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| p.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "a panic".into());
-            let why = format!("frame {}: {why}", self.referee.frame);
+            let why = format!("frame {}: {}", self.referee.frame, panic_text(&*p));
             self.broken = Some(why.clone());
             Err(WorldError::Broken(why))
         })
@@ -664,6 +659,14 @@ pub fn possesses(body: &RigidBody, ball_pos: Vector, ball_vel: Vector) -> bool {
     }
     let bearing = wrap_angle(d.y.atan2(d.x) - robot::heading(body.rotation()));
     bearing.abs() <= std::f32::consts::FRAC_PI_4
+}
+
+/// The text of a panic's payload (a `&str` or `String` message, as `panic!` makes).
+pub fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
+    p.downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| p.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a panic".into())
 }
 
 /// An angle in (-π, π].

@@ -7,19 +7,11 @@ use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_server::Soccer;
 use tonic::{Request, Response, Status};
 
-use soccer_world::{EnvStep, TeamAction, TeamId};
+use soccer_world::{panic_text, EnvStep, TeamAction, TeamId};
 
 use super::convert;
 use super::error::ServerError;
 use super::matches::{Match, MatchOptions, Registry};
-
-/// The text of a panic's payload.
-fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
-    p.downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| p.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "a panic".into())
-}
 
 /// Runs `f` on match `arc` under its lock, off the async runtime (a blocking thread), so that
 /// stepping worlds never holds up a tokio worker. A panic inside `f` is contained: the call
