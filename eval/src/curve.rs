@@ -9,9 +9,9 @@ use anyhow::Context;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use soccer_world::{derive_seed, WorldConfig};
-use trainer::checkpoint::write_atomic;
-use trainer::evaluate::{max_consecutive_rate, play_games_rewards, Policy, Summary};
-use trainer::plot::{plot_panels, Series};
+use trainer::running::evaluate::{max_consecutive_rate, play_games_rewards, Policy, Summary};
+use trainer::running::plot::{plot_panels, Series};
+use trainer::store::checkpoint::write_atomic;
 
 /// The games of one snapshot against the opponent.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -207,9 +207,9 @@ mod tests {
     use super::*;
     use soccer_world::BuiltIn;
     use std::sync::atomic::{AtomicUsize, Ordering};
-    use trainer::agent_net::AgentKind;
-    use trainer::agents::AgentSet;
     use trainer::config::NetConfig;
+    use trainer::nets::agent_net::AgentKind;
+    use trainer::nets::agents::AgentSet;
 
     /// Two snapshots against the idle team: a cell a snapshot, the best 10 consecutive games
     /// over both in order; a deleted cell is played again and comes out the same (the
@@ -228,11 +228,20 @@ mod tests {
         let run = dir.join("run");
         for w in [100, 200] {
             let a = AgentSet::new(AgentKind::Drqn, &net, &mut rng);
-            trainer::policy::save(&trainer::policy::snapshot_dir(&run, w), "vdn", w, &net, &a)
-                .expect("saved");
+            trainer::store::policy::save(
+                &trainer::store::policy::snapshot_dir(&run, w),
+                "vdn",
+                w,
+                &net,
+                &a,
+            )
+            .expect("saved");
         }
         let plan = Plan {
-            runs: vec![("a".into(), trainer::policy::list(&run).expect("lists"))],
+            runs: vec![(
+                "a".into(),
+                trainer::store::policy::list(&run).expect("lists"),
+            )],
             games: 5,
             minutes: 0.1,
             seed: 3,

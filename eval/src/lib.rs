@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use soccer_world::BuiltIn;
-use trainer::checkpoint;
-use trainer::evaluate::{Policy, Summary};
+use trainer::running::evaluate::{Policy, Summary};
+use trainer::store::checkpoint;
 
 /// One side of a match, as the command line names it.
 #[derive(Debug, Clone, PartialEq)]
@@ -63,16 +63,16 @@ impl Spec {
 }
 
 /// The acting networks of a checkpoint, with the shapes its own config gives.
-pub fn load_agents(path: &Path) -> anyhow::Result<trainer::agents::AgentSet> {
-    if trainer::policy::is_policy(path) {
-        return Ok(trainer::policy::load(path)?.0);
+pub fn load_agents(path: &Path) -> anyhow::Result<trainer::nets::agents::AgentSet> {
+    if trainer::store::policy::is_policy(path) {
+        return Ok(trainer::store::policy::load(path)?.0);
     }
     let loaded = checkpoint::load(path)?;
-    let cfg = trainer::runner::config_of(&loaded)
+    let cfg = trainer::running::runner::config_of(&loaded)
         .with_context(|| format!("checkpoint {}", loaded.dir.display()))?;
     // the template's weights are overwritten at once: any seed will do
     let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
-    let template = trainer::agents::AgentSet::new(cfg.agent, &cfg.net, &mut rng);
+    let template = trainer::nets::agents::AgentSet::new(cfg.agent, &cfg.net, &mut rng);
     trainer::learners::agents_from(&loaded.weights, &template)
         .with_context(|| format!("checkpoint {}", loaded.dir.display()))
 }

@@ -10,10 +10,10 @@ use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_client::SoccerClient;
 use soccer_world::{TeamId, WorldConfig, ROBOTS_PER_TEAM, STOP_ACTION};
 use tonic::transport::Channel;
-use trainer::agents::{argmax, Actor, AgentSet};
-use trainer::evaluate::game_config;
-pub use trainer::remote::Seat;
-use trainer::remote::{connect_client, create_request, driver, team_obs};
+use trainer::nets::agents::{argmax, Actor, AgentSet};
+use trainer::running::evaluate::game_config;
+pub use trainer::running::remote::Seat;
+use trainer::running::remote::{connect_client, create_request, driver, team_obs};
 
 use crate::Spec;
 

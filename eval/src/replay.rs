@@ -10,7 +10,7 @@ use std::path::Path;
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use soccer_world::{field, RecordedFrame, N_ROBOTS, ROBOTS_PER_TEAM};
-use trainer::checkpoint::fnv1a;
+use trainer::store::checkpoint::fnv1a;
 
 const MAGIC: &[u8; 8] = b"SOCREPL\0";
 const VERSION: u32 = 1;

@@ -7,7 +7,7 @@ use plotters::prelude::*;
 use rayon::prelude::*;
 use serde::Serialize;
 use soccer_world::{derive_seed, WorldConfig};
-use trainer::evaluate::{play_games, Policy, Summary};
+use trainer::running::evaluate::{play_games, Policy, Summary};
 
 /// One pairing's games, `home` entrant against `away` entrant.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -260,7 +260,7 @@ pub fn markdown(names: &[String], ratings: &[Rating], pairings: &[Pairing]) -> S
 
 /// The score-concede matrix as a heat-map PNG (blue: the row entrant scores more).
 pub fn heatmap(path: &Path, names: &[String], pairings: &[Pairing]) -> anyhow::Result<()> {
-    trainer::plot::register_font();
+    trainer::running::plot::register_font();
     let n = names.len();
     let m = matrix(n, pairings);
     let cell = 90i32;

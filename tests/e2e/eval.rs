@@ -8,7 +8,7 @@ use eval::remote::play_remote;
 use eval::replay::{Header, Replay};
 use eval::{tournament, Spec};
 use soccer_world::{BuiltIn, WorldConfig};
-use trainer::evaluate::{play_games, play_games_recorded, Policy};
+use trainer::running::evaluate::{play_games, play_games_recorded, Policy};
 
 use crate::support::{stopping_client, TestServer};
 
@@ -89,7 +89,7 @@ pub fn small_checkpoint(dir: &Path) -> PathBuf {
     c.envs = 4;
     c.eval.every = 0;
     let _ = std::fs::remove_dir_all(dir);
-    let mut run = trainer::runner::Run::new(c, dir, &candle_core::Device::Cpu)
+    let mut run = trainer::running::runner::Run::new(c, dir, &candle_core::Device::Cpu)
         .expect("run")
         .quiet();
     run.run().expect("trains");

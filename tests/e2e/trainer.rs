@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use trainer::config::{OpponentSpec, TrainConfig};
-use trainer::runner::{read_metrics, Games, Run};
+use trainer::running::runner::{read_metrics, Games, Run};
 
 use crate::support::{stopping_client, TestServer};
 

@@ -4,11 +4,11 @@
 use candle_core::Device;
 use rand::SeedableRng;
 use std::time::Instant;
-use trainer::agent_net::AgentKind;
-use trainer::batch::TrainBatch;
 use trainer::config::{Algo, LearnConfig, NetConfig};
-use trainer::replay::{Episode, Replay};
-use trainer::value_decomposition::VdLearner;
+use trainer::learners::batch::TrainBatch;
+use trainer::learners::replay::{Episode, Replay};
+use trainer::learners::value_decomposition::VdLearner;
+use trainer::nets::agent_net::AgentKind;
 
 fn main() {
     let algo = match std::env::args().nth(1).as_deref() {

@@ -3,7 +3,7 @@
 //! `STEPONLY=1` times the per-step hidden product alone at 16–64 rows.
 //! `cargo run --release -p trainer --example gemm_shapes`
 use std::time::Instant;
-use trainer::linalg::matmul;
+use trainer::nets::linalg::matmul;
 
 fn bench(name: &str, m: usize, n: usize, k: usize, a_t: bool, b_t: bool, reps: usize) {
     let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
@@ -26,7 +26,7 @@ fn bench(name: &str, m: usize, n: usize, k: usize, a_t: bool, b_t: bool, reps: u
 
 fn main() {
     if std::env::var("GEMM").is_ok() {
-        trainer::linalg::set_own_kernel(false);
+        trainer::nets::linalg::set_own_kernel(false);
     }
     if std::env::var("STEPONLY").is_ok() {
         for m in [16usize, 18, 24, 30, 32, 36, 48, 64] {

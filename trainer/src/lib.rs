@@ -1,22 +1,14 @@
 //! The MARL trainer: hand-written recurrent agent networks, value-decomposition learners
 //! (VDN, QMIX, TSHCT) and COMA, the environment back-ends, replay, self-play, checkpoints.
+//!
+//! - [`nets`]: the agent networks, the mixers and the matrix kernels under them;
+//! - [`learners`]: replay, batches, target networks and the learners (VDN, QMIX, TSHCT, COMA);
+//! - [`running`]: the run loop, the environment back-ends, evaluation games and plots;
+//! - [`store`]: checkpoints and policy snapshots on disk;
+//! - [`config`]: the run configuration and its presets.
 
-pub mod agent_net;
-pub mod agents;
-pub mod backend;
-pub mod batch;
-pub mod checkpoint;
-pub mod coma;
 pub mod config;
-pub mod evaluate;
-pub mod flat_mixer;
 pub mod learners;
-pub mod linalg;
-pub mod mixer;
-pub mod plot;
-pub mod policy;
-pub mod remote;
-pub mod replay;
-pub mod runner;
-pub mod target;
-pub mod value_decomposition;
+pub mod nets;
+pub mod running;
+pub mod store;

@@ -5,10 +5,10 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
-use trainer::agent_net::AgentKind;
 use trainer::config::{Algo, OpponentSpec, TrainConfig};
-use trainer::remote::{finish_join, spawn_join};
-use trainer::runner::{Games, Run};
+use trainer::nets::agent_net::AgentKind;
+use trainer::running::remote::{finish_join, spawn_join};
+use trainer::running::runner::{Games, Run};
 
 #[derive(Parser)]
 #[command(

@@ -7,16 +7,16 @@ use std::path::{Path, PathBuf};
 use candle_core::Device;
 use rand::SeedableRng;
 use soccer_world::{BuiltIn, ROBOTS_PER_TEAM};
-use trainer::agent_net::AgentKind;
-use trainer::agents::Actor;
-use trainer::batch::TrainBatch;
 use trainer::config::{Algo, OpponentSpec, Stage2, TargetUpdate, TrainConfig};
-use trainer::evaluate::Policy;
+use trainer::learners::batch::TrainBatch;
+use trainer::learners::replay::{Episode, Replay};
+use trainer::learners::value_decomposition::VdLearner;
 use trainer::learners::Learner;
-use trainer::mixer::sorted_vars;
-use trainer::replay::{Episode, Replay};
-use trainer::runner::{read_metrics, Run};
-use trainer::value_decomposition::VdLearner;
+use trainer::nets::agent_net::AgentKind;
+use trainer::nets::agents::Actor;
+use trainer::nets::mixer::sorted_vars;
+use trainer::running::evaluate::Policy;
+use trainer::running::runner::{read_metrics, Run};
 
 fn quick() -> TrainConfig {
     TrainConfig::from_file(&PathBuf::from(concat!(
@@ -205,7 +205,7 @@ fn cached_target_values_are_the_numbers_computed_afresh() {
         .zip(whole.online.params.iter().flatten())
         .all(|(a, b)| (a - b).abs() <= 1e-5 * (1.0 + a.abs()));
     assert!(close, "cached and in-batch target values train the same");
-    if trainer::linalg::own_kernel() {
+    if trainer::nets::linalg::own_kernel() {
         assert_eq!(learner_bits(&cached), learner_bits(&whole));
     }
 }
@@ -501,7 +501,7 @@ fn trainer_process(
 
 #[test]
 fn a_kill_at_any_step_of_a_checkpoint_save_costs_at_most_the_windows_since_the_last() {
-    use trainer::checkpoint::SAVE_STEPS;
+    use trainer::store::checkpoint::SAVE_STEPS;
     // checkpoints at 24 and 48 windows and at the end (64)
     let mut cfg = tiny(Algo::Qmix, 64);
     cfg.envs = 2;

@@ -6,8 +6,8 @@
 use candle_core::Device;
 use soccer_world::BuiltIn;
 use trainer::config::{Algo, OpponentSpec, Stage2, TrainConfig};
-use trainer::evaluate::{window_return, Policy};
-use trainer::runner::Run;
+use trainer::running::evaluate::{window_return, Policy};
+use trainer::running::runner::Run;
 
 /// Greedy window return before and after a short quick-preset run of each algorithm.
 #[derive(clap::Parser, Debug)]

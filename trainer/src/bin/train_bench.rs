@@ -8,12 +8,12 @@ use std::time::Instant;
 
 use candle_core::Device;
 use rand::SeedableRng;
-use trainer::agent_net::AgentKind;
-use trainer::batch::TrainBatch;
 use trainer::config::{Algo, LearnConfig, NetConfig, Stage2, TargetUpdate, TrainConfig};
+use trainer::learners::batch::TrainBatch;
+use trainer::learners::replay::{Episode, Replay};
+use trainer::learners::value_decomposition::VdLearner;
 use trainer::learners::Learner;
-use trainer::replay::{Episode, Replay};
-use trainer::value_decomposition::VdLearner;
+use trainer::nets::agent_net::AgentKind;
 
 /// A learner with the paper's DRQN nets and hyper-parameters, and those hyper-parameters.
 fn paper_learner(algo: Algo, stage2: Stage2, rng: &mut impl rand::Rng) -> (VdLearner, LearnConfig) {
@@ -146,14 +146,14 @@ fn gemm_gflops(threads: usize) -> (f64, f64) {
         let mut r: Vec<f64> = (0..rounds)
             .map(|_| {
                 let t0 = Instant::now();
-                trainer::linalg::matmul(&mut c, n, n, n, &a, false, &b, false, false);
+                trainer::nets::linalg::matmul(&mut c, n, n, n, &a, false, &b, false, false);
                 flop / t0.elapsed().as_secs_f64()
             })
             .collect();
         r.sort_by(f64::total_cmp);
         r
     };
-    trainer::linalg::set_own_kernel(false);
+    trainer::nets::linalg::set_own_kernel(false);
     let one = rates(5)[4];
     let all: Vec<f64> = std::thread::scope(|s| {
         let hs: Vec<_> = (0..threads).map(|_| s.spawn(|| rates(5)[2])).collect();
@@ -161,7 +161,7 @@ fn gemm_gflops(threads: usize) -> (f64, f64) {
             .map(|h| h.join().expect("check thread"))
             .collect()
     });
-    trainer::linalg::set_own_kernel(true);
+    trainer::nets::linalg::set_own_kernel(true);
     (one, all.iter().sum::<f64>() / all.len().max(1) as f64)
 }
 
@@ -229,10 +229,11 @@ fn main() {
     let (reuse, _) = time_updates(Algo::Tshct, Stage2::Reuse, updates);
     let (_, _, reuse_steady) = time_steady(Algo::Tshct, Stage2::Reuse, updates);
     let quick = TrainConfig::quick();
-    let frames = trainer::runner::bench_frames_per_s(&quick, 10.0).expect("training run");
+    let frames = trainer::running::runner::bench_frames_per_s(&quick, 10.0).expect("training run");
     let mut serial = quick.clone();
     serial.learn.overlap = false;
-    let frames_serial = trainer::runner::bench_frames_per_s(&serial, 10.0).expect("training run");
+    let frames_serial =
+        trainer::running::runner::bench_frames_per_s(&serial, 10.0).expect("training run");
     eprintln!(
         "training frames/s: {frames:.0} with acting and learning overlapped, {frames_serial:.0} in turn"
     );

@@ -1,5 +1,5 @@
 //! The mixer's forward and backward written by hand over `gemm`, on the weights of the candle
-//! [`QMixer`](crate::mixer::QMixer) (the reference it is tested against): the learners' hot
+//! [`QMixer`](crate::nets::mixer::QMixer) (the reference it is tested against): the learners' hot
 //! path. candle's element-wise ops and autograd took 20–60 ms per update on the CPU for this
 //! small network; this takes a few.
 
@@ -7,9 +7,9 @@ use candle_core::{Result, Tensor, Var};
 use candle_nn::VarMap;
 use rayon::prelude::*;
 
-use crate::agent_net::{Dense, Packer};
-use crate::linalg::relu;
-use crate::mixer::{sorted_vars, MixerConfig};
+use crate::nets::agent_net::{Dense, Packer};
+use crate::nets::linalg::relu;
+use crate::nets::mixer::{sorted_vars, MixerConfig};
 
 /// The mixer's layers in a flat parameter vector (weights `(in, out)`, then biases).
 #[derive(Debug, Clone, PartialEq)]
@@ -326,7 +326,7 @@ impl FlatMixer {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mixer::MixerNet;
+    use crate::nets::mixer::MixerNet;
     use candle_core::Device;
     use rand::{Rng, SeedableRng};
 

@@ -11,7 +11,7 @@ use soccer_world::{
     ROBOTS_PER_TEAM, STOP_ACTION,
 };
 
-use crate::agents::{argmax, Actor, AgentSet};
+use crate::nets::agents::{argmax, Actor, AgentSet};
 
 /// Who plays one side.
 #[derive(Debug, Clone)]

@@ -1,20 +1,27 @@
 //! `Learner`: the algorithm behind one enum (VD methods or COMA), with acting, updating and
-//! checkpointing in one place.
+//! checkpointing in one place. Beside it: replay, training batches, target networks, and
+//! the learners themselves.
+
+pub mod batch;
+pub mod coma;
+pub mod replay;
+pub mod target;
+pub mod value_decomposition;
 
 use candle_core::Device;
 use rand::Rng;
 
 use soccer_world::N_ACTIONS;
 
-use crate::agent_net::Adam;
-use crate::agents::{epsilon_greedy, AgentSet};
-use crate::batch::TrainBatch;
-use crate::checkpoint::TensorDict;
-use crate::coma::{softmax, ComaLearner};
 use crate::config::{Algo, LearnConfig, TrainConfig};
-use crate::mixer::{sorted_vars, TensorAdam};
-use crate::replay::{Episode, Replay};
-use crate::value_decomposition::{UpdateStats, VdLearner};
+use crate::learners::batch::TrainBatch;
+use crate::learners::coma::{softmax, ComaLearner};
+use crate::learners::replay::{Episode, Replay};
+use crate::learners::value_decomposition::{UpdateStats, VdLearner};
+use crate::nets::agent_net::Adam;
+use crate::nets::agents::{epsilon_greedy, AgentSet};
+use crate::nets::mixer::{sorted_vars, TensorAdam};
+use crate::store::checkpoint::TensorDict;
 
 /// The algorithm being trained.
 #[derive(Debug)]

@@ -11,7 +11,7 @@
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::linalg::{
+use crate::nets::linalg::{
     add_bias, add_bias_relu, add_col_sums, k_block, matmul, matmul_strided, relu, relu_backward,
     relu_backward_col_sums, sigmoid, simd, tanh, transpose,
 };
@@ -1113,7 +1113,7 @@ mod tests {
         g2.clone_from(&g1);
         d.backward_nobias(&p, &mut g1, &x, &dy, rows, None);
         d.backward_one_hot_weights(&mut g2, &x, &dy, rows, tail, &hot);
-        if crate::linalg::own_kernel() {
+        if crate::nets::linalg::own_kernel() {
             // the same sums in the same order
             assert_eq!((&y1, &g1), (&y2, &g2));
         }

@@ -12,8 +12,8 @@ use soccer_world::{
 };
 use tonic::transport::Channel;
 
-pub use crate::backend::Seat;
-use crate::backend::{Away, Backend, Outcome, TeamObs};
+pub use crate::running::backend::Seat;
+use crate::running::backend::{Away, Backend, Outcome, TeamObs};
 
 /// Who drives the away team of the remote matches.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -8,13 +8,13 @@ use rand::Rng;
 
 use soccer_world::{N_ACTIONS, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM};
 
-use crate::agent_net::{Adam, AgentKind};
-use crate::agents::{AgentSet, INPUT_DIM};
-use crate::batch::{TrainBatch, Unroll};
 use crate::config::{LearnConfig, NetConfig};
-use crate::mixer::{copy_vars, seeded_init, sorted_vars, TensorAdam};
-use crate::target::follow_map;
-use crate::value_decomposition::{clip, UpdateStats};
+use crate::learners::batch::{TrainBatch, Unroll};
+use crate::learners::target::follow_map;
+use crate::learners::value_decomposition::{clip, UpdateStats};
+use crate::nets::agent_net::{Adam, AgentKind};
+use crate::nets::agents::{AgentSet, INPUT_DIM};
+use crate::nets::mixer::{copy_vars, seeded_init, sorted_vars, TensorAdam};
 
 /// Critic input: state, the agent's observation, the other agents' actions (one-hot), agent id.
 pub const CRITIC_IN: usize =
@@ -219,7 +219,7 @@ impl ComaLearner {
                     acts[i] = if s < len {
                         batch.actions[(e * t + s) * ROBOTS_PER_TEAM + a]
                     } else {
-                        crate::agents::argmax(logits) as u8
+                        crate::nets::agents::argmax(logits) as u8
                     };
                 }
             }

@@ -4,7 +4,7 @@
 use candle_nn::VarMap;
 
 use crate::config::TargetUpdate;
-use crate::mixer::sorted_vars;
+use crate::nets::mixer::sorted_vars;
 
 /// Moves a flat target parameter vector toward the online one after update number `updates`.
 pub fn follow_vec(target: &mut [f32], online: &[f32], rule: TargetUpdate, updates: u64) {

@@ -14,16 +14,16 @@ use serde::{Deserialize, Serialize};
 
 use soccer_world::{derive_seed, BuiltIn, Command, TeamId, ROBOTS_PER_TEAM, STOP_ACTION};
 
-use crate::agents::{argmax, Actor, AgentSet};
-use crate::backend::{Away, Backend, InProcess};
-use crate::checkpoint::{self, TensorDict};
 use crate::config::{OpponentSpec, TrainConfig, WarmupOpponent};
-use crate::evaluate::{play_games, Policy, Summary};
+use crate::learners::replay::{Episode, Replay};
+use crate::learners::value_decomposition::UpdateStats;
 use crate::learners::{act, agents_from, Learner};
-use crate::plot::{plot_panels, Series};
-use crate::remote::{Remote, RemoteAway};
-use crate::replay::{Episode, Replay};
-use crate::value_decomposition::UpdateStats;
+use crate::nets::agents::{argmax, Actor, AgentSet};
+use crate::running::backend::{Away, Backend, InProcess};
+use crate::running::evaluate::{play_games, Policy, Summary};
+use crate::running::plot::{plot_panels, Series};
+use crate::running::remote::{Remote, RemoteAway};
+use crate::store::checkpoint::{self, TensorDict};
 
 /// A frozen copy of the learner's networks.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -339,8 +339,8 @@ impl Run {
         template: &AgentSet,
     ) -> anyhow::Result<Option<AgentSet>> {
         match &cfg.selfplay.opponent {
-            OpponentSpec::Checkpoint(path) if crate::policy::is_policy(path) => {
-                let (a, meta) = crate::policy::load(path)?;
+            OpponentSpec::Checkpoint(path) if crate::store::policy::is_policy(path) => {
+                let (a, meta) = crate::store::policy::load(path)?;
                 anyhow::ensure!(
                     a.net.shape == template.net.shape,
                     "opponent policy {}: its networks ({:?}, {:?}) are not this run's",
@@ -372,7 +372,7 @@ impl Run {
     }
 
     /// The seats a remote opponent joins (`selfplay.opponent = "remote"`), one per server.
-    pub fn seats(&self) -> Vec<crate::backend::Seat> {
+    pub fn seats(&self) -> Vec<crate::running::backend::Seat> {
         self.backend.seats()
     }
 
@@ -435,8 +435,8 @@ impl Run {
 
     /// Keeps the acting networks as they are now in `RUN/policies/<windows>/`.
     pub fn save_policy(&self) -> anyhow::Result<()> {
-        crate::policy::save(
-            &crate::policy::snapshot_dir(&self.dir, self.st.windows),
+        crate::store::policy::save(
+            &crate::store::policy::snapshot_dir(&self.dir, self.st.windows),
             self.st.config.algo.name(),
             self.st.windows,
             &self.st.config.net,
@@ -667,7 +667,7 @@ impl Run {
     /// run's world (`evaluate::window_return`).
     pub fn window_return(&self, away: &Policy, windows: usize, seed: u64) -> anyhow::Result<f64> {
         let me = Policy::Agents(Box::new(self.learner.agents().clone()));
-        crate::evaluate::window_return(&me, away, windows, &self.st.config.world, seed)
+        crate::running::evaluate::window_return(&me, away, windows, &self.st.config.world, seed)
     }
 
     /// Greedy games against the scripted team (the fixed evaluation opponent); the games join
@@ -731,7 +731,9 @@ impl Run {
             put("charts/score_concede_rate", s.score_concede_rate.into());
             put("charts/eval_games", (s.games as u64).into());
             // the paper's figure: the best 10 consecutive evaluation games so far
-            if let Some(best) = crate::evaluate::max_consecutive_rate(&self.st.eval_games, 10) {
+            if let Some(best) =
+                crate::running::evaluate::max_consecutive_rate(&self.st.eval_games, 10)
+            {
                 put("charts/max_score_concede_rate_10", best.into());
             }
         }

@@ -14,11 +14,11 @@ use anyhow::Context;
 use candle_core::Device;
 use serde::{Deserialize, Serialize};
 
-use crate::agent_net::AgentKind;
-use crate::agents::AgentSet;
-use crate::checkpoint::{fnv1a, write_atomic, TensorDict};
 use crate::config::NetConfig;
 use crate::learners::{agents_from, save_agents};
+use crate::nets::agent_net::AgentKind;
+use crate::nets::agents::AgentSet;
+use crate::store::checkpoint::{fnv1a, write_atomic, TensorDict};
 
 const FORMAT: u32 = 1;
 const WEIGHTS: &str = "agents.safetensors";

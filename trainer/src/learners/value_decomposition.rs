@@ -11,14 +11,14 @@ use rayon::prelude::*;
 
 use soccer_world::{N_ACTIONS, ROBOTS_PER_TEAM, STATE_DIM, STOP_ACTION};
 
-use crate::agent_net::{Adam, AgentKind};
-use crate::agents::{argmax, AgentSet, SLOT_ROLE};
-use crate::batch::{TrainBatch, Unroll};
 use crate::config::{Algo, LearnConfig, NetConfig, Stage2, TargetUpdate};
-use crate::flat_mixer::FlatMixer;
-use crate::mixer::{copy_vars, sorted_vars, MixerConfig, MixerNet, TensorAdam};
-use crate::replay::Episode;
-use crate::target::{follow_map, follow_vec};
+use crate::learners::batch::{TrainBatch, Unroll};
+use crate::learners::replay::Episode;
+use crate::learners::target::{follow_map, follow_vec};
+use crate::nets::agent_net::{Adam, AgentKind};
+use crate::nets::agents::{argmax, AgentSet, SLOT_ROLE};
+use crate::nets::flat_mixer::FlatMixer;
+use crate::nets::mixer::{copy_vars, sorted_vars, MixerConfig, MixerNet, TensorAdam};
 
 /// What one update measured.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -5,8 +5,8 @@ use rand::Rng;
 
 use soccer_world::{Role, N_ACTIONS, OBS_DIM, ROBOTS_PER_TEAM};
 
-use crate::agent_net::{AgentKind, NetShape, QNet, Tape};
 use crate::config::NetConfig;
+use crate::nets::agent_net::{AgentKind, NetShape, QNet, Tape};
 
 /// Input length of an agent network.
 pub const INPUT_DIM: usize = OBS_DIM + N_ACTIONS;

@@ -6,9 +6,9 @@ use rayon::prelude::*;
 
 use soccer_world::{N_ACTIONS, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM};
 
-use crate::agent_net::Tape;
-use crate::agents::{write_input, AgentSet, INPUT_DIM, ROLE_SIZE, SLOT_ROLE};
-use crate::replay::Episode;
+use crate::learners::replay::Episode;
+use crate::nets::agent_net::Tape;
+use crate::nets::agents::{write_input, AgentSet, INPUT_DIM, ROLE_SIZE, SLOT_ROLE};
 
 /// Windows padded to `t` decisions.
 #[derive(Debug, Clone)]
@@ -310,9 +310,9 @@ fn balance<T>(jobs: Vec<T>, threads: usize, weight: impl Fn(&T) -> usize) -> Vec
 #[cfg(test)]
 mod tests {
     use super::{balance, AgentSet, TrainBatch, Unroll};
-    use crate::agent_net::AgentKind;
     use crate::config::NetConfig;
-    use crate::replay::Episode;
+    use crate::learners::replay::Episode;
+    use crate::nets::agent_net::AgentKind;
     use rand::{Rng, SeedableRng};
 
     /// The role gradients of a batch split into 1 and into 5 chunks: the same sums, grouped

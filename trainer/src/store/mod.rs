@@ -1,0 +1,4 @@
+//! What a run keeps on disk: checkpoints (written atomically, resumable) and policy snapshots.
+
+pub mod checkpoint;
+pub mod policy;
