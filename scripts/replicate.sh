@@ -13,10 +13,13 @@
 #
 #   bash scripts/replicate.sh            # the scaled experiment into results/replication/
 #   bash scripts/replicate.sh --smoke    # a few hundred windows a run, one game a pairing
-#   STAGES="train" bash scripts/replicate.sh   # only some stages (train curves tables summary)
+#   STAGES="train" bash scripts/replicate.sh   # only some stages (train curves tables scripted summary)
+#   SEED=1 RUNS="tshct vdn" STAGES="train scripted" OUT=results/replication/seed1 \
+#       RUNS_DIR=runs/replication_seed1 bash scripts/replicate.sh   # another seed of two runs
 #
 # Environment: OUT (results directory), RUNS_DIR (run directories with checkpoints and
-# replay; not committed), SEED (default 0), STAGES, PROFILE (release; debug for --smoke).
+# replay; not committed), SEED (default 0), STAGES, RUNS (default all five), PROFILE (release;
+# debug for --smoke), TRAINER and EVAL (prebuilt binaries: then nothing is built).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -29,8 +32,9 @@ for a in "$@"; do
 done
 
 SEED="${SEED:-0}"
-STAGES="${STAGES:-train curves tables summary}"
-RUNS=(tshct tshct_dueling qmix vdn coma)
+ALL_STAGES="train curves tables scripted summary"
+STAGES="${STAGES:-$ALL_STAGES}"
+read -r -a RUNS <<< "${RUNS:-tshct tshct_dueling qmix vdn coma}"
 if [ "$SMOKE" = 1 ]; then
     OUT="${OUT:-target/replication_smoke}"
     RUNS_DIR="${RUNS_DIR:-$OUT/runs}"
@@ -49,7 +53,9 @@ fi
 
 # the binaries, built once: release, or the test profile's (also optimised) for the smoke run
 PROFILE="${PROFILE:-$([ "$SMOKE" = 1 ] && echo debug || echo release)}"
-if [ "$PROFILE" = release ]; then
+if [ -n "${TRAINER:-}" ] && [ -n "${EVAL:-}" ]; then
+    :  # prebuilt (e.g. copies kept apart from a tree being edited)
+elif [ "$PROFILE" = release ]; then
     cargo build --release -q -p trainer -p eval
 else
     cargo build -q -p trainer -p eval
@@ -147,13 +153,16 @@ tables() {
         done
         match "$t/table2/drqn_${b}_vs_dueling_${b}" "$OUT/tshct/$p" "$OUT/tshct_dueling/$p" "$MATCH_GAMES"
     done
-    for r in "${RUNS[@]}"; do
-        match "$t/vs_scripted/$r" "$OUT/$r/policy" scripted "$SCRIPTED_GAMES"
-    done
 }
 if has_stage tables; then
     echo "== tables"
     timed tables tables
+fi
+if has_stage scripted; then
+    echo "== every final team against the scripted team"
+    for r in "${RUNS[@]}"; do
+        timed "scripted $r" match "$OUT/tables/vs_scripted/$r" "$OUT/$r/policy" scripted "$SCRIPTED_GAMES"
+    done
 fi
 
 # One Markdown table of every match under a folder, a row each (the paper's columns).
@@ -215,7 +224,7 @@ if has_stage summary; then
 fi
 
 # The smoke run checks that every stage left what it should (the test suite runs it).
-if [ "$SMOKE" = 1 ] && [ "$STAGES" = "train curves tables summary" ]; then
+if [ "$SMOKE" = 1 ] && [ "$STAGES" = "$ALL_STAGES" ]; then
     missing=0
     want=()
     for r in "${RUNS[@]}"; do

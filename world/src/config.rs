@@ -68,8 +68,9 @@ pub struct RuleSwitches {
     pub foul_zone: bool,
     pub no_kick_in_opponent_penalty_area: bool,
     pub halves: bool,
-    /// No goal straight from a kickoff: until a robot other than the kicking team's F2 touches
-    /// the ball, the ball entering the defenders' goal gives them a goal kick (docs/world.md, rules).
+    /// No goal straight from a kickoff: until a second robot of the kicking team (one other than
+    /// its F2) touches the ball, the ball entering the defenders' goal, off a defender or not,
+    /// gives them a goal kick (docs/world.md, rules).
     pub no_goal_from_kickoff: bool,
 }
 

@@ -141,8 +141,9 @@ pub struct Referee {
     fallen_frames: [u32; N_ROBOTS],
     /// Frame at which a robot in the foul zone comes back.
     pub foul_until: [Option<u32>; N_ROBOTS],
-    /// The team kicking off, from its kickoff until a robot other than its F2 touches the ball
-    /// (the `no_goal_from_kickoff` rule, docs/world.md, rules).
+    /// The team kicking off, from its kickoff until a robot of its own other than its F2 touches
+    /// the ball (the `no_goal_from_kickoff` rule, docs/world.md, rules); the defenders' touches
+    /// do not end it.
     #[serde(default)]
     pub kickoff_untouched: Option<TeamId>,
 }
@@ -271,7 +272,7 @@ impl Referee {
             if *touched {
                 let id = RobotId::from_index(i);
                 self.last_touch = Some(id.team);
-                if self.kickoff_untouched != Some(id.team) || id.slot != RobotId::F2 {
+                if self.kickoff_untouched == Some(id.team) && id.slot != RobotId::F2 {
                     self.kickoff_untouched = None;
                 }
             }

@@ -121,7 +121,27 @@ fn no_goal_straight_from_a_kickoff() {
         "{calls:?}"
     );
     assert_eq!(w.referee().score, [0, 0], "no goal");
-    // after another robot (here home F1) has touched the ball, a goal is a goal
+    // a defender's touch (here away F1's) does not end it: a kickoff shot deflected in is no goal
+    let mut w = world_with(rules.clone());
+    let away_f1 = w.robot_body(8).translation();
+    let mut s = w.field_state();
+    s.ball = body(away_f1.x - 0.3, away_f1.y, 0.05, 0.0);
+    s.ball.linvel = rapier3d::prelude::Vector::new(2.0, 0.0, 0.0);
+    w.set_field_state(&s);
+    run(&mut w, &stop(), 10);
+    assert_eq!(
+        w.referee().kickoff_untouched,
+        Some(TeamId::Home),
+        "a defender touched the ball"
+    );
+    let calls = shoot_into_away_goal(&mut w);
+    assert!(
+        calls.contains(&Call::GoalKick { team: TeamId::Away }),
+        "{calls:?}"
+    );
+    assert_eq!(w.referee().score, [0, 0], "no goal off a defender either");
+    // after a second robot of the kicking team (here home F1) has touched the ball, a goal is
+    // a goal
     let mut w = world_with(rules.clone());
     let f1 = w.robot_body(3).translation(); // home F1
     let mut s = w.field_state();
