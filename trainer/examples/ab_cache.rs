@@ -8,7 +8,7 @@ use trainer::config::{Algo, LearnConfig, NetConfig};
 use trainer::learners::batch::TrainBatch;
 use trainer::learners::replay::{Episode, Replay};
 use trainer::learners::value_decomposition::VdLearner;
-use trainer::nets::agent_net::AgentKind;
+use trainer::nets::qnet::AgentKind;
 
 fn main() {
     let algo = match std::env::args().nth(1).as_deref() {

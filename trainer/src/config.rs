@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use soccer_world::WorldConfig;
 
-use crate::nets::agent_net::AgentKind;
+use crate::nets::qnet::AgentKind;
 
 /// The learning algorithm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]

@@ -12,9 +12,9 @@ use trainer::learners::batch::TrainBatch;
 use trainer::learners::replay::{Episode, Replay};
 use trainer::learners::value_decomposition::VdLearner;
 use trainer::learners::Learner;
-use trainer::nets::agent_net::AgentKind;
 use trainer::nets::agents::Actor;
 use trainer::nets::mixer::sorted_vars;
+use trainer::nets::qnet::AgentKind;
 use trainer::running::evaluate::Policy;
 use trainer::running::runner::{read_metrics, Run};
 

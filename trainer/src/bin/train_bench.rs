@@ -13,7 +13,7 @@ use trainer::learners::batch::TrainBatch;
 use trainer::learners::replay::{Episode, Replay};
 use trainer::learners::value_decomposition::VdLearner;
 use trainer::learners::Learner;
-use trainer::nets::agent_net::AgentKind;
+use trainer::nets::qnet::AgentKind;
 
 /// A learner with the paper's DRQN nets and hyper-parameters, and those hyper-parameters.
 fn paper_learner(algo: Algo, stage2: Stage2, rng: &mut impl rand::Rng) -> (VdLearner, LearnConfig) {

@@ -7,8 +7,8 @@ use rayon::prelude::*;
 use soccer_world::{N_ACTIONS, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM};
 
 use crate::learners::replay::Episode;
-use crate::nets::agent_net::Tape;
 use crate::nets::agents::{write_input, AgentSet, INPUT_DIM, ROLE_SIZE, SLOT_ROLE};
+use crate::nets::qnet::Tape;
 
 /// Windows padded to `t` decisions.
 #[derive(Debug, Clone)]
@@ -312,7 +312,7 @@ mod tests {
     use super::{balance, AgentSet, TrainBatch, Unroll};
     use crate::config::NetConfig;
     use crate::learners::replay::Episode;
-    use crate::nets::agent_net::AgentKind;
+    use crate::nets::qnet::AgentKind;
     use rand::{Rng, SeedableRng};
 
     /// The role gradients of a batch split into 1 and into 5 chunks: the same sums, grouped

@@ -12,9 +12,10 @@ use crate::config::{LearnConfig, NetConfig};
 use crate::learners::batch::{TrainBatch, Unroll};
 use crate::learners::target::follow_map;
 use crate::learners::value_decomposition::{clip, UpdateStats};
-use crate::nets::agent_net::{Adam, AgentKind};
+use crate::nets::adam::Adam;
 use crate::nets::agents::{AgentSet, INPUT_DIM};
 use crate::nets::mixer::{copy_vars, seeded_init, sorted_vars, TensorAdam};
+use crate::nets::qnet::AgentKind;
 
 /// Critic input: state, the agent's observation, the other agents' actions (one-hot), agent id.
 pub const CRITIC_IN: usize =

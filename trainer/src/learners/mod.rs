@@ -18,7 +18,7 @@ use crate::learners::batch::TrainBatch;
 use crate::learners::coma::{softmax, ComaLearner};
 use crate::learners::replay::{Episode, Replay};
 use crate::learners::value_decomposition::{UpdateStats, VdLearner};
-use crate::nets::agent_net::Adam;
+use crate::nets::adam::Adam;
 use crate::nets::agents::{epsilon_greedy, AgentSet};
 use crate::nets::mixer::{sorted_vars, TensorAdam};
 use crate::store::checkpoint::TensorDict;

@@ -15,10 +15,11 @@ use crate::config::{Algo, LearnConfig, NetConfig, Stage2, TargetUpdate};
 use crate::learners::batch::{TrainBatch, Unroll};
 use crate::learners::replay::Episode;
 use crate::learners::target::{follow_map, follow_vec};
-use crate::nets::agent_net::{Adam, AgentKind};
+use crate::nets::adam::Adam;
 use crate::nets::agents::{argmax, AgentSet, SLOT_ROLE};
 use crate::nets::flat_mixer::FlatMixer;
 use crate::nets::mixer::{copy_vars, sorted_vars, MixerConfig, MixerNet, TensorAdam};
+use crate::nets::qnet::AgentKind;
 
 /// What one update measured.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -6,7 +6,7 @@ use rand::Rng;
 use soccer_world::{Role, N_ACTIONS, OBS_DIM, ROBOTS_PER_TEAM};
 
 use crate::config::NetConfig;
-use crate::nets::agent_net::{AgentKind, NetShape, QNet, Tape};
+use crate::nets::qnet::{AgentKind, NetShape, QNet, Tape};
 
 /// Input length of an agent network.
 pub const INPUT_DIM: usize = OBS_DIM + N_ACTIONS;

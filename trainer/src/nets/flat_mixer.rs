@@ -7,7 +7,7 @@ use candle_core::{Result, Tensor, Var};
 use candle_nn::VarMap;
 use rayon::prelude::*;
 
-use crate::nets::agent_net::{Dense, Packer};
+use crate::nets::dense::{Dense, Packer};
 use crate::nets::linalg::relu;
 use crate::nets::mixer::{sorted_vars, MixerConfig};
 

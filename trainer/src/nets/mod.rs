@@ -1,8 +1,12 @@
-//! The networks: the recurrent agent networks (by hand over [`linalg`]), the role agents, and
-//! the mixers (QMIX's hypernetwork in candle, and its flat hand-written twin).
+//! The networks: the recurrent Q network (`qnet`, by hand over [`linalg`], from `dense` layers
+//! and the `gru` cell, trained with `adam`), the role agents, and the mixers (QMIX's
+//! hypernetwork in candle, and its flat hand-written twin).
 
-pub mod agent_net;
+pub mod adam;
 pub mod agents;
+pub mod dense;
 pub mod flat_mixer;
+pub mod gru;
 pub mod linalg;
 pub mod mixer;
+pub mod qnet;

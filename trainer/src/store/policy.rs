@@ -16,8 +16,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::NetConfig;
 use crate::learners::{agents_from, save_agents};
-use crate::nets::agent_net::AgentKind;
 use crate::nets::agents::AgentSet;
+use crate::nets::qnet::AgentKind;
 use crate::store::checkpoint::{fnv1a, write_atomic, TensorDict};
 
 const FORMAT: u32 = 1;
