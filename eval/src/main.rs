@@ -352,7 +352,7 @@ fn run_tournament(
 fn run_plot(runs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
     let mut labelled = Vec::new();
     for dir in runs {
-        let rows = trainer::running::runner::read_metrics(&dir.join("metrics.jsonl"))?;
+        let rows = trainer::running::metrics::read_metrics(&dir.join("metrics.jsonl"))?;
         anyhow::ensure!(
             !rows.is_empty(),
             "{}: metrics.jsonl has no lines",
@@ -368,7 +368,7 @@ fn run_plot(runs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
         };
         labelled.push((label, rows));
     }
-    let panels = trainer::running::runner::metric_panels(&labelled);
+    let panels = trainer::running::metrics::metric_panels(&labelled);
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     for ext in ["png", "svg"] {
         trainer::running::plot::plot_panels(

@@ -3,7 +3,8 @@
 use std::path::PathBuf;
 
 use trainer::config::{OpponentSpec, TrainConfig};
-use trainer::running::runner::{read_metrics, Games, Run};
+use trainer::running::metrics::read_metrics;
+use trainer::running::runner::{Games, Run};
 
 use crate::support::{stopping_client, TestServer};
 

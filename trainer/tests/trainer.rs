@@ -16,7 +16,8 @@ use trainer::nets::agents::Actor;
 use trainer::nets::mixer::sorted_vars;
 use trainer::nets::qnet::AgentKind;
 use trainer::running::evaluate::Policy;
-use trainer::running::runner::{read_metrics, Run};
+use trainer::running::metrics::read_metrics;
+use trainer::running::runner::Run;
 
 fn quick() -> TrainConfig {
     TrainConfig::from_file(&PathBuf::from(concat!(

@@ -2,7 +2,6 @@
 //! update → log, evaluate, snapshot opponents, checkpoint. Its whole state is serialisable, so
 //! `--resume` continues a killed run bit-identically.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -12,94 +11,62 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use soccer_world::{derive_seed, BuiltIn, Command, TeamId, ROBOTS_PER_TEAM, STOP_ACTION};
+use soccer_world::{derive_seed, BuiltIn, TeamId};
 
 use crate::config::{OpponentSpec, TrainConfig, WarmupOpponent};
 use crate::learners::replay::{Episode, Replay};
-use crate::learners::value_decomposition::UpdateStats;
-use crate::learners::{act, agents_from, Learner};
-use crate::nets::agents::{argmax, Actor, AgentSet};
-use crate::running::backend::{Away, Backend, InProcess};
+use crate::learners::{agents_from, Learner};
+use crate::nets::agents::{Actor, AgentSet};
+use crate::running::acting::Acting;
+use crate::running::backend::{Backend, InProcess};
 use crate::running::evaluate::{play_games, Policy, Summary};
-use crate::running::plot::{plot_panels, Series};
+use crate::running::metrics::Recent;
+use crate::running::opponents::Opponents;
 use crate::running::remote::{Remote, RemoteAway};
 use crate::store::checkpoint::{self, TensorDict};
 
-/// A frozen copy of the learner's networks.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Snapshot {
-    pub at: u64,
-    pub params: [Vec<f32>; 3],
-}
-
-/// Self-play bookkeeping.
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
-struct Opponents {
-    /// Recent snapshots (to pick the one `lag` windows back).
-    history: Vec<Snapshot>,
-    /// Opponents taking turns.
-    pool: Vec<Snapshot>,
-    turn: usize,
-    schedule_next: usize,
-}
-
-/// Sums since the last metrics line.
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
-struct Recent {
-    windows: u64,
-    total: f64,
-    team: f64,
-    role: [f64; 3],
-    decisions: u64,
-    updates: u64,
-    team_loss: f64,
-    role_loss: [f64; 3],
-    q_mean: f64,
-    grad_norm: f64,
-}
-
 /// Everything of a run besides the networks.
 #[derive(Serialize, Deserialize)]
-struct RunState {
-    config: TrainConfig,
-    windows: u64,
-    decisions: u64,
-    frames: u64,
-    since_update: u64,
-    metrics_lines: u64,
-    next_log: u64,
-    next_eval: u64,
-    next_ckpt: u64,
-    next_snapshot: u64,
-    next_policy: u64,
-    rng_act: ChaCha8Rng,
-    rng_sample: ChaCha8Rng,
-    backend: Vec<u8>,
-    actor: Actor,
-    opp_actor: Actor,
-    episodes: Vec<Episode>,
-    replay: Replay,
-    opponents: Opponents,
-    recent: Recent,
-    last_eval: Option<Summary>,
+pub(super) struct RunState {
+    pub(super) config: TrainConfig,
+    pub(super) windows: u64,
+    pub(super) decisions: u64,
+    pub(super) frames: u64,
+    pub(super) since_update: u64,
+    pub(super) metrics_lines: u64,
+    pub(super) next_log: u64,
+    pub(super) next_eval: u64,
+    pub(super) next_ckpt: u64,
+    pub(super) next_snapshot: u64,
+    pub(super) next_policy: u64,
+    pub(super) rng_act: ChaCha8Rng,
+    pub(super) rng_sample: ChaCha8Rng,
+    pub(super) backend: Vec<u8>,
+    pub(super) actor: Actor,
+    pub(super) opp_actor: Actor,
+    pub(super) episodes: Vec<Episode>,
+    pub(super) replay: Replay,
+    pub(super) opponents: Opponents,
+    pub(super) recent: Recent,
+    pub(super) last_eval: Option<Summary>,
     /// Every training-time evaluation game in order (learner's goals, opponent's).
-    eval_games: Vec<[u32; 2]>,
+    pub(super) eval_games: Vec<[u32; 2]>,
     /// The last evaluation is in the metrics file already (each is logged once, at the
     /// episode it was played).
-    eval_logged: bool,
+    pub(super) eval_logged: bool,
 }
 
 /// A training run in `dir`.
 pub struct Run {
-    st: RunState,
-    learner: Learner,
-    backend: Box<dyn Backend>,
-    fixed_opponent: Option<AgentSet>,
-    dir: PathBuf,
-    started: Instant,
-    frames_at_start: u64,
-    updates_at_start: u64,
-    quiet: bool,
+    pub(super) st: RunState,
+    pub(super) learner: Learner,
+    pub(super) backend: Box<dyn Backend>,
+    pub(super) fixed_opponent: Option<AgentSet>,
+    pub(super) dir: PathBuf,
+    pub(super) started: Instant,
+    pub(super) frames_at_start: u64,
+    pub(super) updates_at_start: u64,
+    pub(super) quiet: bool,
 }
 
 impl std::fmt::Debug for Run {
@@ -381,44 +348,6 @@ impl Run {
         self.st.windows
     }
 
-    /// The opponent now: a built-in team or a set of networks.
-    fn opponent(&self) -> Policy {
-        let cfg = &self.st.config.selfplay;
-        match &cfg.opponent {
-            OpponentSpec::Scripted => Policy::BuiltIn(BuiltIn::Scripted),
-            OpponentSpec::Random => Policy::BuiltIn(BuiltIn::Random),
-            OpponentSpec::Idle => Policy::BuiltIn(BuiltIn::Idle),
-            // not used to act: the joined client plays (see `step`)
-            OpponentSpec::Remote => Policy::BuiltIn(BuiltIn::Idle),
-            OpponentSpec::Checkpoint(_) => match &self.fixed_opponent {
-                Some(a) => Policy::Agents(Box::new(a.clone())),
-                None => Policy::BuiltIn(BuiltIn::Idle),
-            },
-            OpponentSpec::SelfPlay => {
-                let pool = &self.st.opponents.pool;
-                // with `keep_warmup` the warm-up team takes the turn after the last snapshot
-                let seats = pool.len() + usize::from(cfg.keep_warmup && !pool.is_empty());
-                let turn = if seats == 0 {
-                    0
-                } else {
-                    self.st.opponents.turn % seats
-                };
-                if turn == pool.len() {
-                    Policy::BuiltIn(match cfg.warmup_opponent {
-                        WarmupOpponent::Scripted => BuiltIn::Scripted,
-                        WarmupOpponent::Random => BuiltIn::Random,
-                        WarmupOpponent::Idle => BuiltIn::Idle,
-                    })
-                } else {
-                    let s = &pool[turn];
-                    let mut a = self.learner.agents().clone();
-                    a.params = s.params.clone();
-                    Policy::Agents(Box::new(a))
-                }
-            }
-        }
-    }
-
     /// Runs until the configured number of windows, then evaluates, logs, checkpoints and
     /// plots; returns the final evaluation.
     pub fn run(&mut self) -> anyhow::Result<Option<Summary>> {
@@ -478,7 +407,7 @@ impl Run {
         Ok(())
     }
 
-    fn frames_per_s(&self) -> f64 {
+    pub(super) fn frames_per_s(&self) -> f64 {
         (self.st.frames - self.frames_at_start) as f64
             / self.started.elapsed().as_secs_f64().max(1e-9)
     }
@@ -609,60 +538,6 @@ impl Run {
         self.st.since_update += n;
     }
 
-    fn record_update(&mut self, s: &UpdateStats) {
-        let r = &mut self.st.recent;
-        r.updates += 1;
-        r.team_loss += s.team_loss as f64;
-        for k in 0..3 {
-            r.role_loss[k] += s.role_loss[k] as f64;
-        }
-        r.q_mean += s.q_mean as f64;
-        r.grad_norm += s.grad_norm as f64;
-    }
-
-    /// Self-play: keep a snapshot; at a scheduled window, the snapshot of `lag` windows before
-    /// joins the pool of opponents; the pool takes turns at every snapshot interval.
-    fn snapshot(&mut self) -> bool {
-        let cfg = &self.st.config.selfplay;
-        if cfg.opponent != OpponentSpec::SelfPlay {
-            return false;
-        }
-        let o = &mut self.st.opponents;
-        o.history.push(Snapshot {
-            at: self.st.windows,
-            params: self.learner.agents().params.clone(),
-        });
-        let keep = (cfg.lag / cfg.snapshot_every.max(1)) as usize + 2;
-        if o.history.len() > keep {
-            o.history.remove(0);
-        }
-        let mut changed = false;
-        if let Some(&due) = cfg.schedule.get(o.schedule_next) {
-            if self.st.windows >= due {
-                o.schedule_next += 1;
-                let want = self.st.windows.saturating_sub(cfg.lag);
-                if let Some(s) = o
-                    .history
-                    .iter()
-                    .rev()
-                    .find(|s| s.at <= want)
-                    .or(o.history.first())
-                {
-                    o.pool.push(s.clone());
-                    if o.pool.len() > cfg.pool.max(1) {
-                        o.pool.remove(0);
-                    }
-                }
-                changed = true;
-            }
-        }
-        if o.pool.len() + usize::from(cfg.keep_warmup) > 1 {
-            o.turn += 1;
-            changed = true;
-        }
-        changed
-    }
-
     /// The learner's greedy return per window against `away` over `windows` windows of the
     /// run's world (`evaluate::window_return`).
     pub fn window_return(&self, away: &Policy, windows: usize, seed: u64) -> anyhow::Result<f64> {
@@ -687,76 +562,6 @@ impl Run {
         Ok(Summary::of(&results))
     }
 
-    fn log_line(&mut self) -> anyhow::Result<()> {
-        let r = std::mem::take(&mut self.st.recent);
-        let w = r.windows.max(1) as f64;
-        let u = r.updates.max(1) as f64;
-        let mut m = serde_json::Map::new();
-        let mut put = |k: &str, v: serde_json::Value| {
-            m.insert(k.into(), v);
-        };
-        put("episode", self.st.windows.into());
-        put("decisions", self.st.decisions.into());
-        put("frames", self.st.frames.into());
-        put("updates", self.learner.updates().into());
-        if r.windows > 0 {
-            put("charts/total_reward", (r.total / w).into());
-            put("charts/team_reward", (r.team / w).into());
-            for (k, name) in ["gk", "d12", "f12"].iter().enumerate() {
-                put(
-                    &format!("charts/role_reward_{name}"),
-                    (r.role[k] / w).into(),
-                );
-            }
-            put("charts/window_len", (r.decisions as f64 / w).into());
-        }
-        if r.updates > 0 {
-            for (k, name) in ["gk", "d12", "f12"].iter().enumerate() {
-                put(
-                    &format!("losses/role_td_{name}"),
-                    (r.role_loss[k] / u).into(),
-                );
-            }
-            put("losses/team_td", (r.team_loss / u).into());
-            put("losses/q_mean", (r.q_mean / u).into());
-            put("losses/grad_norm", (r.grad_norm / u).into());
-        }
-        put(
-            "charts/epsilon",
-            (self.st.config.explore.at(self.st.decisions) as f64).into(),
-        );
-        if let Some(s) = self.st.last_eval.as_ref().filter(|_| !self.st.eval_logged) {
-            put("charts/score", s.score_mean.into());
-            put("charts/concede", s.concede_mean.into());
-            put("charts/score_concede_rate", s.score_concede_rate.into());
-            put("charts/eval_games", (s.games as u64).into());
-            // the paper's figure: the best 10 consecutive evaluation games so far
-            if let Some(best) =
-                crate::running::evaluate::max_consecutive_rate(&self.st.eval_games, 10)
-            {
-                put("charts/max_score_concede_rate_10", best.into());
-            }
-        }
-        self.st.eval_logged = true;
-        put("perf/env_frames_per_s", self.frames_per_s().into());
-        let el = self.started.elapsed().as_secs_f64().max(1e-9);
-        put(
-            "perf/updates_per_s",
-            ((self.learner.updates() - self.updates_at_start) as f64 / el).into(),
-        );
-        let line = serde_json::to_string(&m)?;
-        let path = self.dir.join("metrics.jsonl");
-        let mut f = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&path)
-            .with_context(|| format!("opening {}", path.display()))?;
-        writeln!(f, "{line}")?;
-        f.sync_data()?;
-        self.st.metrics_lines += 1;
-        Ok(())
-    }
-
     /// Writes the checkpoint (weights, optimizer moments and the whole run state).
     pub fn checkpoint(&mut self) -> anyhow::Result<()> {
         let mut d = TensorDict::default();
@@ -772,136 +577,6 @@ impl Run {
             &state,
         )
     }
-
-    /// metrics.png (and .svg) of this run's curves.
-    pub fn plot(&self) -> anyhow::Result<()> {
-        let rows = read_metrics(&self.dir.join("metrics.jsonl"))?;
-        let label = self.st.config.algo.name().to_string();
-        let panels = metric_panels(&[(label, rows)]);
-        plot_panels(&self.dir.join("metrics.png"), &panels, "episodes")?;
-        plot_panels(&self.dir.join("metrics.svg"), &panels, "episodes")
-    }
-}
-
-/// What one decision in every game touches: the games, the acting state and the counters.
-struct Acting<'a> {
-    cfg: &'a TrainConfig,
-    backend: &'a mut dyn Backend,
-    actor: &'a mut Actor,
-    opp_actor: &'a mut Actor,
-    episodes: &'a mut Vec<Episode>,
-    rng: &'a mut ChaCha8Rng,
-    recent: &'a mut Recent,
-    decisions: &'a mut u64,
-    frames: &'a mut u64,
-    /// Windows that ended, in order (for the replay).
-    finished: Vec<Episode>,
-}
-
-impl Acting<'_> {
-    /// One decision in every game: the learner team acts with `agents` (ε-greedy, or the
-    /// policy's samples when on-policy), the opponent as `opponent` says.
-    fn decide(
-        &mut self,
-        agents: &AgentSet,
-        opponent: &Policy,
-        on_policy: bool,
-    ) -> anyhow::Result<()> {
-        let cfg = self.cfg;
-        let n = cfg.envs;
-        let eps = cfg.explore.at(*self.decisions);
-        let home: Vec<_> = (0..n)
-            .map(|i| self.backend.observe(i, TeamId::Home))
-            .collect();
-        let refs: Vec<_> = home.iter().map(|h| &h.0).collect();
-        let q = self.actor.q_values(agents, &refs);
-        let mut actions = vec![[0u8; ROBOTS_PER_TEAM]; n];
-        for i in 0..n {
-            for s in 0..ROBOTS_PER_TEAM {
-                let a = act(on_policy, &q[i][s], eps, self.rng);
-                // a robot the rules hold plays "stop" whatever it is told: that is what it did
-                actions[i][s] = if home[i].2[s] { a } else { STOP_ACTION as u8 };
-            }
-            self.actor.record(i, &actions[i]);
-        }
-        let home_cmds: Vec<[Command; ROBOTS_PER_TEAM]> = actions
-            .iter()
-            .map(|a| a.map(|u| Command::from_action(u as u32).unwrap_or(Command::STOP)))
-            .collect();
-        let steps = match opponent {
-            _ if cfg.selfplay.opponent == OpponentSpec::Remote => {
-                self.backend.step(&home_cmds, Away::Joined, self.rng)?
-            }
-            Policy::BuiltIn(kind) => {
-                self.backend
-                    .step(&home_cmds, Away::BuiltIn(*kind), self.rng)?
-            }
-            Policy::Agents(agents) => {
-                let away = self.agent_commands(agents);
-                self.backend
-                    .step(&home_cmds, Away::Commands(&away), self.rng)?
-            }
-        };
-        *self.decisions += n as u64;
-        for (i, s) in steps.iter().enumerate() {
-            let h = &s.home;
-            *self.frames += s.frames as u64;
-            self.episodes[i].push(
-                &actions[i],
-                h.rewards.role,
-                h.rewards.team,
-                h.rewards.total,
-                &h.obs,
-                &h.state,
-                &h.active,
-            );
-            let r = &mut *self.recent;
-            r.decisions += 1;
-            if s.terminated || s.truncated {
-                let mut ep = std::mem::take(&mut self.episodes[i]);
-                r.windows += 1;
-                r.total += ep.return_total() as f64;
-                r.team += ep.team_reward.iter().sum::<f32>() as f64;
-                for k in 0..3 {
-                    r.role[k] += (0..ep.len).map(|t| ep.role_reward[t * 3 + k]).sum::<f32>() as f64;
-                }
-                ep.terminated = s.terminated;
-                ep.eps = eps;
-                self.finished.push(ep);
-                self.actor.reset(i, cfg.net.rnn);
-                self.opp_actor.reset(i, cfg.net.rnn);
-                if self.backend.game_over(i) {
-                    self.backend.reset(i)?;
-                }
-                let (o, st, a) = self.backend.observe(i, TeamId::Home);
-                self.episodes[i] = Episode::start(&o, &st, &a);
-            }
-        }
-        Ok(())
-    }
-
-    /// Greedy commands of an agent opponent for the away team of every game.
-    fn agent_commands(&mut self, agents: &AgentSet) -> Vec<[Command; ROBOTS_PER_TEAM]> {
-        let n = self.cfg.envs;
-        let away: Vec<_> = (0..n)
-            .map(|i| self.backend.observe(i, TeamId::Away))
-            .collect();
-        let refs: Vec<_> = away.iter().map(|a| &a.0).collect();
-        let q = self.opp_actor.q_values(agents, &refs);
-        (0..n)
-            .map(|i| {
-                let acts: [u8; ROBOTS_PER_TEAM] = std::array::from_fn(|s| {
-                    if away[i].2[s] {
-                        argmax(&q[i][s]) as u8
-                    } else {
-                        STOP_ACTION as u8
-                    }
-                });
-                self.opp_actor.record(i, &acts);
-                acts.map(|a| Command::from_action(a as u32).unwrap_or(Command::STOP))
-            })
-            .collect()
-    }
 }
 
 /// The configuration a checkpoint was trained with.
@@ -909,61 +584,6 @@ pub fn config_of(loaded: &checkpoint::Loaded) -> anyhow::Result<TrainConfig> {
     let st: RunState = bincode::deserialize(&loaded.state)
         .map_err(|e| anyhow::anyhow!("state.bin is corrupt ({e})"))?;
     Ok(st.config)
-}
-
-/// The metrics lines of a run.
-pub fn read_metrics(
-    path: &Path,
-) -> anyhow::Result<Vec<serde_json::Map<String, serde_json::Value>>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    text.lines()
-        .filter(|l| !l.trim().is_empty())
-        .map(|l| {
-            serde_json::from_str(l)
-                .with_context(|| format!("{}: a line is not JSON", path.display()))
-        })
-        .collect()
-}
-
-/// The paper's panels from labelled runs: total reward, and score / concede / score-concede
-/// rate against the fixed opponent, vs episodes.
-pub fn metric_panels(
-    runs: &[(String, Vec<serde_json::Map<String, serde_json::Value>>)],
-) -> Vec<(String, String, Vec<Series>)> {
-    let series = |key: &str| -> Vec<Series> {
-        runs.iter()
-            .map(|(label, rows)| Series {
-                label: label.clone(),
-                points: rows
-                    .iter()
-                    .filter_map(|r| Some((r.get("episode")?.as_f64()?, r.get(key)?.as_f64()?)))
-                    .collect(),
-            })
-            .collect()
-    };
-    vec![
-        (
-            "total reward per window".into(),
-            "total reward".into(),
-            series("charts/total_reward"),
-        ),
-        (
-            "score vs scripted".into(),
-            "goals per game".into(),
-            series("charts/score"),
-        ),
-        (
-            "concede vs scripted".into(),
-            "goals per game".into(),
-            series("charts/concede"),
-        ),
-        (
-            "score-concede rate".into(),
-            "rate".into(),
-            series("charts/score_concede_rate"),
-        ),
-    ]
 }
 
 /// Env frames/s of a short training run with `cfg`'s world and batch (train_bench).
@@ -988,6 +608,7 @@ pub fn bench_frames_per_s(cfg: &TrainConfig, seconds: f64) -> anyhow::Result<f64
 #[cfg(test)]
 mod tests {
     use super::*;
+    use soccer_world::{ROBOTS_PER_TEAM, STOP_ACTION};
 
     /// A robot the rules hold plays "stop" whatever it is told: that is the action stored for
     /// it, and the window records who was held (kickoffs hold all but one robot).
