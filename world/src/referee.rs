@@ -148,6 +148,9 @@ pub struct Referee {
     pub kickoff_untouched: Option<TeamId>,
 }
 
+/// A rule judged on the ball while play is on: the call it makes, if any.
+type BallRule = fn(&mut Referee, &FrameView, &mut Orders) -> Option<Call>;
+
 /// Frames of the pause after a goal, of a set piece, and of the reposition / fall / foul timers.
 const PAUSE_FRAMES: u32 = 60;
 const SET_PIECE_FRAMES: u32 = 60;
@@ -226,7 +229,8 @@ impl Referee {
             SetPiece::Kickoff => self.rules.kickoff,
             _ => true,
         };
-        self.kickoff_untouched = (piece == SetPiece::Kickoff).then_some(team);
+        // with kickoffs switched off there is no kickoff to score from
+        self.kickoff_untouched = (piece == SetPiece::Kickoff && enabled).then_some(team);
         self.phase = if enabled {
             Phase::SetPiece {
                 piece,
@@ -261,13 +265,43 @@ impl Referee {
         self.start_piece(piece, team, spot)
     }
 
-    /// Judges one frame that has just been played and advances the clock.
+    /// Judges one frame that has just been played and advances the clock: the rules in their
+    /// order of precedence, the first that makes a call ending the frame's judgement
+    /// (docs/world.md, rules).
     pub fn judge(&mut self, view: &FrameView) -> (Call, Orders) {
         let mut orders = Orders::default();
         if self.ended() {
             return (Call::GameEnd, orders);
         }
         self.frame += 1;
+        self.note_touches(view);
+        // foul-zone returns come first: they are due whatever else happens
+        self.foul_zone_returns(&mut orders);
+        if let Some(call) = self.clock(&mut orders) {
+            return (call, orders);
+        }
+        if let Some(call) = self.goal(view, &mut orders) {
+            return (call, orders);
+        }
+        self.advance_phase(view);
+        if self.phase == Phase::Playing {
+            let rules: [BallRule; 3] = [
+                Self::out_of_play,
+                Self::penalty_area_crowding,
+                Self::deadlock,
+            ];
+            for rule in rules {
+                if let Some(call) = rule(self, view, &mut orders) {
+                    return (call, orders);
+                }
+            }
+        }
+        self.robot_rules(view, &mut orders);
+        (Call::None, orders)
+    }
+
+    /// The last team to touch the ball, and the end of a kickoff's no-goal spell.
+    fn note_touches(&mut self, view: &FrameView) {
         for (i, touched) in view.touched.iter().enumerate() {
             if *touched {
                 let id = RobotId::from_index(i);
@@ -277,7 +311,10 @@ impl Referee {
                 }
             }
         }
-        // Foul-zone returns come first: they are due whatever else happens.
+    }
+
+    /// Robots whose time in the foul zone is up come back.
+    fn foul_zone_returns(&mut self, orders: &mut Orders) {
         for i in 0..N_ROBOTS {
             if let Some(until) = self.foul_until[i] {
                 if self.frame >= until {
@@ -286,17 +323,25 @@ impl Referee {
                 }
             }
         }
-        // Clock: half time and game end.
+    }
+
+    /// Half time and the end of the game.
+    fn clock(&mut self, orders: &mut Orders) -> Option<Call> {
         if self.frame >= 2 * self.half_frames {
             self.phase = Phase::Ended;
-            return (Call::GameEnd, orders);
+            return Some(Call::GameEnd);
         }
         if self.rules.halves && self.half == 1 && self.frame >= self.half_frames {
             self.half = 2;
             orders.place = Some(self.restart(SetPiece::Kickoff, TeamId::Away, 0.0));
-            return (Call::HalfTime, orders);
+            return Some(Call::HalfTime);
         }
-        // Goal.
+        None
+    }
+
+    /// A goal (or, straight from a kickoff, a goal kick): play pauses, the conceding team
+    /// kicks off.
+    fn goal(&mut self, view: &FrameView, orders: &mut Orders) -> Option<Call> {
         let (bx, by, bz) = view.ball;
         for team in TeamId::BOTH {
             let s = self.attack_sign(team);
@@ -305,7 +350,7 @@ impl Referee {
                 if self.rules.no_goal_from_kickoff && self.kickoff_untouched == Some(team) {
                     // straight from the kickoff: no goal, a goal kick to the defenders
                     orders.place = Some(self.restart(SetPiece::GoalKick, conceding, by));
-                    return (Call::GoalKick { team: conceding }, orders);
+                    return Some(Call::GoalKick { team: conceding });
                 }
                 self.score[team.index()] += 1;
                 let placement = Placement {
@@ -320,10 +365,15 @@ impl Referee {
                 };
                 self.deadlock_frames = 0;
                 orders.place = Some(placement);
-                return (Call::Goal { scorer: team }, orders);
+                return Some(Call::Goal { scorer: team });
             }
         }
-        // Phase transitions.
+        None
+    }
+
+    /// The end of a pause (the set piece starts) and of a set piece (play goes on).
+    fn advance_phase(&mut self, view: &FrameView) {
+        let (bx, by, _) = view.ball;
         match self.phase {
             Phase::Paused { until, piece, team } if self.frame >= until => {
                 // the ball already lies on the spot: no new placement is needed
@@ -343,73 +393,88 @@ impl Referee {
             }
             _ => {}
         }
-        let playing = self.phase == Phase::Playing;
-        // Ball out of play.
-        if playing && self.rules.out_of_play && !field::inside(bx, by) {
-            let defender = self.defender_of_x(bx);
-            let call = if self.last_touch == Some(defender) {
-                orders.place = Some(self.restart(SetPiece::CornerKick, defender.other(), by));
-                Call::CornerKick {
-                    team: defender.other(),
-                }
-            } else {
+    }
+
+    /// Ball out of play: a corner kick if the defenders touched it last, else a goal kick.
+    fn out_of_play(&mut self, view: &FrameView, orders: &mut Orders) -> Option<Call> {
+        let (bx, by, _) = view.ball;
+        if !self.rules.out_of_play || field::inside(bx, by) {
+            return None;
+        }
+        let defender = self.defender_of_x(bx);
+        Some(if self.last_touch == Some(defender) {
+            orders.place = Some(self.restart(SetPiece::CornerKick, defender.other(), by));
+            Call::CornerKick {
+                team: defender.other(),
+            }
+        } else {
+            orders.place = Some(self.restart(SetPiece::GoalKick, defender, by));
+            Call::GoalKick { team: defender }
+        })
+    }
+
+    /// Penalty-area crowding: too many defenders give a penalty kick, too many attackers a goal
+    /// kick.
+    fn penalty_area_crowding(&mut self, view: &FrameView, orders: &mut Orders) -> Option<Call> {
+        let (bx, by, _) = view.ball;
+        if !self.rules.penalty_area_crowding {
+            return None;
+        }
+        let defender = self.defender_of_x(bx);
+        let goal_sign = -self.attack_sign(defender);
+        if !field::in_penalty_area(bx, by, goal_sign) {
+            return None;
+        }
+        let (def_n, att_n) = self.count_in_area(view, defender, goal_sign);
+        if def_n > 3 {
+            let team = defender.other();
+            orders.place = Some(self.restart(SetPiece::PenaltyKick, team, by));
+            return Some(Call::PenaltyKick { team });
+        }
+        if att_n > 2 {
+            orders.place = Some(self.restart(SetPiece::GoalKick, defender, by));
+            return Some(Call::GoalKick { team: defender });
+        }
+        None
+    }
+
+    /// Deadlock: a ball too slow for too long is restarted by where it lies.
+    fn deadlock(&mut self, view: &FrameView, orders: &mut Orders) -> Option<Call> {
+        let (bx, by, _) = view.ball;
+        if !self.rules.deadlock {
+            return None;
+        }
+        if view.ball_speed < DEADLOCK_SPEED {
+            self.deadlock_frames += 1;
+        } else {
+            self.deadlock_frames = 0;
+        }
+        if self.deadlock_frames < DEADLOCK_FRAMES {
+            return None;
+        }
+        self.deadlock_frames = 0;
+        let defender = self.defender_of_x(bx);
+        let goal_sign = -self.attack_sign(defender);
+        if field::in_penalty_area(bx, by, goal_sign) {
+            let (def_n, att_n) = self.count_in_area(view, defender, goal_sign);
+            return Some(if def_n >= att_n {
                 orders.place = Some(self.restart(SetPiece::GoalKick, defender, by));
                 Call::GoalKick { team: defender }
-            };
-            return (call, orders);
-        }
-        // Penalty-area crowding.
-        if playing && self.rules.penalty_area_crowding {
-            let defender = self.defender_of_x(bx);
-            let goal_sign = -self.attack_sign(defender);
-            if field::in_penalty_area(bx, by, goal_sign) {
-                let (def_n, att_n) = self.count_in_area(view, defender, goal_sign);
-                if def_n > 3 {
-                    let team = defender.other();
-                    orders.place = Some(self.restart(SetPiece::PenaltyKick, team, by));
-                    return (Call::PenaltyKick { team }, orders);
-                }
-                if att_n > 2 {
-                    orders.place = Some(self.restart(SetPiece::GoalKick, defender, by));
-                    return (Call::GoalKick { team: defender }, orders);
-                }
-            }
-        }
-        // Deadlock.
-        if playing && self.rules.deadlock {
-            if view.ball_speed < DEADLOCK_SPEED {
-                self.deadlock_frames += 1;
             } else {
-                self.deadlock_frames = 0;
-            }
-            if self.deadlock_frames >= DEADLOCK_FRAMES {
-                self.deadlock_frames = 0;
-                let defender = self.defender_of_x(bx);
-                let goal_sign = -self.attack_sign(defender);
-                if field::in_penalty_area(bx, by, goal_sign) {
-                    let (def_n, att_n) = self.count_in_area(view, defender, goal_sign);
-                    return if def_n >= att_n {
-                        orders.place = Some(self.restart(SetPiece::GoalKick, defender, by));
-                        (Call::GoalKick { team: defender }, orders)
-                    } else {
-                        let team = defender.other();
-                        orders.place = Some(self.restart(SetPiece::PenaltyKick, team, by));
-                        (Call::PenaltyKick { team }, orders)
-                    };
-                }
-                if field::in_corner(bx, by, goal_sign) {
-                    let team = defender.other();
-                    orders.place = Some(self.restart(SetPiece::CornerKick, team, by));
-                    return (Call::CornerKick { team }, orders);
-                }
-                let sx = if bx >= 0.0 { 1.0 } else { -1.0 };
-                let sy = if by >= 0.0 { 1.0 } else { -1.0 };
-                orders.relocate_ball = Some((1.5 * sx, 1.0 * sy));
-                return (Call::Deadlock, orders);
-            }
+                let team = defender.other();
+                orders.place = Some(self.restart(SetPiece::PenaltyKick, team, by));
+                Call::PenaltyKick { team }
+            });
         }
-        self.robot_rules(view, &mut orders);
-        (Call::None, orders)
+        if field::in_corner(bx, by, goal_sign) {
+            let team = defender.other();
+            orders.place = Some(self.restart(SetPiece::CornerKick, team, by));
+            return Some(Call::CornerKick { team });
+        }
+        let sx = if bx >= 0.0 { 1.0 } else { -1.0 };
+        let sy = if by >= 0.0 { 1.0 } else { -1.0 };
+        orders.relocate_ball = Some((1.5 * sx, 1.0 * sy));
+        Some(Call::Deadlock)
     }
 
     /// The team whose goal is on the side of `x`.
