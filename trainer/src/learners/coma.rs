@@ -203,11 +203,41 @@ impl ComaLearner {
 
     /// One on-policy update: critic on TD(λ) targets, then the actors on the counterfactual
     /// advantages of the critic's values before its step.
+    /// One COMA update on an on-policy batch: the critic's TD(λ) step, then the actors' policy
+    /// gradient step against the counterfactual baseline (docs/trainer.md, COMA's policy).
     pub fn update(&mut self, batch: &TrainBatch) -> candle_core::Result<UpdateStats> {
+        let (b, steps) = (batch.b, batch.t + 1);
+        self.on.forward(&self.actor, batch);
+        let (acts, pis) = self.policies_and_actions(batch);
+        let x = Tensor::from_vec(
+            self.critic_inputs(batch, &acts),
+            (b * steps * ROBOTS_PER_TEAM, CRITIC_IN),
+            &self.device,
+        )?;
+        let q_all: Vec<f32> = self.critic.forward(&x)?.flatten_all()?.to_vec1()?;
+        let q_tgt: Vec<f32> = self.target_critic.forward(&x)?.flatten_all()?.to_vec1()?;
+        let (loss, norm, n_mask) = self.train_critic(batch, &x, &acts, &q_tgt)?;
+        let adv_sum = self.train_actors(batch, &acts, &pis, &q_all, n_mask);
+        self.updates += 1;
+        follow_map(
+            &self.target_critic.map,
+            &self.critic.map,
+            self.cfg.target,
+            self.updates,
+        )?;
+        Ok(UpdateStats {
+            team_loss: loss,
+            role_loss: [0.0; 3],
+            q_mean: adv_sum,
+            grad_norm: norm,
+        })
+    }
+
+    /// Each agent's policy at every step of the batch (from the actors' forward pass) and the
+    /// action it took; the final step, which stores no action, takes the greedy one.
+    fn policies_and_actions(&self, batch: &TrainBatch) -> (Vec<u8>, Vec<f32>) {
         let (b, t) = (batch.b, batch.t);
         let steps = t + 1;
-        self.on.forward(&self.actor, batch);
-        // actions per step; the final step (no action stored) takes the greedy ones
         let mut acts = vec![0u8; b * steps * ROBOTS_PER_TEAM];
         let mut pis = vec![0.0; b * steps * ROBOTS_PER_TEAM * N_ACTIONS];
         for e in 0..b {
@@ -225,13 +255,21 @@ impl ComaLearner {
                 }
             }
         }
-        let x = Tensor::from_vec(
-            self.critic_inputs(batch, &acts),
-            (b * steps * ROBOTS_PER_TEAM, CRITIC_IN),
-            &self.device,
-        )?;
-        let q_all: Vec<f32> = self.critic.forward(&x)?.flatten_all()?.to_vec1()?;
-        let q_tgt: Vec<f32> = self.target_critic.forward(&x)?.flatten_all()?.to_vec1()?;
+        (acts, pis)
+    }
+
+    /// The critic's step on TD(λ) targets of the chosen actions (the target critic's values
+    /// `q_tgt`); returns the loss, the gradient norm before clipping, and the number of agent
+    /// steps the losses are averaged over.
+    fn train_critic(
+        &mut self,
+        batch: &TrainBatch,
+        x: &Tensor,
+        acts: &[u8],
+        q_tgt: &[f32],
+    ) -> candle_core::Result<(f32, f32, f32)> {
+        let (b, t) = (batch.b, batch.t);
+        let steps = t + 1;
         // TD(λ) targets on the chosen actions, per agent
         let mut targets = vec![0.0; b * t * ROBOTS_PER_TEAM];
         let mut sel = vec![0.0f32; b * steps * ROBOTS_PER_TEAM * N_ACTIONS];
@@ -271,7 +309,7 @@ impl ComaLearner {
         let sel_t = Tensor::from_vec(sel, (rows, N_ACTIONS), &self.device)?;
         let tgt_t = Tensor::from_vec(tgt_full, rows, &self.device)?;
         let used = sel_t.sum(1)?;
-        let q_chosen = (self.critic.forward(&x)? * &sel_t)?.sum(1)?;
+        let q_chosen = (self.critic.forward(x)? * &sel_t)?.sum(1)?;
         let loss = (((q_chosen - tgt_t)? * &used)?.sqr()?.sum_all()? / n_mask as f64)?;
         let grads = loss.backward()?;
         let vars: Vec<Var> = sorted_vars(&self.critic.map)
@@ -296,7 +334,23 @@ impl ComaLearner {
             1.0
         };
         self.critic_opt.step(&vars, &gs, scale as f64)?;
-        // actor step: d(−A log π(u))/d logits = −A (onehot(u) − π)
+        Ok((loss.to_scalar::<f32>()?, norm, n_mask))
+    }
+
+    /// The actors' step: each agent's gradient of −A·log π(u) through the ε-mixed policy that
+    /// acted, A the counterfactual advantage from the critic's values `q_all`; returns the
+    /// mean advantage.
+    fn train_actors(
+        &mut self,
+        batch: &TrainBatch,
+        acts: &[u8],
+        pis: &[f32],
+        q_all: &[f32],
+        n_mask: f32,
+    ) -> f32 {
+        let (b, t) = (batch.b, batch.t);
+        let steps = t + 1;
+        // d(−A log π(u))/d logits = −A (onehot(u) − π)
         let mut dq = self.on.zeros_like();
         let mut adv_sum = 0.0;
         for e in 0..b {
@@ -332,19 +386,7 @@ impl ComaLearner {
             clip(&mut agrads[r], self.cfg.grad_clip);
             self.actor_opt[r].step(&mut self.actor.params[r], &agrads[r]);
         }
-        self.updates += 1;
-        follow_map(
-            &self.target_critic.map,
-            &self.critic.map,
-            self.cfg.target,
-            self.updates,
-        )?;
-        Ok(UpdateStats {
-            team_loss: loss.to_scalar::<f32>()?,
-            role_loss: [0.0; 3],
-            q_mean: adv_sum,
-            grad_norm: norm,
-        })
+        adv_sum
     }
 }
 
