@@ -10,7 +10,7 @@ use soccer_world::{BuiltIn, ROBOTS_PER_TEAM};
 use trainer::config::{Algo, OpponentSpec, Stage2, TargetUpdate, TrainConfig};
 use trainer::learners::batch::TrainBatch;
 use trainer::learners::replay::{Episode, Replay};
-use trainer::learners::value_decomposition::VdLearner;
+use trainer::learners::value_decomposition::{Mixing, VdLearner};
 use trainer::learners::Learner;
 use trainer::nets::agents::Actor;
 use trainer::nets::mixer::sorted_vars;
@@ -56,7 +56,9 @@ fn small_tshct_with(stage2: Stage2) -> (VdLearner, TrainBatch) {
 }
 
 fn mixer_values(l: &VdLearner) -> Vec<f32> {
-    let m = l.mixer.as_ref().expect("TSHCT has a mixer");
+    let Mixing::Hyper { online: m, .. } = &l.mixing else {
+        panic!("TSHCT has a mixer")
+    };
     sorted_vars(&m.map)
         .iter()
         .flat_map(|(_, v)| {

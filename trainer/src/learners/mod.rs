@@ -17,7 +17,7 @@ use crate::config::{Algo, LearnConfig, TrainConfig};
 use crate::learners::batch::TrainBatch;
 use crate::learners::coma::{softmax, ComaLearner};
 use crate::learners::replay::{Episode, Replay};
-use crate::learners::value_decomposition::{UpdateStats, VdLearner};
+use crate::learners::value_decomposition::{Mixing, UpdateStats, VdLearner};
 use crate::nets::adam::Adam;
 use crate::nets::agents::{epsilon_greedy, AgentSet};
 use crate::nets::mixer::{sorted_vars, TensorAdam};
@@ -194,7 +194,12 @@ impl Learner {
                     save_adam(d, &format!("adam_team.{r}"), &l.team_opt[r])?;
                     save_adam(d, &format!("adam_role.{r}"), &l.role_opt[r])?;
                 }
-                if let (Some(m), Some(t), Some(o)) = (&l.mixer, &l.target_mixer, &l.mixer_opt) {
+                if let Mixing::Hyper {
+                    online: m,
+                    target: t,
+                    opt: o,
+                } = &l.mixing
+                {
                     save_map(d, "mixer", &m.map);
                     save_map(d, "target_mixer", &t.map);
                     save_tensor_adam(d, "adam_mixer", o)?;
@@ -227,8 +232,11 @@ impl Learner {
                     load_adam(d, &format!("adam_team.{r}"), &mut l.team_opt[r])?;
                     load_adam(d, &format!("adam_role.{r}"), &mut l.role_opt[r])?;
                 }
-                if let (Some(m), Some(t), Some(o)) =
-                    (&l.mixer, &l.target_mixer, l.mixer_opt.as_mut())
+                if let Mixing::Hyper {
+                    online: m,
+                    target: t,
+                    opt: o,
+                } = &mut l.mixing
                 {
                     load_map(d, "mixer", &m.map)?;
                     load_map(d, "target_mixer", &t.map)?;

@@ -68,11 +68,19 @@ fn timed<R>(acc: &mut f64, f: impl FnOnce() -> R) -> R {
     out
 }
 
-/// How the agents' values combine.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum MixKind {
+/// How the agents' values combine, with the networks that combine them.
+// one per learner: the size of the data-less variant does not matter
+#[allow(clippy::large_enum_variant)]
+pub enum Mixing {
+    /// VDN: the sum of the five agents' values.
     Sum,
-    Hyper,
+    /// QMIX (over the five agents) and TSHCT's team stage (over the three roles): a monotonic
+    /// hypernetwork mixer, its target copy and its optimizer.
+    Hyper {
+        online: MixerNet,
+        target: MixerNet,
+        opt: TensorAdam,
+    },
 }
 
 /// Online and target networks and the optimizers of a value-decomposition method.
@@ -81,10 +89,7 @@ pub struct VdLearner {
     pub cfg: LearnConfig,
     pub online: AgentSet,
     pub target: AgentSet,
-    pub mix: MixKind,
-    pub mixer: Option<MixerNet>,
-    pub target_mixer: Option<MixerNet>,
-    pub mixer_opt: Option<TensorAdam>,
+    pub mixing: Mixing,
     /// Agent optimizers of the team stage (VDN, QMIX, TSHCT stage 2), per role.
     pub team_opt: [Adam; 3],
     /// TSHCT stage-1 optimizers, one per role.
@@ -178,13 +183,17 @@ impl VdLearner {
         let online = AgentSet::new(agent, net, rng);
         let target = online.clone();
         let n_params = online.net.n_params();
-        let (mix, n_in) = match algo {
-            Algo::Vdn => (MixKind::Sum, 0),
-            Algo::Qmix => (MixKind::Hyper, ROBOTS_PER_TEAM),
-            Algo::Tshct => (MixKind::Hyper, 3),
-            Algo::Coma => unreachable!("COMA has its own learner"),
+        let n_in = match algo {
+            Algo::Vdn => 0,
+            Algo::Qmix => ROBOTS_PER_TEAM,
+            Algo::Tshct => 3,
+            Algo::Coma => {
+                return Err(candle_core::Error::Msg(
+                    "COMA has its own learner, not a value-decomposition one".into(),
+                ))
+            }
         };
-        let (mixer, target_mixer, mixer_opt) = if mix == MixKind::Hyper {
+        let mixing = if n_in > 0 {
             let mcfg = MixerConfig {
                 n_agents: n_in,
                 state_dim: STATE_DIM,
@@ -196,19 +205,20 @@ impl VdLearner {
             copy_vars(&m.map, &t.map)?;
             let vars: Vec<Var> = sorted_vars(&m.map).into_iter().map(|(_, v)| v).collect();
             let opt = TensorAdam::new(&vars, cfg.lr as f64)?;
-            (Some(m), Some(t), Some(opt))
+            Mixing::Hyper {
+                online: m,
+                target: t,
+                opt,
+            }
         } else {
-            (None, None, None)
+            Mixing::Sum
         };
         Ok(VdLearner {
             algo,
             cfg: cfg.clone(),
             online,
             target,
-            mix,
-            mixer,
-            target_mixer,
-            mixer_opt,
+            mixing,
             team_opt: std::array::from_fn(|_| Adam::new(n_params, cfg.lr)),
             role_opt: std::array::from_fn(|_| Adam::new(n_params, cfg.lr)),
             updates: 0,
@@ -507,7 +517,7 @@ impl VdLearner {
             .zip(self.online.params.par_iter_mut())
             .zip(grads.par_iter())
             .for_each(|((opt, params), g)| opt.step_scaled(params, g, scale));
-        if let (Some((vars, gs)), Some(opt)) = (mixer_grads, self.mixer_opt.as_mut()) {
+        if let (Some((vars, gs)), Mixing::Hyper { opt, .. }) = (mixer_grads, &mut self.mixing) {
             opt.step(&vars, &gs, scale as f64)?;
         }
         Ok(())
@@ -570,8 +580,8 @@ impl VdLearner {
         let bt = batch.b * batch.t;
         let n_mask: f32 = batch.mask.iter().sum::<f32>().max(1.0);
         let gamma = self.cfg.gamma;
-        match self.mix {
-            MixKind::Sum => {
+        match &self.mixing {
+            Mixing::Sum => {
                 let td = summed_td(
                     &g.chosen,
                     &g.next,
@@ -583,11 +593,11 @@ impl VdLearner {
                 );
                 Ok((td.loss, td.q_mean, td.dchosen, None))
             }
-            MixKind::Hyper => {
-                let (mixer, target_mixer) = match (&self.mixer, &self.target_mixer) {
-                    (Some(m), Some(t)) => (m, t),
-                    _ => unreachable!("a hyper mixer exists"),
-                };
+            Mixing::Hyper {
+                online: mixer,
+                target: target_mixer,
+                ..
+            } => {
                 let flat = FlatMixer::new(mixer.mixer.cfg);
                 let n_in = flat.cfg.n_agents;
                 // inputs: the five agents (QMIX) or the three role sums (TSHCT)
@@ -649,7 +659,12 @@ impl VdLearner {
         for r in 0..3 {
             follow_vec(&mut self.target.params[r], &self.online.params[r], rule, n);
         }
-        if let (Some(m), Some(t)) = (&self.mixer, &self.target_mixer) {
+        if let Mixing::Hyper {
+            online: m,
+            target: t,
+            ..
+        } = &self.mixing
+        {
             follow_map(&t.map, &m.map, rule, n)?;
         }
         Ok(())
