@@ -69,7 +69,7 @@ enum Cmd {
         out: PathBuf,
     },
     /// The paper's figures from training runs (metrics.jsonl), runs overlaid: total reward, and
-    /// score, concede and score-concede rate against the fixed opponent, vs episodes.
+    /// score, concede and score-concede rate against the fixed opponent, vs training windows.
     Plot {
         #[arg(required = true)]
         runs: Vec<PathBuf>,
@@ -374,12 +374,12 @@ fn run_plot(runs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
         trainer::running::plot::plot_panels(
             &out.join(format!("total_reward.{ext}")),
             &panels[..1],
-            "episodes",
+            "windows",
         )?;
         trainer::running::plot::plot_panels(
             &out.join(format!("vs_opponent.{ext}")),
             &panels[1..],
-            "episodes",
+            "windows",
         )?;
     }
     eprintln!(

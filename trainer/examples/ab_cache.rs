@@ -6,7 +6,7 @@ use rand::SeedableRng;
 use std::time::Instant;
 use trainer::config::{Algo, LearnConfig, NetConfig};
 use trainer::learners::batch::TrainBatch;
-use trainer::learners::replay::{Episode, Replay};
+use trainer::learners::replay::{Replay, Window};
 use trainer::learners::value_decomposition::VdLearner;
 use trainer::nets::qnet::AgentKind;
 
@@ -35,14 +35,14 @@ fn main() {
     let (mut plain, mut cached) = (mk(false), mk(true));
     let mut replay = Replay::new(5000);
     for _ in 0..5000 {
-        replay.push(Episode::random(&mut rng, 40));
+        replay.push(Window::random(&mut rng, 40));
     }
     cached.prefetch_targets(&replay.windows(), replay.oldest_id());
     let mut ratios = Vec::new();
     for i in 0..20 {
-        replay.push(Episode::random(&mut rng, 40));
+        replay.push(Window::random(&mut rng, 40));
         let ids = replay.sample_ids(64, &mut rng);
-        let eps: Vec<&Episode> = ids.iter().map(|(_, e)| *e).collect();
+        let eps: Vec<&Window> = ids.iter().map(|(_, e)| *e).collect();
         let batch = TrainBatch::new(&eps, plain.chunks, 1.0);
         let run = |l: &mut VdLearner| {
             let t0 = Instant::now();

@@ -9,7 +9,7 @@ use rand::SeedableRng;
 use soccer_world::{BuiltIn, ROBOTS_PER_TEAM};
 use trainer::config::{Algo, OpponentSpec, Stage2, TargetUpdate, TrainConfig};
 use trainer::learners::batch::TrainBatch;
-use trainer::learners::replay::{Episode, Replay};
+use trainer::learners::replay::{Replay, Window};
 use trainer::learners::value_decomposition::{Mixing, VdLearner};
 use trainer::learners::Learner;
 use trainer::nets::agents::Actor;
@@ -50,8 +50,8 @@ fn small_tshct_with(stage2: Stage2) -> (VdLearner, TrainBatch) {
         &mut rng,
     )
     .expect("learner");
-    let eps: Vec<Episode> = (0..4).map(|i| Episode::random(&mut rng, 10 + i)).collect();
-    let refs: Vec<&Episode> = eps.iter().collect();
+    let eps: Vec<Window> = (0..4).map(|i| Window::random(&mut rng, 10 + i)).collect();
+    let refs: Vec<&Window> = eps.iter().collect();
     (l, TrainBatch::new(&refs, 2, 1.0))
 }
 
@@ -146,7 +146,7 @@ fn cached_target_values_are_the_numbers_computed_afresh() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     let mut replay = Replay::new(12);
     for i in 0..20 {
-        replay.push(Episode::random(&mut rng, 5 + i % 7));
+        replay.push(Window::random(&mut rng, 5 + i % 7));
     }
     let new = |cache: bool| {
         let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(1);
@@ -170,7 +170,7 @@ fn cached_target_values_are_the_numbers_computed_afresh() {
     let mut draw = rand_chacha::ChaCha8Rng::seed_from_u64(9);
     for u in 0..10 {
         let ids = replay.sample_ids(8, &mut draw);
-        let eps: Vec<&Episode> = ids.iter().map(|(_, e)| *e).collect();
+        let eps: Vec<&Window> = ids.iter().map(|(_, e)| *e).collect();
         let batch = TrainBatch::new(&eps, cached.chunks, 1.0);
         cached
             .update_windows(&batch, &ids, replay.oldest_id())
@@ -184,7 +184,7 @@ fn cached_target_values_are_the_numbers_computed_afresh() {
             .expect("update");
         if u % 2 == 1 {
             // evicts the oldest window while its values may be cached
-            replay.push(Episode::random(&mut rng, 9));
+            replay.push(Window::random(&mut rng, 9));
         }
     }
     assert_eq!(learner_bits(&cached), learner_bits(&afresh));
@@ -306,7 +306,7 @@ fn coma_copies_its_target_critic_on_the_papers_schedule() {
     let mut l = Learner::new(&cfg, &Device::Cpu, &mut rng).expect("learner");
     let mut replay = Replay::new(64);
     for _ in 0..16 {
-        replay.push(Episode::random(&mut rng, 12));
+        replay.push(Window::random(&mut rng, 12));
     }
     let critic = |l: &Learner| -> (Vec<f32>, Vec<f32>) {
         let Learner::Coma(c) = l else { panic!("COMA") };

@@ -10,7 +10,7 @@ use candle_core::Device;
 use rand::SeedableRng;
 use trainer::config::{Algo, LearnConfig, NetConfig, Stage2, TargetUpdate, TrainConfig};
 use trainer::learners::batch::TrainBatch;
-use trainer::learners::replay::{Episode, Replay};
+use trainer::learners::replay::{Replay, Window};
 use trainer::learners::value_decomposition::VdLearner;
 use trainer::learners::Learner;
 use trainer::nets::qnet::AgentKind;
@@ -37,8 +37,8 @@ fn paper_learner(algo: Algo, stage2: Stage2, rng: &mut impl rand::Rng) -> (VdLea
 fn time_updates(algo: Algo, stage2: Stage2, updates: usize) -> (f64, f64) {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let (mut learner, _) = paper_learner(algo, stage2, &mut rng);
-    let eps: Vec<Episode> = (0..64).map(|_| Episode::random(&mut rng, 40)).collect();
-    let refs: Vec<&Episode> = eps.iter().collect();
+    let eps: Vec<Window> = (0..64).map(|_| Window::random(&mut rng, 40)).collect();
+    let refs: Vec<&Window> = eps.iter().collect();
     learner.chunks = std::env::var("CHUNKS")
         .ok()
         .and_then(|s| s.parse().ok())
@@ -87,7 +87,7 @@ fn time_steady(algo: Algo, stage2: Stage2, updates: usize) -> (f64, f64, f64) {
     };
     let mut replay = Replay::new(cfg.replay);
     for _ in 0..cfg.replay {
-        replay.push(Episode::random(&mut rng, 40));
+        replay.push(Window::random(&mut rng, 40));
     }
     let mut learner = Learner::Vd(Box::new(vd));
     let Learner::Vd(vd) = &mut learner else {
@@ -99,7 +99,7 @@ fn time_steady(algo: Algo, stage2: Stage2, updates: usize) -> (f64, f64, f64) {
     vd.phases = Default::default();
     let mut times = Vec::new();
     for i in 0..updates + 2 {
-        replay.push(Episode::random(&mut rng, 40));
+        replay.push(Window::random(&mut rng, 40));
         let t0 = Instant::now();
         learner
             .update(&replay, cfg.batch, 1.0, &mut rng)

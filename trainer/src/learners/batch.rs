@@ -1,12 +1,12 @@
 //! A sampled batch of windows laid out for the agent networks (time-major, per role, split by
-//! episodes into chunks that run on separate threads), and the unrolled Q values of a set of
+//! windows into chunks that run on separate threads), and the unrolled Q values of a set of
 //! networks over it.
 
 use rayon::prelude::*;
 
 use soccer_world::{N_ACTIONS, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM};
 
-use crate::learners::replay::Episode;
+use crate::learners::replay::Window;
 use crate::nets::agents::{write_input, AgentSet, INPUT_DIM, ROLE_SIZE, SLOT_ROLE};
 use crate::nets::qnet::Tape;
 
@@ -18,7 +18,7 @@ pub struct TrainBatch {
     pub chunks: usize,
     /// Episodes per chunk (the last chunk may hold fewer).
     pub per_chunk: usize,
-    /// inputs[role][chunk]: (t + 1) × (episodes in chunk · role size) × INPUT_DIM
+    /// inputs[role][chunk]: (t + 1) × (windows in chunk · role size) × INPUT_DIM
     pub inputs: [Vec<Vec<f32>>; 3],
     /// b × t × 5
     pub actions: Vec<u8>,
@@ -42,7 +42,7 @@ pub struct TrainBatch {
 
 impl TrainBatch {
     /// Lays out `eps`; rewards are multiplied by `scale`.
-    pub fn new(eps: &[&Episode], chunks: usize, scale: f32) -> TrainBatch {
+    pub fn new(eps: &[&Window], chunks: usize, scale: f32) -> TrainBatch {
         let b = eps.len();
         let t = eps.iter().map(|e| e.len).max().unwrap_or(0);
         let chunks = chunks.clamp(1, b.max(1));
@@ -116,7 +116,7 @@ impl TrainBatch {
         batch
     }
 
-    /// Chunk and row of agent `slot` of episode `b` in role `r`'s inputs.
+    /// Chunk and row of agent `slot` of window `b` in role `r`'s inputs.
     pub fn row(&self, b: usize, slot: usize) -> (usize, usize, usize) {
         let (r, j) = SLOT_ROLE[slot];
         let c = b / self.per_chunk;
@@ -200,7 +200,7 @@ impl Unroll {
             });
     }
 
-    /// Q of agent `slot` of episode `b` at step `t`.
+    /// Q of agent `slot` of window `b` at step `t`.
     pub fn q_at(&self, batch: &TrainBatch, b: usize, slot: usize, t: usize) -> &[f32] {
         let (r, c, row) = batch.row(b, slot);
         let rows = batch.rows(r, c);
@@ -311,7 +311,7 @@ fn balance<T>(jobs: Vec<T>, threads: usize, weight: impl Fn(&T) -> usize) -> Vec
 mod tests {
     use super::{balance, AgentSet, TrainBatch, Unroll};
     use crate::config::NetConfig;
-    use crate::learners::replay::Episode;
+    use crate::learners::replay::Window;
     use crate::nets::qnet::AgentKind;
     use rand::{Rng, SeedableRng};
 
@@ -331,13 +331,13 @@ mod tests {
             agents.net.n_params() > 16 * 1024,
             "spans more than one slice"
         );
-        let eps: Vec<Episode> = (0..10).map(|i| Episode::random(&mut rng, 6 + i)).collect();
-        let refs: Vec<&Episode> = eps.iter().collect();
+        let eps: Vec<Window> = (0..10).map(|i| Window::random(&mut rng, 6 + i)).collect();
+        let refs: Vec<&Window> = eps.iter().collect();
         let grads = |chunks: usize, rng: &mut rand_chacha::ChaCha8Rng| {
             let batch = TrainBatch::new(&refs, chunks, 1.0);
             let mut u = Unroll::default();
             u.forward(&agents, &batch);
-            // the same ∂L/∂Q for every (episode, slot, step) in either layout
+            // the same ∂L/∂Q for every (window, slot, step) in either layout
             let mut dq = u.zeros_like();
             let per: Vec<f32> = (0..batch.b * 5 * batch.t * 20)
                 .map(|_| rng.random_range(-1.0..1.0))

@@ -16,7 +16,7 @@ use soccer_world::N_ACTIONS;
 use crate::config::{Algo, LearnConfig, TrainConfig};
 use crate::learners::batch::TrainBatch;
 use crate::learners::coma::{softmax, ComaLearner};
-use crate::learners::replay::{Episode, Replay};
+use crate::learners::replay::{Replay, Window};
 use crate::learners::value_decomposition::{Mixing, UpdateStats, VdLearner};
 use crate::nets::adam::Adam;
 use crate::nets::agents::{epsilon_greedy, AgentSet};
@@ -171,7 +171,7 @@ impl Learner {
         Ok(match self {
             Learner::Vd(l) => {
                 let ids = replay.sample_ids(batch, rng);
-                let eps: Vec<&Episode> = ids.iter().map(|(_, e)| *e).collect();
+                let eps: Vec<&Window> = ids.iter().map(|(_, e)| *e).collect();
                 l.update_windows(
                     &TrainBatch::new(&eps, l.chunks, scale),
                     &ids,

@@ -7,7 +7,7 @@ use soccer_world::{OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM};
 
 /// One training window of one team: `len` decisions, `len + 1` observations.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-pub struct Episode {
+pub struct Window {
     pub len: usize,
     /// (len + 1) × 5 × OBS_DIM
     pub obs: Vec<f32>,
@@ -32,14 +32,14 @@ pub struct Episode {
     pub terminated: bool,
 }
 
-impl Episode {
+impl Window {
     /// A window that starts from `obs` (5 × OBS_DIM), `state` and who may move.
     pub fn start(
         obs: &[[f32; OBS_DIM]; ROBOTS_PER_TEAM],
         state: &[f32; STATE_DIM],
         active: &[bool; ROBOTS_PER_TEAM],
-    ) -> Episode {
-        let mut e = Episode::default();
+    ) -> Window {
+        let mut e = Window::default();
         for o in obs {
             e.obs.extend_from_slice(o);
         }
@@ -87,10 +87,10 @@ impl Episode {
     }
 }
 
-impl Episode {
+impl Window {
     /// A window of `t` decisions of random numbers in the right shapes (benchmarks, tests).
-    pub fn random(rng: &mut impl Rng, t: usize) -> Episode {
-        Episode {
+    pub fn random(rng: &mut impl Rng, t: usize) -> Window {
+        Window {
             len: t,
             obs: (0..(t + 1) * ROBOTS_PER_TEAM * OBS_DIM)
                 .map(|_| rng.random_range(-1.0..1.0))
@@ -115,7 +115,7 @@ impl Episode {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Replay {
     capacity: usize,
-    items: Vec<Episode>,
+    items: Vec<Window>,
     /// Where the next window goes once full.
     next: usize,
     /// Windows ever added.
@@ -141,7 +141,7 @@ impl Replay {
     }
 
     /// Adds a window, evicting the oldest when full.
-    pub fn push(&mut self, e: Episode) {
+    pub fn push(&mut self, e: Window) {
         if self.items.len() < self.capacity {
             self.items.push(e);
         } else {
@@ -152,7 +152,7 @@ impl Replay {
     }
 
     /// `n` windows drawn uniformly with replacement.
-    pub fn sample<'a>(&'a self, n: usize, rng: &mut impl Rng) -> Vec<&'a Episode> {
+    pub fn sample<'a>(&'a self, n: usize, rng: &mut impl Rng) -> Vec<&'a Window> {
         self.sample_ids(n, rng)
             .into_iter()
             .map(|(_, e)| e)
@@ -161,7 +161,7 @@ impl Replay {
 
     /// The same draw as [`sample`](Self::sample) (the same windows from the same RNG state),
     /// each with its [`id`](Self::id).
-    pub fn sample_ids<'a>(&'a self, n: usize, rng: &mut impl Rng) -> Vec<(u64, &'a Episode)> {
+    pub fn sample_ids<'a>(&'a self, n: usize, rng: &mut impl Rng) -> Vec<(u64, &'a Window)> {
         (0..n)
             .map(|_| {
                 let i = rng.random_range(0..self.items.len());
@@ -171,7 +171,7 @@ impl Replay {
     }
 
     /// Every window held, with its id.
-    pub fn windows(&self) -> Vec<(u64, &Episode)> {
+    pub fn windows(&self) -> Vec<(u64, &Window)> {
         (0..self.items.len())
             .map(|i| (self.id(i), &self.items[i]))
             .collect()
@@ -191,7 +191,7 @@ impl Replay {
     }
 
     /// The most recent `n` windows (on-policy batches).
-    pub fn latest(&self, n: usize) -> Vec<&Episode> {
+    pub fn latest(&self, n: usize) -> Vec<&Window> {
         let k = n.min(self.items.len());
         (0..k)
             .map(|i| {
@@ -208,10 +208,10 @@ mod tests {
     use proptest::prelude::*;
     use rand::SeedableRng;
 
-    fn ep(tag: usize) -> Episode {
-        Episode {
+    fn ep(tag: usize) -> Window {
+        Window {
             len: tag,
-            ..Episode::default()
+            ..Window::default()
         }
     }
 

@@ -13,7 +13,7 @@ use soccer_world::{N_ACTIONS, ROBOTS_PER_TEAM, STATE_DIM, STOP_ACTION};
 
 use crate::config::{Algo, LearnConfig, NetConfig, Stage2, TargetUpdate};
 use crate::learners::batch::{TrainBatch, Unroll};
-use crate::learners::replay::Episode;
+use crate::learners::replay::Window;
 use crate::learners::target::{follow_map, follow_vec};
 use crate::nets::adam::Adam;
 use crate::nets::agents::{argmax, AgentSet, SLOT_ROLE};
@@ -141,7 +141,7 @@ impl TargetCache {
 }
 
 /// The target networks' Q values of one window computed alone: (len + 1) × 5 × A.
-pub fn window_target_q(target: &AgentSet, ep: &Episode) -> Vec<f32> {
+pub fn window_target_q(target: &AgentSet, ep: &Window) -> Vec<f32> {
     let batch = TrainBatch::new(&[ep], 1, 1.0);
     let mut unroll = Unroll::values_only();
     unroll.forward(target, &batch);
@@ -331,7 +331,7 @@ impl VdLearner {
     pub fn update_windows(
         &mut self,
         batch: &TrainBatch,
-        eps: &[(u64, &Episode)],
+        eps: &[(u64, &Window)],
         oldest: u64,
     ) -> candle_core::Result<UpdateStats> {
         let Some(version) = self.target_version() else {
@@ -349,7 +349,7 @@ impl VdLearner {
 
     /// Computes the target values of those of `eps` the cache lacks (where targets are
     /// cached; a warm start, as for a benchmark of the steady state); returns how many.
-    pub fn prefetch_targets(&mut self, eps: &[(u64, &Episode)], oldest: u64) -> usize {
+    pub fn prefetch_targets(&mut self, eps: &[(u64, &Window)], oldest: u64) -> usize {
         match self.target_version() {
             Some(version) => self.fill_cache(eps, oldest, version),
             None => 0,
@@ -360,7 +360,7 @@ impl VdLearner {
     fn cached_targets(
         &mut self,
         batch: &TrainBatch,
-        eps: &[(u64, &Episode)],
+        eps: &[(u64, &Window)],
         oldest: u64,
         version: u64,
     ) {
@@ -381,14 +381,14 @@ impl VdLearner {
 
     /// Drops what is stale (other target networks, evicted windows) and computes what `eps`
     /// lack, each window alone, the windows in parallel; returns how many were computed.
-    fn fill_cache(&mut self, eps: &[(u64, &Episode)], oldest: u64, version: u64) -> usize {
+    fn fill_cache(&mut self, eps: &[(u64, &Window)], oldest: u64, version: u64) -> usize {
         let cache = &mut self.target_cache;
         if cache.version != Some(version) {
             cache.map.clear();
             cache.version = Some(version);
         }
         cache.map.retain(|id, _| *id >= oldest);
-        let mut missing: Vec<(u64, &Episode)> = eps
+        let mut missing: Vec<(u64, &Window)> = eps
             .iter()
             .filter(|(id, _)| !cache.map.contains_key(id))
             .copied()
@@ -755,10 +755,10 @@ mod tests {
             &mut rng,
         )
         .expect("learner");
-        let mut eps: Vec<Episode> = (0..2).map(|_| Episode::random(&mut rng, 6)).collect();
+        let mut eps: Vec<Window> = (0..2).map(|_| Window::random(&mut rng, 6)).collect();
         // window 0: F1 (slot 3) held by the rules at observation 2
         eps[0].active[2 * ROBOTS_PER_TEAM + 3] = false;
-        let refs: Vec<&Episode> = eps.iter().collect();
+        let refs: Vec<&Window> = eps.iter().collect();
         let batch = TrainBatch::new(&refs, 1, 1.0);
         assert!(batch.is_frozen(0, 2, 3) && !batch.is_frozen(0, 2, 4) && !batch.is_frozen(1, 2, 3));
         l.forward_both(&batch);

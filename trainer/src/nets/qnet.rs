@@ -6,7 +6,7 @@
 //! projection are single GEMMs over every row and step; only `h·W_hh` and the gate math run
 //! inside the time loop. A finite-difference test checks the gradients.
 //!
-//! Layout: inputs are time-major, `(steps, rows, input)`; a row is one agent of one episode.
+//! Layout: inputs are time-major, `(steps, rows, input)`; a row is one agent of one window.
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};

@@ -7,7 +7,7 @@ use soccer_world::{Command, TeamId, ROBOTS_PER_TEAM, STOP_ACTION};
 
 use crate::config::{OpponentSpec, TrainConfig};
 use crate::learners::act;
-use crate::learners::replay::Episode;
+use crate::learners::replay::Window;
 use crate::nets::agents::{argmax, Actor, AgentSet};
 use crate::running::backend::{Away, Backend};
 use crate::running::evaluate::Policy;
@@ -19,13 +19,13 @@ pub(super) struct Acting<'a> {
     pub(super) backend: &'a mut dyn Backend,
     pub(super) actor: &'a mut Actor,
     pub(super) opp_actor: &'a mut Actor,
-    pub(super) episodes: &'a mut Vec<Episode>,
+    pub(super) open_windows: &'a mut Vec<Window>,
     pub(super) rng: &'a mut ChaCha8Rng,
     pub(super) recent: &'a mut Recent,
     pub(super) decisions: &'a mut u64,
     pub(super) frames: &'a mut u64,
     /// Windows that ended, in order (for the replay).
-    pub(super) finished: Vec<Episode>,
+    pub(super) finished: Vec<Window>,
 }
 
 impl Acting<'_> {
@@ -76,7 +76,7 @@ impl Acting<'_> {
         for (i, s) in steps.iter().enumerate() {
             let h = &s.home;
             *self.frames += s.frames as u64;
-            self.episodes[i].push(
+            self.open_windows[i].push(
                 &actions[i],
                 h.rewards.role,
                 h.rewards.team,
@@ -88,7 +88,7 @@ impl Acting<'_> {
             let r = &mut *self.recent;
             r.decisions += 1;
             if s.terminated || s.truncated {
-                let mut ep = std::mem::take(&mut self.episodes[i]);
+                let mut ep = std::mem::take(&mut self.open_windows[i]);
                 r.windows += 1;
                 r.total += ep.return_total() as f64;
                 r.team += ep.team_reward.iter().sum::<f32>() as f64;
@@ -104,7 +104,7 @@ impl Acting<'_> {
                     self.backend.reset(i)?;
                 }
                 let (o, st, a) = self.backend.observe(i, TeamId::Home);
-                self.episodes[i] = Episode::start(&o, &st, &a);
+                self.open_windows[i] = Window::start(&o, &st, &a);
             }
         }
         Ok(())

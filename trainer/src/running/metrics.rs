@@ -113,8 +113,8 @@ impl Run {
         let rows = read_metrics(&self.dir.join("metrics.jsonl"))?;
         let label = self.st.config.algo.name().to_string();
         let panels = metric_panels(&[(label, rows)]);
-        plot_panels(&self.dir.join("metrics.png"), &panels, "episodes")?;
-        plot_panels(&self.dir.join("metrics.svg"), &panels, "episodes")
+        plot_panels(&self.dir.join("metrics.png"), &panels, "windows")?;
+        plot_panels(&self.dir.join("metrics.svg"), &panels, "windows")
     }
 }
 
@@ -134,7 +134,7 @@ pub fn read_metrics(
 }
 
 /// The paper's panels from labelled runs: total reward, and score / concede / score-concede
-/// rate against the fixed opponent, vs episodes.
+/// rate against the fixed opponent, vs training windows.
 pub fn metric_panels(
     runs: &[(String, Vec<serde_json::Map<String, serde_json::Value>>)],
 ) -> Vec<(String, String, Vec<Series>)> {

@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 use soccer_world::{derive_seed, BuiltIn, TeamId};
 
 use crate::config::{OpponentSpec, TrainConfig, WarmupOpponent};
-use crate::learners::replay::{Episode, Replay};
+use crate::learners::replay::{Replay, Window};
 use crate::learners::{agents_from, Learner};
 use crate::nets::agents::{Actor, AgentSet};
 use crate::running::acting::Acting;
@@ -44,7 +44,7 @@ pub(super) struct RunState {
     pub(super) backend: Vec<u8>,
     pub(super) actor: Actor,
     pub(super) opp_actor: Actor,
-    pub(super) episodes: Vec<Episode>,
+    pub(super) open_windows: Vec<Window>,
     pub(super) replay: Replay,
     pub(super) opponents: Opponents,
     pub(super) recent: Recent,
@@ -52,7 +52,7 @@ pub(super) struct RunState {
     /// Every training-time evaluation game in order (learner's goals, opponent's).
     pub(super) eval_games: Vec<[u32; 2]>,
     /// The last evaluation is in the metrics file already (each is logged once, at the
-    /// episode it was played).
+    /// window count it was played at).
     pub(super) eval_logged: bool,
 }
 
@@ -148,9 +148,9 @@ impl Run {
         let learner = Learner::new(&cfg, device, &mut rng)?;
         let backend = make_backend(&cfg, games)?;
         let rnn = cfg.net.rnn;
-        let episodes = (0..cfg.envs).map(|i| {
+        let windows = (0..cfg.envs).map(|i| {
             let (o, s, a) = backend.observe(i, TeamId::Home);
-            Episode::start(&o, &s, &a)
+            Window::start(&o, &s, &a)
         });
         let st = RunState {
             windows: 0,
@@ -176,7 +176,7 @@ impl Run {
             backend: Vec::new(),
             actor: Actor::new(cfg.envs, rnn),
             opp_actor: Actor::new(cfg.envs, rnn),
-            episodes: episodes.collect(),
+            open_windows: windows.collect(),
             replay: Replay::new(if cfg.algo == crate::config::Algo::Coma {
                 cfg.learn.batch
             } else {
@@ -201,7 +201,7 @@ impl Run {
         Ok(Run::assemble(st, learner, backend, fixed_opponent, dir))
     }
 
-    /// Continues the run whose last checkpoint is in `dir`; `episodes` may extend it.
+    /// Continues the run whose last checkpoint is in `dir`; `windows` may extend it.
     pub fn resume(dir: &Path, windows: Option<u64>, device: &Device) -> anyhow::Result<Run> {
         Self::resume_on(dir, windows, device, &Games::InProcess)
     }
@@ -437,7 +437,7 @@ impl Run {
                 backend: self.backend.as_mut(),
                 actor: &mut st.actor,
                 opp_actor: &mut st.opp_actor,
-                episodes: &mut st.episodes,
+                open_windows: &mut st.open_windows,
                 rng: &mut st.rng_act,
                 recent: &mut st.recent,
                 decisions: &mut st.decisions,
@@ -479,7 +479,7 @@ impl Run {
                 backend: self.backend.as_mut(),
                 actor: &mut self.st.actor,
                 opp_actor: &mut self.st.opp_actor,
-                episodes: &mut self.st.episodes,
+                open_windows: &mut self.st.open_windows,
                 rng: &mut self.st.rng_act,
                 recent: &mut self.st.recent,
                 decisions: &mut self.st.decisions,
@@ -527,7 +527,7 @@ impl Run {
     }
 
     /// Counts finished windows and keeps those long enough for the replay.
-    fn finish_windows(&mut self, finished: Vec<Episode>) {
+    fn finish_windows(&mut self, finished: Vec<Window>) {
         let n = finished.len() as u64;
         for ep in finished {
             if ep.len >= self.st.config.learn.min_window {
