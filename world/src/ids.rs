@@ -35,6 +35,9 @@ impl TeamId {
     }
 }
 
+/// Roles: goalkeeper, defenders, forwards.
+pub const N_ROLES: usize = 3;
+
 /// The three roles of the paper; each has its own body and its own network.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum Role {
@@ -45,7 +48,7 @@ pub enum Role {
 
 impl Role {
     /// All roles in the order GK, D, F.
-    pub const ALL: [Role; 3] = [Role::Goalkeeper, Role::Defender, Role::Forward];
+    pub const ALL: [Role; N_ROLES] = [Role::Goalkeeper, Role::Defender, Role::Forward];
 
     /// The role of the robot at `slot` (0 GK, 1-2 defenders, 3-4 forwards).
     pub fn of_slot(slot: usize) -> Role {

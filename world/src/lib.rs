@@ -21,7 +21,7 @@ pub use action::{ActionError, Command, TeamAction, N_ACTIONS, STOP_ACTION};
 pub use batch::EnvBatch;
 pub use config::{ConfigError, RewardConfig, RuleSwitches, TimingConfig, WorldConfig};
 pub use env::{derive_seed, EnvStep, RecordedFrame, SoccerEnv, TeamStep};
-pub use ids::{RobotId, Role, TeamId, N_ROBOTS, ROBOTS_PER_TEAM};
+pub use ids::{RobotId, Role, TeamId, N_ROBOTS, N_ROLES, ROBOTS_PER_TEAM};
 pub use observation::{OBS_DIM, STATE_DIM};
 pub use referee::{Call, ResetReason};
 pub use reward::Rewards;

@@ -4,7 +4,7 @@
 
 use rayon::prelude::*;
 
-use soccer_world::{N_ACTIONS, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM};
+use soccer_world::{N_ACTIONS, N_ROLES, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM};
 
 use crate::learners::replay::Window;
 use crate::nets::agents::{write_input, AgentSet, INPUT_DIM, ROLE_SIZE, SLOT_ROLE};
@@ -19,7 +19,7 @@ pub struct TrainBatch {
     /// Episodes per chunk (the last chunk may hold fewer).
     pub per_chunk: usize,
     /// inputs[role][chunk]: (t + 1) × (windows in chunk · role size) × INPUT_DIM
-    pub inputs: [Vec<Vec<f32>>; 3],
+    pub inputs: [Vec<Vec<f32>>; N_ROLES],
     /// b × t × 5
     pub actions: Vec<u8>,
     /// b × t × 3
@@ -92,10 +92,12 @@ impl TrainBatch {
         };
         for (i, e) in eps.iter().enumerate() {
             let n = e.len;
-            batch.actions[i * t * 5..i * t * 5 + n * 5].copy_from_slice(&e.actions[..n * 5]);
+            batch.actions[i * t * ROBOTS_PER_TEAM..i * t * ROBOTS_PER_TEAM + n * ROBOTS_PER_TEAM]
+                .copy_from_slice(&e.actions[..n * ROBOTS_PER_TEAM]);
             for s in 0..n {
-                for k in 0..3 {
-                    batch.role_reward[(i * t + s) * 3 + k] = scale * e.role_reward[s * 3 + k];
+                for k in 0..N_ROLES {
+                    batch.role_reward[(i * t + s) * N_ROLES + k] =
+                        scale * e.role_reward[s * N_ROLES + k];
                 }
                 batch.team_reward[i * t + s] = scale * e.team_reward[s];
                 batch.total_reward[i * t + s] = scale * e.total_reward[s];
@@ -138,8 +140,8 @@ impl TrainBatch {
 #[derive(Debug, Default)]
 pub struct Unroll {
     /// q[role][chunk]: (t + 1) × rows × A
-    pub q: [Vec<Vec<f32>>; 3],
-    tapes: [Vec<Tape>; 3],
+    pub q: [Vec<Vec<f32>>; N_ROLES],
+    tapes: [Vec<Tape>; N_ROLES],
     /// Keep no activations (a target network's unroll: no backward pass).
     values_only: bool,
 }
@@ -174,7 +176,7 @@ impl Unroll {
         for (unroll, agents) in sets.iter_mut() {
             let agents: &AgentSet = agents;
             let values_only = unroll.values_only;
-            for r in 0..3 {
+            for r in 0..N_ROLES {
                 unroll.q[r].resize(batch.chunks, Vec::new());
                 unroll.tapes[r].resize(batch.chunks, Tape::default());
             }
@@ -213,9 +215,9 @@ impl Unroll {
         &mut self,
         agents: &AgentSet,
         batch: &TrainBatch,
-        dq: &[Vec<Vec<f32>>; 3],
+        dq: &[Vec<Vec<f32>>; N_ROLES],
         roles: &[usize],
-    ) -> [Vec<f32>; 3] {
+    ) -> [Vec<f32>; N_ROLES] {
         let n = agents.net.n_params();
         let mut jobs: Vec<(usize, usize, &mut Tape)> = Vec::new();
         for (r, tapes) in self.tapes.iter_mut().enumerate() {
@@ -244,7 +246,7 @@ impl Unroll {
                 (r, g)
             })
             .collect();
-        let mut by_role: [Vec<Vec<f32>>; 3] = std::array::from_fn(|_| Vec::new());
+        let mut by_role: [Vec<Vec<f32>>; N_ROLES] = std::array::from_fn(|_| Vec::new());
         for (r, g) in parts {
             by_role[r].push(g);
         }
@@ -270,7 +272,7 @@ impl Unroll {
     }
 
     /// Zeroed gradient buffers shaped like `q`.
-    pub fn zeros_like(&self) -> [Vec<Vec<f32>>; 3] {
+    pub fn zeros_like(&self) -> [Vec<Vec<f32>>; N_ROLES] {
         std::array::from_fn(|r| self.q[r].iter().map(|q| vec![0.0; q.len()]).collect())
     }
 }

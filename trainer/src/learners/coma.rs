@@ -6,7 +6,7 @@ use candle_core::{DType, Device, Module, Tensor, Var};
 use candle_nn::{Linear, VarBuilder, VarMap};
 use rand::Rng;
 
-use soccer_world::{N_ACTIONS, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM};
+use soccer_world::{N_ACTIONS, N_ROLES, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM};
 
 use crate::config::{LearnConfig, NetConfig};
 use crate::learners::batch::{TrainBatch, Unroll};
@@ -114,7 +114,7 @@ impl Critic {
 pub struct ComaLearner {
     pub cfg: LearnConfig,
     pub actor: AgentSet,
-    pub actor_opt: [Adam; 3],
+    pub actor_opt: [Adam; N_ROLES],
     critic: Critic,
     target_critic: Critic,
     pub critic_opt: TensorAdam,
@@ -227,7 +227,7 @@ impl ComaLearner {
         )?;
         Ok(UpdateStats {
             team_loss: loss,
-            role_loss: [0.0; 3],
+            role_loss: [0.0; N_ROLES],
             q_mean: adv_sum,
             grad_norm: norm,
         })

@@ -11,7 +11,7 @@ pub mod value_decomposition;
 use candle_core::Device;
 use rand::Rng;
 
-use soccer_world::N_ACTIONS;
+use soccer_world::{N_ACTIONS, N_ROLES};
 
 use crate::config::{Algo, LearnConfig, TrainConfig};
 use crate::learners::batch::TrainBatch;
@@ -103,7 +103,7 @@ pub fn act(on_policy: bool, out: &[f32], eps: f32, rng: &mut impl Rng) -> u8 {
 }
 
 pub fn save_agents(d: &mut TensorDict, name: &str, a: &AgentSet) -> anyhow::Result<()> {
-    for r in 0..3 {
+    for r in 0..N_ROLES {
         d.put_vec(format!("{name}.{}", AgentSet::role_name(r)), &a.params[r])?;
     }
     Ok(())
@@ -111,7 +111,7 @@ pub fn save_agents(d: &mut TensorDict, name: &str, a: &AgentSet) -> anyhow::Resu
 
 /// Loads an agent set's parameters saved by `save_agents`.
 pub fn load_agents(d: &TensorDict, name: &str, a: &mut AgentSet) -> anyhow::Result<()> {
-    for r in 0..3 {
+    for r in 0..N_ROLES {
         a.params[r] = d.get_vec(
             &format!("{name}.{}", AgentSet::role_name(r)),
             a.net.n_params(),
@@ -190,7 +190,7 @@ impl Learner {
             Learner::Vd(l) => {
                 save_agents(d, "agents", &l.online)?;
                 save_agents(d, "target", &l.target)?;
-                for r in 0..3 {
+                for r in 0..N_ROLES {
                     save_adam(d, &format!("adam_team.{r}"), &l.team_opt[r])?;
                     save_adam(d, &format!("adam_role.{r}"), &l.role_opt[r])?;
                 }
@@ -208,7 +208,7 @@ impl Learner {
             }
             Learner::Coma(l) => {
                 save_agents(d, "agents", &l.actor)?;
-                for r in 0..3 {
+                for r in 0..N_ROLES {
                     save_adam(d, &format!("adam_actor.{r}"), &l.actor_opt[r])?;
                 }
                 let (c, t) = l.critic_maps();
@@ -228,7 +228,7 @@ impl Learner {
             Learner::Vd(l) => {
                 load_agents(d, "agents", &mut l.online)?;
                 load_agents(d, "target", &mut l.target)?;
-                for r in 0..3 {
+                for r in 0..N_ROLES {
                     load_adam(d, &format!("adam_team.{r}"), &mut l.team_opt[r])?;
                     load_adam(d, &format!("adam_role.{r}"), &mut l.role_opt[r])?;
                 }
@@ -247,7 +247,7 @@ impl Learner {
             }
             Learner::Coma(l) => {
                 load_agents(d, "agents", &mut l.actor)?;
-                for r in 0..3 {
+                for r in 0..N_ROLES {
                     load_adam(d, &format!("adam_actor.{r}"), &mut l.actor_opt[r])?;
                 }
                 let (c, t) = l.critic_maps();

@@ -3,7 +3,7 @@
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use soccer_world::{OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM};
+use soccer_world::{N_ROLES, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM};
 
 /// One training window of one team: `len` decisions, `len + 1` observations.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -53,7 +53,7 @@ impl Window {
     pub fn push(
         &mut self,
         actions: &[u8; ROBOTS_PER_TEAM],
-        role: [f32; 3],
+        role: [f32; N_ROLES],
         team: f32,
         total: f32,
         obs: &[[f32; OBS_DIM]; ROBOTS_PER_TEAM],

@@ -9,14 +9,14 @@ use candle_core::{Device, Tensor, Var};
 use rand::Rng;
 use rayon::prelude::*;
 
-use soccer_world::{N_ACTIONS, ROBOTS_PER_TEAM, STATE_DIM, STOP_ACTION};
+use soccer_world::{N_ACTIONS, N_ROLES, ROBOTS_PER_TEAM, STATE_DIM, STOP_ACTION};
 
 use crate::config::{Algo, LearnConfig, NetConfig, Stage2, TargetUpdate};
 use crate::learners::batch::{TrainBatch, Unroll};
 use crate::learners::replay::Window;
 use crate::learners::target::{follow_map, follow_vec};
 use crate::nets::adam::Adam;
-use crate::nets::agents::{argmax, AgentSet, SLOT_ROLE};
+use crate::nets::agents::{argmax, AgentSet, ALL_SLOTS, SLOT_ROLE};
 use crate::nets::flat_mixer::FlatMixer;
 use crate::nets::mixer::{copy_vars, sorted_vars, MixerConfig, MixerNet, TensorAdam};
 use crate::nets::qnet::AgentKind;
@@ -27,7 +27,7 @@ pub struct UpdateStats {
     /// Team (or VDN/QMIX total) TD loss.
     pub team_loss: f32,
     /// TSHCT stage-1 TD loss per role.
-    pub role_loss: [f32; 3],
+    pub role_loss: [f32; N_ROLES],
     /// Mean chosen Q_tot.
     pub q_mean: f32,
     /// Gradient norm before clipping (team stage).
@@ -91,9 +91,9 @@ pub struct VdLearner {
     pub target: AgentSet,
     pub mixing: Mixing,
     /// Agent optimizers of the team stage (VDN, QMIX, TSHCT stage 2), per role.
-    pub team_opt: [Adam; 3],
+    pub team_opt: [Adam; N_ROLES],
     /// TSHCT stage-1 optimizers, one per role.
-    pub role_opt: [Adam; 3],
+    pub role_opt: [Adam; N_ROLES],
     pub updates: u64,
     pub chunks: usize,
     /// Where the updates' time went (not saved in checkpoints).
@@ -186,7 +186,7 @@ impl VdLearner {
         let n_in = match algo {
             Algo::Vdn => 0,
             Algo::Qmix => ROBOTS_PER_TEAM,
-            Algo::Tshct => 3,
+            Algo::Tshct => N_ROLES,
             Algo::Coma => {
                 return Err(candle_core::Error::Msg(
                     "COMA has its own learner, not a value-decomposition one".into(),
@@ -263,7 +263,7 @@ impl VdLearner {
     }
 
     /// Scatters ∂L/∂Q(chosen) into the unroll's layout.
-    fn scatter(&self, batch: &TrainBatch, dchosen: &[f32]) -> [Vec<Vec<f32>>; 3] {
+    fn scatter(&self, batch: &TrainBatch, dchosen: &[f32]) -> [Vec<Vec<f32>>; N_ROLES] {
         let mut dq = self.on.zeros_like();
         let t = batch.t;
         for e in 0..batch.b {
@@ -458,7 +458,7 @@ impl VdLearner {
     }
 
     /// TSHCT stage 1 alone for `roles` (tests): returns each role's TD loss.
-    pub fn stage_one(&mut self, batch: &TrainBatch, roles: &[usize]) -> [f32; 3] {
+    pub fn stage_one(&mut self, batch: &TrainBatch, roles: &[usize]) -> [f32; N_ROLES] {
         self.forward_both(batch);
         self.stage_one_unrolled(batch, roles)
     }
@@ -478,7 +478,7 @@ impl VdLearner {
         &mut self,
         batch: &TrainBatch,
         stats: &mut UpdateStats,
-        at: Option<[Vec<f32>; 3]>,
+        at: Option<[Vec<f32>; N_ROLES]>,
     ) -> candle_core::Result<()> {
         let g = self.gather(batch);
         let mut mixer_ms = 0.0;
@@ -525,17 +525,19 @@ impl VdLearner {
 
     /// TSHCT stage 1: each role's summed Q against `r_role + c·r_team + γ Q̂_role(next)`;
     /// each role's network takes one step of its own optimizer.
-    fn stage_one_unrolled(&mut self, batch: &TrainBatch, roles: &[usize]) -> [f32; 3] {
+    fn stage_one_unrolled(&mut self, batch: &TrainBatch, roles: &[usize]) -> [f32; N_ROLES] {
         let g = self.gather(batch);
         let bt = batch.b * batch.t;
         let mut dchosen = vec![0.0; bt * ROBOTS_PER_TEAM];
-        let mut losses = [0.0f32; 3];
+        let mut losses = [0.0f32; N_ROLES];
         for &r in roles {
             let slots: Vec<usize> = (0..ROBOTS_PER_TEAM)
                 .filter(|s| SLOT_ROLE[*s].0 == r)
                 .collect();
             let reward: Vec<f32> = (0..bt)
-                .map(|i| batch.role_reward[i * 3 + r] + self.cfg.team_coef * batch.team_reward[i])
+                .map(|i| {
+                    batch.role_reward[i * N_ROLES + r] + self.cfg.team_coef * batch.team_reward[i]
+                })
                 .collect();
             let td = summed_td(
                 &g.chosen,
@@ -585,7 +587,7 @@ impl VdLearner {
                 let td = summed_td(
                     &g.chosen,
                     &g.next,
-                    &[0, 1, 2, 3, 4],
+                    &ALL_SLOTS,
                     &batch.total_reward,
                     &batch.terminal,
                     &batch.mask,
@@ -608,7 +610,7 @@ impl VdLearner {
                     let mut out = vec![0.0; bt * 3];
                     for i in 0..bt {
                         for (s, (r, _)) in SLOT_ROLE.iter().enumerate() {
-                            out[i * 3 + r] += v[i * 5 + s];
+                            out[i * N_ROLES + r] += v[i * ROBOTS_PER_TEAM + s];
                         }
                     }
                     out
@@ -637,7 +639,7 @@ impl VdLearner {
                     let mut out = vec![0.0; bt * 5];
                     for i in 0..bt {
                         for (s, (r, _)) in SLOT_ROLE.iter().enumerate() {
-                            out[i * 5 + s] = dq_in[i * 3 + r];
+                            out[i * ROBOTS_PER_TEAM + s] = dq_in[i * N_ROLES + r];
                         }
                     }
                     out
@@ -656,7 +658,7 @@ impl VdLearner {
 
     fn update_targets(&mut self) -> candle_core::Result<()> {
         let (rule, n) = (self.cfg.target, self.updates);
-        for r in 0..3 {
+        for r in 0..N_ROLES {
             follow_vec(&mut self.target.params[r], &self.online.params[r], rule, n);
         }
         if let Mixing::Hyper {
@@ -796,7 +798,7 @@ mod tests {
         let td = summed_td(
             &chosen,
             &next,
-            &[0, 1, 2, 3, 4],
+            &ALL_SLOTS,
             &[1.0, 2.0, 50.0],
             &[0.0, 1.0, 0.0],
             &[1.0, 1.0, 0.0],

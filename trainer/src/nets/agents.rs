@@ -3,7 +3,7 @@
 
 use rand::Rng;
 
-use soccer_world::{Role, N_ACTIONS, OBS_DIM, ROBOTS_PER_TEAM};
+use soccer_world::{Role, N_ACTIONS, N_ROLES, OBS_DIM, ROBOTS_PER_TEAM};
 
 use crate::config::NetConfig;
 use crate::nets::qnet::{AgentKind, NetShape, QNet, Tape};
@@ -13,14 +13,16 @@ pub const INPUT_DIM: usize = OBS_DIM + N_ACTIONS;
 
 /// Role (0 GK, 1 D, 2 F) and index within the role of each slot.
 pub const SLOT_ROLE: [(usize, usize); ROBOTS_PER_TEAM] = [(0, 0), (1, 0), (1, 1), (2, 0), (2, 1)];
+/// Every slot of a team, in order (GK, D1, D2, F1, F2).
+pub const ALL_SLOTS: [usize; ROBOTS_PER_TEAM] = [0, 1, 2, 3, 4];
 /// Agents per role.
-pub const ROLE_SIZE: [usize; 3] = [1, 2, 2];
+pub const ROLE_SIZE: [usize; N_ROLES] = [1, 2, 2];
 
 /// Parameters of the three role networks.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AgentSet {
     pub net: QNet,
-    pub params: [Vec<f32>; 3],
+    pub params: [Vec<f32>; N_ROLES],
 }
 
 impl AgentSet {
@@ -62,14 +64,14 @@ pub fn write_input(out: &mut [f32], obs: &[f32], last_action: Option<u8>) {
 pub struct Actor {
     pub n: usize,
     /// Per role: (n · role size) × rnn.
-    hidden: [Vec<f32>; 3],
+    hidden: [Vec<f32>; N_ROLES],
     last: Vec<Option<u8>>,
     #[serde(skip)]
-    inputs: [Vec<f32>; 3],
+    inputs: [Vec<f32>; N_ROLES],
     #[serde(skip)]
-    q: [Vec<f32>; 3],
+    q: [Vec<f32>; N_ROLES],
     #[serde(skip)]
-    tapes: [Tape; 3],
+    tapes: [Tape; N_ROLES],
 }
 
 impl Actor {
@@ -93,7 +95,7 @@ impl Actor {
 
     /// Forgets game `i`'s hidden state and last actions (a new window starts).
     pub fn reset(&mut self, i: usize, rnn: usize) {
-        for r in 0..3 {
+        for r in 0..N_ROLES {
             let k = ROLE_SIZE[r] * rnn;
             self.hidden[r][i * k..(i + 1) * k].fill(0.0);
         }
@@ -110,7 +112,7 @@ impl Actor {
         obs: &[&[[f32; OBS_DIM]; ROBOTS_PER_TEAM]],
     ) -> Vec<[[f32; N_ACTIONS]; ROBOTS_PER_TEAM]> {
         let n = self.n;
-        for r in 0..3 {
+        for r in 0..N_ROLES {
             self.inputs[r].resize(n * ROLE_SIZE[r] * INPUT_DIM, 0.0);
             self.q[r].resize(n * ROLE_SIZE[r] * N_ACTIONS, 0.0);
         }
@@ -124,7 +126,7 @@ impl Actor {
                 );
             }
         }
-        for r in 0..3 {
+        for r in 0..N_ROLES {
             let rows = n * ROLE_SIZE[r];
             agents.net.forward(
                 &agents.params[r],

@@ -3,7 +3,7 @@
 
 use rand_chacha::ChaCha8Rng;
 
-use soccer_world::{Command, TeamId, ROBOTS_PER_TEAM, STOP_ACTION};
+use soccer_world::{Command, TeamId, N_ROLES, ROBOTS_PER_TEAM, STOP_ACTION};
 
 use crate::config::{OpponentSpec, TrainConfig};
 use crate::learners::act;
@@ -92,7 +92,7 @@ impl Acting<'_> {
                 r.windows += 1;
                 r.total += ep.return_total() as f64;
                 r.team += ep.team_reward.iter().sum::<f32>() as f64;
-                for k in 0..3 {
+                for k in 0..N_ROLES {
                     r.role[k] += (0..ep.len).map(|t| ep.role_reward[t * 3 + k]).sum::<f32>() as f64;
                 }
                 ep.terminated = s.terminated;

@@ -1,6 +1,7 @@
 //! A run's metrics: the sums since the last line, the `metrics.jsonl` lines, and the plots
 //! read back from them (docs/metrics.md).
 
+use soccer_world::N_ROLES;
 use std::io::Write;
 use std::path::Path;
 
@@ -17,11 +18,11 @@ pub(super) struct Recent {
     pub(super) windows: u64,
     pub(super) total: f64,
     pub(super) team: f64,
-    pub(super) role: [f64; 3],
+    pub(super) role: [f64; N_ROLES],
     pub(super) decisions: u64,
     pub(super) updates: u64,
     pub(super) team_loss: f64,
-    pub(super) role_loss: [f64; 3],
+    pub(super) role_loss: [f64; N_ROLES],
     pub(super) q_mean: f64,
     pub(super) grad_norm: f64,
 }
@@ -31,7 +32,7 @@ impl Run {
         let r = &mut self.st.recent;
         r.updates += 1;
         r.team_loss += s.team_loss as f64;
-        for k in 0..3 {
+        for k in 0..N_ROLES {
             r.role_loss[k] += s.role_loss[k] as f64;
         }
         r.q_mean += s.q_mean as f64;

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use soccer_world::BuiltIn;
+use soccer_world::{BuiltIn, N_ROLES};
 
 use crate::config::{OpponentSpec, WarmupOpponent};
 use crate::running::evaluate::Policy;
@@ -13,7 +13,7 @@ use crate::running::runner::Run;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Snapshot {
     pub at: u64,
-    pub params: [Vec<f32>; 3],
+    pub params: [Vec<f32>; N_ROLES],
 }
 
 /// Self-play bookkeeping.
