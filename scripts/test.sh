@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The whole test suite: every Rust crate's unit, crate and end-to-end tests, then the Python
 # client's tests against the real server and evaluator, and the replication pipeline at smoke size.
-# Formatting and clippy warnings fail it first. Installs what the tests need by itself; nothing
-# but Rust and Python is assumed:
+# Formatting and clippy warnings fail it first (ruff's for the Python client before its tests).
+# Installs what the tests need by itself; nothing but Rust and Python is assumed:
 # - Debian's chromium (the replay page is tested in a headless browser), when missing;
 # - a virtual environment in target/pyenv with the Python client and its test dependencies.
 set -euo pipefail
@@ -33,7 +33,9 @@ VENV=target/pyenv
 if [ ! -x "$VENV/bin/python" ]; then
     "$PY" -m venv "$VENV"
 fi
-"$VENV/bin/python" -m pip install -q --disable-pip-version-check setuptools wheel "grpcio-tools>=1.60" "grpcio-reflection>=1.60" "supersuit>=3.9" "pytest>=7"
+"$VENV/bin/python" -m pip install -q --disable-pip-version-check setuptools wheel "grpcio-tools>=1.60" "grpcio-reflection>=1.60" "supersuit>=3.9" "pytest>=7" "ruff>=0.5"
+# the Python client's lints (its pyproject.toml says which)
+"$VENV/bin/ruff" check clients/python
 # the stubs are generated from proto/ by the package's build (grpcio-tools, above)
 "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-build-isolation ./clients/python
 SOCCER_BIN_DIR="$PWD/target/debug" "$VENV/bin/python" -m pytest -q clients/python/tests

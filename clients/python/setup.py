@@ -30,8 +30,8 @@ def proto_file() -> Path:
 
 
 def generate(out_dir: Path) -> None:
-    from grpc_tools import protoc  # a build requirement
     import grpc_tools
+    from grpc_tools import protoc  # a build requirement
 
     src = proto_file()
     with tempfile.TemporaryDirectory() as tmp:

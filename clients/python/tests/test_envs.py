@@ -7,10 +7,9 @@ import warnings
 
 import gymnasium
 import numpy as np
+import pytest
 from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import parallel_api_test
-
-import pytest
 
 import soccer_client
 from soccer_client import SoccerGymEnv, SoccerParallelEnv, local_server
