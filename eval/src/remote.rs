@@ -158,7 +158,7 @@ impl Game {
                 .worlds
                 .iter()
                 .map(team_obs)
-                .collect::<anyhow::Result<Vec<_>>>()?;
+                .collect::<trainer::Result<Vec<_>>>()?;
             let refs: Vec<_> = obs.iter().map(|o| &o.0).collect();
             let q = actor.q_values(agents, &refs);
             let worlds = q

@@ -5,10 +5,14 @@
 //! - [`learners`]: replay, batches, target networks and the learners (VDN, QMIX, TSHCT, COMA);
 //! - [`running`]: the run loop, the environment back-ends, evaluation games and plots;
 //! - [`store`]: checkpoints and policy snapshots on disk;
-//! - [`config`]: the run configuration and its presets.
+//! - [`config`]: the run configuration and its presets;
+//! - [`error`]: the one error type of the library's API.
 
 pub mod config;
+pub mod error;
 pub mod learners;
 pub mod nets;
 pub mod running;
 pub mod store;
+
+pub use error::{Error, Result};

@@ -543,3 +543,39 @@ fn a_kill_at_any_step_of_a_checkpoint_save_costs_at_most_the_windows_since_the_l
         );
     }
 }
+
+/// The library's errors say what failed: a torn checkpoint, a server nobody answers on and an
+/// impossible setting are different variants, each naming what it is about.
+#[test]
+fn a_torn_checkpoint_a_lost_server_and_a_bad_setting_are_different_errors() {
+    let dir = tmp("typed-errors");
+    std::fs::create_dir_all(dir.join("checkpoint")).expect("mkdir");
+    std::fs::write(dir.join("checkpoint/manifest.json"), "{\"format\": 1,").expect("write");
+    match Run::resume(&dir, None, &Device::Cpu) {
+        Err(trainer::Error::Checkpoint { path, reason }) => {
+            assert_eq!(path, dir.join("checkpoint"));
+            assert!(reason.contains("manifest.json is corrupt"), "{reason}");
+        }
+        other => panic!("a torn checkpoint gave {other:?}"),
+    }
+    // nothing listens on port 1
+    let games = trainer::running::runner::Games::Servers(vec!["127.0.0.1:1".into()]);
+    let mut cfg = quick();
+    cfg.selfplay.opponent = OpponentSpec::Scripted;
+    match Run::new_on(
+        cfg.clone(),
+        &tmp("typed-errors-server"),
+        &Device::Cpu,
+        &games,
+    ) {
+        Err(trainer::Error::Connect { url, .. }) => assert!(url.contains("127.0.0.1:1"), "{url}"),
+        other => panic!("a lost server gave {other:?}"),
+    }
+    cfg.selfplay.opponent = OpponentSpec::Remote;
+    let in_process = trainer::running::runner::Games::InProcess;
+    match Run::new_on(cfg, &tmp("typed-errors-remote"), &Device::Cpu, &in_process) {
+        Err(trainer::Error::Unsupported(why)) => assert!(why.contains("--server"), "{why}"),
+        other => panic!("a remote opponent without a server gave {other:?}"),
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

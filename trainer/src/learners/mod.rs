@@ -30,21 +30,21 @@ pub enum Learner {
     Coma(Box<ComaLearner>),
 }
 
-fn save_adam(d: &mut TensorDict, name: &str, a: &Adam) -> anyhow::Result<()> {
+fn save_adam(d: &mut TensorDict, name: &str, a: &Adam) -> crate::Result<()> {
     d.put_vec(format!("{name}.m"), &a.m)?;
     d.put_vec(format!("{name}.v"), &a.v)?;
     d.put_vec(format!("{name}.t"), &[a.t as f32])?;
     Ok(())
 }
 
-fn load_adam(d: &TensorDict, name: &str, a: &mut Adam) -> anyhow::Result<()> {
+fn load_adam(d: &TensorDict, name: &str, a: &mut Adam) -> crate::Result<()> {
     a.m = d.get_vec(&format!("{name}.m"), a.m.len())?;
     a.v = d.get_vec(&format!("{name}.v"), a.v.len())?;
     a.t = d.get_vec(&format!("{name}.t"), 1)?[0] as u64;
     Ok(())
 }
 
-fn save_tensor_adam(d: &mut TensorDict, name: &str, a: &TensorAdam) -> anyhow::Result<()> {
+fn save_tensor_adam(d: &mut TensorDict, name: &str, a: &TensorAdam) -> crate::Result<()> {
     for (i, (m, v)) in a.m.iter().zip(&a.v).enumerate() {
         d.put(format!("{name}.m.{i}"), m);
         d.put(format!("{name}.v.{i}"), v);
@@ -52,7 +52,7 @@ fn save_tensor_adam(d: &mut TensorDict, name: &str, a: &TensorAdam) -> anyhow::R
     d.put_vec(format!("{name}.t"), &[a.t as f32])
 }
 
-fn load_tensor_adam(d: &TensorDict, name: &str, a: &mut TensorAdam) -> anyhow::Result<()> {
+fn load_tensor_adam(d: &TensorDict, name: &str, a: &mut TensorAdam) -> crate::Result<()> {
     for i in 0..a.m.len() {
         a.m[i] = d.get(&format!("{name}.m.{i}"))?.clone();
         a.v[i] = d.get(&format!("{name}.v.{i}"))?.clone();
@@ -67,15 +67,15 @@ fn save_map(d: &mut TensorDict, name: &str, map: &candle_nn::VarMap) {
     }
 }
 
-fn load_map(d: &TensorDict, name: &str, map: &candle_nn::VarMap) -> anyhow::Result<()> {
+fn load_map(d: &TensorDict, name: &str, map: &candle_nn::VarMap) -> crate::Result<()> {
     for (k, v) in sorted_vars(map) {
         let t = d.get(&format!("{name}.{k}"))?;
         if t.dims() != v.dims() {
-            anyhow::bail!(
+            return Err(crate::Error::Tensors(format!(
                 "tensor `{name}.{k}` has shape {:?}, this network needs {:?}",
                 t.dims(),
                 v.dims()
-            );
+            )));
         }
         v.set(t)?;
     }
@@ -102,7 +102,7 @@ pub fn act(on_policy: bool, out: &[f32], eps: f32, rng: &mut impl Rng) -> u8 {
     (N_ACTIONS - 1) as u8
 }
 
-pub fn save_agents(d: &mut TensorDict, name: &str, a: &AgentSet) -> anyhow::Result<()> {
+pub fn save_agents(d: &mut TensorDict, name: &str, a: &AgentSet) -> crate::Result<()> {
     for r in 0..N_ROLES {
         d.put_vec(format!("{name}.{}", AgentSet::role_name(r)), &a.params[r])?;
     }
@@ -110,7 +110,7 @@ pub fn save_agents(d: &mut TensorDict, name: &str, a: &AgentSet) -> anyhow::Resu
 }
 
 /// Loads an agent set's parameters saved by `save_agents`.
-pub fn load_agents(d: &TensorDict, name: &str, a: &mut AgentSet) -> anyhow::Result<()> {
+pub fn load_agents(d: &TensorDict, name: &str, a: &mut AgentSet) -> crate::Result<()> {
     for r in 0..N_ROLES {
         a.params[r] = d.get_vec(
             &format!("{name}.{}", AgentSet::role_name(r)),
@@ -167,7 +167,7 @@ impl Learner {
         batch: usize,
         scale: f32,
         rng: &mut impl Rng,
-    ) -> anyhow::Result<UpdateStats> {
+    ) -> crate::Result<UpdateStats> {
         Ok(match self {
             Learner::Vd(l) => {
                 let ids = replay.sample_ids(batch, rng);
@@ -185,7 +185,7 @@ impl Learner {
     }
 
     /// Every weight and optimizer moment.
-    pub fn save(&self, d: &mut TensorDict) -> anyhow::Result<()> {
+    pub fn save(&self, d: &mut TensorDict) -> crate::Result<()> {
         match self {
             Learner::Vd(l) => {
                 save_agents(d, "agents", &l.online)?;
@@ -222,7 +222,7 @@ impl Learner {
     }
 
     /// Restores what `save` wrote; refuses tensors of the wrong shape.
-    pub fn load(&mut self, d: &TensorDict) -> anyhow::Result<()> {
+    pub fn load(&mut self, d: &TensorDict) -> crate::Result<()> {
         let updates = d.get_vec("updates", 1)?[0] as u64;
         match self {
             Learner::Vd(l) => {
@@ -262,7 +262,7 @@ impl Learner {
 }
 
 /// Reads only the acting networks of a checkpoint (an opponent of any algorithm).
-pub fn agents_from(d: &TensorDict, template: &AgentSet) -> anyhow::Result<AgentSet> {
+pub fn agents_from(d: &TensorDict, template: &AgentSet) -> crate::Result<AgentSet> {
     let mut a = template.clone();
     load_agents(d, "agents", &mut a)?;
     Ok(a)

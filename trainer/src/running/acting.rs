@@ -36,7 +36,7 @@ impl Acting<'_> {
         agents: &AgentSet,
         opponent: &Policy,
         on_policy: bool,
-    ) -> anyhow::Result<()> {
+    ) -> crate::Result<()> {
         let cfg = self.cfg;
         let n = cfg.envs;
         let eps = cfg.explore.at(*self.decisions);

@@ -64,11 +64,11 @@ pub trait Backend: Send {
         home: &[[Command; ROBOTS_PER_TEAM]],
         away: Away<'_>,
         rng: &mut ChaCha8Rng,
-    ) -> anyhow::Result<Vec<Outcome>>;
+    ) -> crate::Result<Vec<Outcome>>;
     /// Starts a new game in slot `i`.
-    fn reset(&mut self, i: usize) -> anyhow::Result<()>;
+    fn reset(&mut self, i: usize) -> crate::Result<()>;
     /// The whole batch as bytes (checkpoints).
-    fn snapshot(&mut self) -> anyhow::Result<Vec<u8>>;
+    fn snapshot(&mut self) -> crate::Result<Vec<u8>>;
     /// The seats a remote opponent joins (remote games with a joined away team).
     fn seats(&self) -> Vec<Seat> {
         Vec::new()
@@ -92,16 +92,16 @@ pub struct InProcess {
 }
 
 impl InProcess {
-    pub fn new(cfg: &WorldConfig, n: usize, seed: u64) -> anyhow::Result<InProcess> {
+    pub fn new(cfg: &WorldConfig, n: usize, seed: u64) -> crate::Result<InProcess> {
         Ok(InProcess {
             batch: EnvBatch::new(cfg, n, seed)?,
         })
     }
 
     /// Games restored from `snapshot`'s bytes (resume).
-    pub fn restore(bytes: &[u8]) -> anyhow::Result<InProcess> {
-        let worlds: Vec<Vec<u8>> =
-            bincode::deserialize(bytes).map_err(|e| anyhow::anyhow!("in-process games: {e}"))?;
+    pub fn restore(bytes: &[u8]) -> crate::Result<InProcess> {
+        let worlds: Vec<Vec<u8>> = bincode::deserialize(bytes)
+            .map_err(|e| crate::Error::corrupt("in-process games", e))?;
         let envs = worlds
             .iter()
             .map(|w| SoccerEnv::restore(w))
@@ -136,11 +136,13 @@ impl Backend for InProcess {
         home: &[[Command; ROBOTS_PER_TEAM]],
         away: Away<'_>,
         rng: &mut ChaCha8Rng,
-    ) -> anyhow::Result<Vec<Outcome>> {
-        anyhow::ensure!(
-            !matches!(away, Away::Joined),
-            "a joined (remote) opponent needs the games on a server: train with --server"
-        );
+    ) -> crate::Result<Vec<Outcome>> {
+        if matches!(away, Away::Joined) {
+            return Err(crate::Error::Unsupported(
+                "a joined (remote) opponent needs the games on a server: train with --server"
+                    .into(),
+            ));
+        }
         let cmds: Vec<[Command; N_ROBOTS]> = (0..self.len())
             .map(|i| {
                 let a = match away {
@@ -159,12 +161,12 @@ impl Backend for InProcess {
         Ok(self.batch.step(&cmds)?.into_iter().map(outcome).collect())
     }
 
-    fn reset(&mut self, i: usize) -> anyhow::Result<()> {
+    fn reset(&mut self, i: usize) -> crate::Result<()> {
         self.batch.envs_mut()[i].reset()?;
         Ok(())
     }
 
-    fn snapshot(&mut self) -> anyhow::Result<Vec<u8>> {
+    fn snapshot(&mut self) -> crate::Result<Vec<u8>> {
         let worlds: Vec<Vec<u8>> = self.batch.envs().iter().map(|e| e.snapshot()).collect();
         Ok(bincode::serialize(&worlds)?)
     }

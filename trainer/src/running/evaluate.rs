@@ -142,7 +142,7 @@ fn drive(
     batch: &mut EnvBatch,
     seed: u64,
     mut finished: impl FnMut(usize, &EnvStep, &EnvBatch) -> bool,
-) -> anyhow::Result<()> {
+) -> crate::Result<()> {
     let n = batch.len();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let side = |p: &Policy| match p {
@@ -212,7 +212,7 @@ pub fn play_games(
     minutes: f32,
     world: &WorldConfig,
     seed: u64,
-) -> anyhow::Result<Vec<[u32; 2]>> {
+) -> crate::Result<Vec<[u32; 2]>> {
     Ok(play_games_recorded(home, away, games, minutes, world, seed, false)?.0)
 }
 
@@ -228,7 +228,7 @@ pub fn play_games_recorded(
     world: &WorldConfig,
     seed: u64,
     record: bool,
-) -> anyhow::Result<(Vec<[u32; 2]>, Recording)> {
+) -> crate::Result<(Vec<[u32; 2]>, Recording)> {
     let g = play_full_games(home, away, games, minutes, world, seed, record)?;
     Ok((g.scores, g.frames))
 }
@@ -252,7 +252,7 @@ fn play_full_games(
     world: &WorldConfig,
     seed: u64,
     record: bool,
-) -> anyhow::Result<Played> {
+) -> crate::Result<Played> {
     let mut batch = EnvBatch::new(&game_config(world, minutes), games, seed)?;
     if record {
         for e in batch.envs_mut() {
@@ -286,7 +286,7 @@ pub fn play_games_rewards(
     minutes: f32,
     world: &WorldConfig,
     seed: u64,
-) -> anyhow::Result<(Vec<[u32; 2]>, Vec<f64>)> {
+) -> crate::Result<(Vec<[u32; 2]>, Vec<f64>)> {
     let g = play_full_games(home, away, games, minutes, world, seed, false)?;
     Ok((g.scores, g.reward_per_decision))
 }
@@ -299,7 +299,7 @@ pub fn window_return(
     windows: usize,
     world: &WorldConfig,
     seed: u64,
-) -> anyhow::Result<f64> {
+) -> crate::Result<f64> {
     let mut batch = EnvBatch::new(world, windows, seed)?;
     let mut total = 0.0f64;
     drive(home, away, &mut batch, seed ^ 0x5EED, |_, s, _| {
@@ -314,7 +314,7 @@ fn step_unfinished(
     batch: &mut EnvBatch,
     cmds: &[[Command; N_ROBOTS]],
     done: &[bool],
-) -> anyhow::Result<Vec<Option<EnvStep>>> {
+) -> crate::Result<Vec<Option<EnvStep>>> {
     use rayon::prelude::*;
     let out: Result<Vec<_>, _> = batch
         .envs_mut()

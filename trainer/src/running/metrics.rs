@@ -5,7 +5,7 @@ use soccer_world::N_ROLES;
 use std::io::Write;
 use std::path::Path;
 
-use anyhow::Context;
+use crate::error::IoContext;
 use serde::{Deserialize, Serialize};
 
 use crate::learners::value_decomposition::UpdateStats;
@@ -39,7 +39,7 @@ impl Run {
         r.grad_norm += s.grad_norm as f64;
     }
 
-    pub(super) fn log_line(&mut self) -> anyhow::Result<()> {
+    pub(super) fn log_line(&mut self) -> crate::Result<()> {
         let r = std::mem::take(&mut self.st.recent);
         let w = r.windows.max(1) as f64;
         let u = r.updates.max(1) as f64;
@@ -102,15 +102,15 @@ impl Run {
             .create(true)
             .append(true)
             .open(&path)
-            .with_context(|| format!("opening {}", path.display()))?;
-        writeln!(f, "{line}")?;
-        f.sync_data()?;
+            .io("opening", &path)?;
+        writeln!(f, "{line}").io("appending to", &path)?;
+        f.sync_data().io("syncing", &path)?;
         self.st.metrics_lines += 1;
         Ok(())
     }
 
     /// metrics.png (and .svg) of this run's curves.
-    pub fn plot(&self) -> anyhow::Result<()> {
+    pub fn plot(&self) -> crate::Result<()> {
         let rows = read_metrics(&self.dir.join("metrics.jsonl"))?;
         let label = self.st.config.algo.name().to_string();
         let panels = metric_panels(&[(label, rows)]);
@@ -120,16 +120,13 @@ impl Run {
 }
 
 /// The metrics lines of a run.
-pub fn read_metrics(
-    path: &Path,
-) -> anyhow::Result<Vec<serde_json::Map<String, serde_json::Value>>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+pub fn read_metrics(path: &Path) -> crate::Result<Vec<serde_json::Map<String, serde_json::Value>>> {
+    let text = std::fs::read_to_string(path).io("reading", path)?;
     text.lines()
         .filter(|l| !l.trim().is_empty())
         .map(|l| {
             serde_json::from_str(l)
-                .with_context(|| format!("{}: a line is not JSON", path.display()))
+                .map_err(|e| crate::Error::corrupt(format!("{}: a line", path.display()), e))
         })
         .collect()
 }

@@ -1,6 +1,7 @@
 //! PNG and SVG line plots of training metrics (one or more runs overlaid), with an embedded
 //! font so that no system font is needed.
 
+use crate::error::IoContext;
 use std::path::Path;
 
 use plotters::prelude::*;
@@ -35,7 +36,7 @@ const COLORS: [RGBColor; 6] = [
 ];
 
 /// Draws panels (title, y label, series) side by side into `path` (.png or .svg by extension).
-pub fn plot_panels(path: &Path, panels: &[Panel], x_label: &str) -> anyhow::Result<()> {
+pub fn plot_panels(path: &Path, panels: &[Panel], x_label: &str) -> crate::Result<()> {
     register_font();
     let width = 520 * panels.len().max(1) as u32;
     let tmp = path.with_extension(format!(
@@ -49,17 +50,26 @@ pub fn plot_panels(path: &Path, panels: &[Panel], x_label: &str) -> anyhow::Resu
                 SVGBackend::new(&tmp, (width, 400)).into_drawing_area(),
                 panels,
                 x_label,
-            )?;
+            )
+            .map_err(|reason| plot_error(path, reason))?;
         } else {
             draw(
                 BitMapBackend::new(&tmp, (width, 400)).into_drawing_area(),
                 panels,
                 x_label,
-            )?;
+            )
+            .map_err(|reason| plot_error(path, reason))?;
         }
     }
-    std::fs::rename(&tmp, path)?;
+    std::fs::rename(&tmp, path).io(format!("renaming {} to", tmp.display()), path)?;
     Ok(())
+}
+
+fn plot_error(path: &Path, reason: String) -> crate::Error {
+    crate::Error::Plot {
+        path: path.to_path_buf(),
+        reason,
+    }
 }
 
 type Panel = (String, String, Vec<Series>);
@@ -68,13 +78,13 @@ fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
     panels: &[Panel],
     x_label: &str,
-) -> anyhow::Result<()>
+) -> Result<(), String>
 where
     DB::ErrorType: 'static,
 {
     {
         {
-            root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
+            root.fill(&WHITE).map_err(|e| e.to_string())?;
             let areas = root.split_evenly((1, panels.len().max(1)));
             for (area, (title, y_label, series)) in areas.iter().zip(panels) {
                 let pts = series.iter().flat_map(|s| s.points.iter());
@@ -101,14 +111,14 @@ where
                     .x_label_area_size(35)
                     .y_label_area_size(55)
                     .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
-                    .map_err(|e| anyhow::anyhow!("{e}"))?;
+                    .map_err(|e| e.to_string())?;
                 chart
                     .configure_mesh()
                     .x_desc(x_label)
                     .y_desc(y_label.as_str())
                     .label_style(("sans-serif", 12))
                     .draw()
-                    .map_err(|e| anyhow::anyhow!("{e}"))?;
+                    .map_err(|e| e.to_string())?;
                 for (i, s) in series.iter().enumerate() {
                     let color = COLORS[i % COLORS.len()];
                     chart
@@ -116,7 +126,7 @@ where
                             s.points.iter().cloned(),
                             color.stroke_width(2),
                         ))
-                        .map_err(|e| anyhow::anyhow!("{e}"))?
+                        .map_err(|e| e.to_string())?
                         .label(s.label.clone())
                         .legend(move |(x, y)| {
                             PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
@@ -127,7 +137,7 @@ where
                             .draw_series(
                                 s.points.iter().map(|p| Circle::new(*p, 3, color.filled())),
                             )
-                            .map_err(|e| anyhow::anyhow!("{e}"))?;
+                            .map_err(|e| e.to_string())?;
                     }
                 }
                 chart
@@ -136,9 +146,9 @@ where
                     .border_style(BLACK)
                     .label_font(("sans-serif", 12))
                     .draw()
-                    .map_err(|e| anyhow::anyhow!("{e}"))?;
+                    .map_err(|e| e.to_string())?;
             }
-            root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
+            root.present().map_err(|e| e.to_string())?;
             Ok(())
         }
     }

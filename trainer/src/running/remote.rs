@@ -2,12 +2,12 @@
 //! split over the servers; every decision is one Step per server, sent concurrently. The home
 //! team is the learner; the away team is the server's built-in team or driven by this client.
 
-use anyhow::Context;
+use crate::error::IoContext;
 use rand_chacha::ChaCha8Rng;
 use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_client::SoccerClient;
 use soccer_world::{
-    BuiltIn, Command, ResetReason, Rewards, TeamId, TeamStep, WorldConfig, OBS_DIM,
+    BuiltIn, Command, ResetReason, Rewards, TeamId, TeamStep, WorldConfig, N_ROLES, OBS_DIM,
     ROBOTS_PER_TEAM, STATE_DIM,
 };
 use tonic::transport::Channel;
@@ -32,7 +32,7 @@ const JOINED_DEADLINE_MS: u32 = 120_000;
 
 /// Starts `template` with `sh -c` for a seat; {addr}, {match}, {team} and {token} are
 /// replaced by the seat's.
-pub fn spawn_join(template: &str, seat: &Seat) -> anyhow::Result<std::process::Child> {
+pub fn spawn_join(template: &str, seat: &Seat) -> crate::Result<std::process::Child> {
     let cmd = template
         .replace("{addr}", &seat.addr)
         .replace("{match}", &seat.match_id)
@@ -42,7 +42,7 @@ pub fn spawn_join(template: &str, seat: &Seat) -> anyhow::Result<std::process::C
         .arg("-c")
         .arg(&cmd)
         .spawn()
-        .with_context(|| format!("starting the join command {cmd}"))
+        .io("starting the join command", &cmd)
 }
 
 /// Gives a joined client a few seconds to end by itself after its match, then stops it.
@@ -96,15 +96,15 @@ pub fn driver(b: BuiltIn) -> pb::Driver {
 }
 
 /// One team's observations and the global state of a world step.
-pub fn team_obs(w: &pb::WorldStep) -> anyhow::Result<TeamObs> {
+pub fn team_obs(w: &pb::WorldStep) -> crate::Result<TeamObs> {
     if w.obs.len() != ROBOTS_PER_TEAM * OBS_DIM || w.state.len() != STATE_DIM {
-        anyhow::bail!(
+        return Err(crate::Error::Protocol(format!(
             "the server sent {} observation and {} state values; this trainer needs {} and {}",
             w.obs.len(),
             w.state.len(),
             ROBOTS_PER_TEAM * OBS_DIM,
             STATE_DIM
-        );
+        )));
     }
     let mut obs = [[0.0; OBS_DIM]; ROBOTS_PER_TEAM];
     for (s, o) in obs.iter_mut().enumerate() {
@@ -119,7 +119,7 @@ pub fn team_obs(w: &pb::WorldStep) -> anyhow::Result<TeamObs> {
     Ok((obs, state, active))
 }
 
-fn team_step(w: &pb::WorldStep) -> anyhow::Result<TeamStep> {
+fn team_step(w: &pb::WorldStep) -> crate::Result<TeamStep> {
     let (obs, state, active) = team_obs(w)?;
     let mut rewards = Rewards {
         team: w.team_reward,
@@ -129,11 +129,13 @@ fn team_step(w: &pb::WorldStep) -> anyhow::Result<TeamStep> {
     rewards.robot.copy_from_slice(
         w.robot_reward
             .get(..ROBOTS_PER_TEAM)
-            .context("robot rewards")?,
+            .ok_or_else(|| crate::Error::Protocol("too few robot rewards".into()))?,
     );
-    rewards
-        .role
-        .copy_from_slice(w.role_reward.get(..3).context("role rewards")?);
+    rewards.role.copy_from_slice(
+        w.role_reward
+            .get(..N_ROLES)
+            .ok_or_else(|| crate::Error::Protocol("too few role rewards".into()))?,
+    );
     let reason = match pb::ResetReason::try_from(w.reason).unwrap_or(pb::ResetReason::None) {
         pb::ResetReason::None => ResetReason::None,
         pb::ResetReason::GameStart => ResetReason::GameStart,
@@ -182,11 +184,16 @@ impl Remote {
         n: usize,
         seed: u64,
         away: RemoteAway,
-    ) -> anyhow::Result<Remote> {
-        anyhow::ensure!(!servers.is_empty(), "--server needs at least one address");
+    ) -> crate::Result<Remote> {
+        if servers.is_empty() {
+            return Err(crate::Error::Unsupported(
+                "--server needs at least one address".into(),
+            ));
+        }
         let rt = tokio::runtime::Builder::new_current_thread()
             .enable_all()
-            .build()?;
+            .build()
+            .io("starting", "the gRPC client's runtime")?;
         let per = n.div_ceil(servers.len());
         let mut conns = Vec::new();
         let mut offset = 0;
@@ -212,7 +219,10 @@ impl Remote {
             }
             let m = rt
                 .block_on(client.create_match(req))
-                .with_context(|| format!("CreateMatch on {url}"))?
+                .map_err(|status| crate::Error::Refused {
+                    call: format!("CreateMatch on {url}"),
+                    status,
+                })?
                 .into_inner();
             conns.push(Conn {
                 addr: addr.clone(),
@@ -236,7 +246,7 @@ impl Remote {
         Ok(remote)
     }
 
-    fn reset_all(&mut self) -> anyhow::Result<()> {
+    fn reset_all(&mut self) -> crate::Result<()> {
         self.obs.clear();
         self.over.clear();
         self.frame.clear();
@@ -252,7 +262,7 @@ impl Remote {
     }
 
     /// The away team's current view of match `k`, when this client drives it.
-    fn away_view(&mut self, k: usize) -> anyhow::Result<Option<pb::StepResponse>> {
+    fn away_view(&mut self, k: usize) -> crate::Result<Option<pb::StepResponse>> {
         let c = &mut self.conns[k];
         if self.away != RemoteAway::Client {
             return Ok(None);
@@ -264,7 +274,7 @@ impl Remote {
         Ok(Some(self.rt.block_on(c.client.observe(req))?.into_inner()))
     }
 
-    fn reset_conn(&mut self, k: usize, worlds: Vec<u32>) -> anyhow::Result<Vec<[TeamObs; 2]>> {
+    fn reset_conn(&mut self, k: usize, worlds: Vec<u32>) -> crate::Result<Vec<[TeamObs; 2]>> {
         let c = &mut self.conns[k];
         let home = self
             .rt
@@ -300,7 +310,7 @@ impl Remote {
     }
 
     /// Snapshot bytes of every match, in order.
-    fn snapshots(&mut self) -> anyhow::Result<Vec<Vec<u8>>> {
+    fn snapshots(&mut self) -> crate::Result<Vec<Vec<u8>>> {
         let mut out = Vec::new();
         for c in &mut self.conns {
             out.push(
@@ -317,15 +327,16 @@ impl Remote {
     }
 
     /// Puts the matches back to `snapshot`'s bytes (resume onto fresh matches).
-    pub fn restore(&mut self, bytes: &[u8]) -> anyhow::Result<()> {
+    pub fn restore(&mut self, bytes: &[u8]) -> crate::Result<()> {
         let snaps: Vec<Vec<u8>> =
-            bincode::deserialize(bytes).map_err(|e| anyhow::anyhow!("remote matches: {e}"))?;
-        anyhow::ensure!(
-            snaps.len() == self.conns.len(),
-            "the checkpoint holds {} matches, --server names {} servers",
-            snaps.len(),
-            self.conns.len()
-        );
+            bincode::deserialize(bytes).map_err(|e| crate::Error::corrupt("remote matches", e))?;
+        if snaps.len() != self.conns.len() {
+            return Err(crate::Error::Unsupported(format!(
+                "the checkpoint holds {} matches, --server names {} servers",
+                snaps.len(),
+                self.conns.len()
+            )));
+        }
         for (c, data) in self.conns.iter_mut().zip(snaps) {
             self.rt.block_on(c.client.restore(pb::RestoreRequest {
                 match_id: c.match_id.clone(),
@@ -377,13 +388,15 @@ impl Backend for Remote {
         home: &[[Command; ROBOTS_PER_TEAM]],
         away: Away<'_>,
         _rng: &mut ChaCha8Rng,
-    ) -> anyhow::Result<Vec<Outcome>> {
+    ) -> crate::Result<Vec<Outcome>> {
         match (away, self.away) {
             (Away::BuiltIn(b), RemoteAway::Server(s)) if b == s => {}
             (Away::Commands(_), RemoteAway::Client) => {}
             (Away::Joined, RemoteAway::Joined) => {}
             (a, r) => {
-                anyhow::bail!("the remote matches' away team is {r:?}, the trainer asked for {a:?}")
+                return Err(crate::Error::Unsupported(format!(
+                    "the remote matches' away team is {r:?}, the trainer asked for {a:?}"
+                )))
             }
         }
         let mut reqs = Vec::new();
@@ -443,7 +456,7 @@ impl Backend for Remote {
         Ok(out)
     }
 
-    fn reset(&mut self, i: usize) -> anyhow::Result<()> {
+    fn reset(&mut self, i: usize) -> crate::Result<()> {
         let (k, w) = self.locate(i);
         let views = self.reset_conn(k, vec![w as u32])?;
         let base = i - w;
@@ -457,7 +470,7 @@ impl Backend for Remote {
         Ok(())
     }
 
-    fn snapshot(&mut self) -> anyhow::Result<Vec<u8>> {
+    fn snapshot(&mut self) -> crate::Result<Vec<u8>> {
         Ok(bincode::serialize(&self.snapshots()?)?)
     }
 
@@ -522,7 +535,7 @@ async fn futures_join<F: std::future::Future>(fs: Vec<F>) -> Vec<F::Output> {
 }
 
 /// A client of the soccer server at `addr` (`host:port` or a URL), with large message limits.
-pub async fn connect_client(addr: &str) -> anyhow::Result<(String, SoccerClient<Channel>)> {
+pub async fn connect_client(addr: &str) -> crate::Result<(String, SoccerClient<Channel>)> {
     let url = if addr.starts_with("http") {
         addr.to_string()
     } else {
@@ -530,7 +543,10 @@ pub async fn connect_client(addr: &str) -> anyhow::Result<(String, SoccerClient<
     };
     let client = SoccerClient::connect(url.clone())
         .await
-        .with_context(|| format!("connecting to {url}"))?
+        .map_err(|source| crate::Error::Connect {
+            url: url.clone(),
+            source,
+        })?
         .max_decoding_message_size(256 << 20)
         .max_encoding_message_size(256 << 20);
     Ok((url, client))

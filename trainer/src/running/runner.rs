@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::Context;
+use crate::error::IoContext;
 use candle_core::Device;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -89,7 +89,7 @@ pub enum Games {
 }
 
 /// Who drives the remote away team for this configuration.
-fn remote_away(cfg: &TrainConfig) -> anyhow::Result<RemoteAway> {
+fn remote_away(cfg: &TrainConfig) -> crate::Result<RemoteAway> {
     Ok(match &cfg.selfplay.opponent {
         OpponentSpec::Scripted => RemoteAway::Server(BuiltIn::Scripted),
         OpponentSpec::Random => RemoteAway::Server(BuiltIn::Random),
@@ -97,23 +97,25 @@ fn remote_away(cfg: &TrainConfig) -> anyhow::Result<RemoteAway> {
         OpponentSpec::Checkpoint(_) => RemoteAway::Client,
         OpponentSpec::Remote => RemoteAway::Joined,
         OpponentSpec::SelfPlay => {
-            anyhow::ensure!(
-                cfg.selfplay.warmup_opponent == WarmupOpponent::Idle,
-                "--server with self-play needs selfplay.warmup_opponent = \"idle\": a remote match's away team is then this client's, and the scripted team runs only inside the server"
-            );
+            if cfg.selfplay.warmup_opponent != WarmupOpponent::Idle {
+                return Err(crate::Error::Unsupported(
+                    "--server with self-play needs selfplay.warmup_opponent = \"idle\": a remote match's away team is then this client's, and the scripted team runs only inside the server".into(),
+                ));
+            }
             RemoteAway::Client
         }
     })
 }
 
-fn make_backend(cfg: &TrainConfig, games: &Games) -> anyhow::Result<Box<dyn Backend>> {
+fn make_backend(cfg: &TrainConfig, games: &Games) -> crate::Result<Box<dyn Backend>> {
     let seed = derive_seed(cfg.seed, 1);
     Ok(match games {
         Games::InProcess => {
-            anyhow::ensure!(
-                cfg.selfplay.opponent != OpponentSpec::Remote,
-                "selfplay.opponent = \"remote\" needs the games on a server: train with --server ADDR"
-            );
+            if cfg.selfplay.opponent == OpponentSpec::Remote {
+                return Err(crate::Error::Unsupported(
+                    "selfplay.opponent = \"remote\" needs the games on a server: train with --server ADDR".into(),
+                ));
+            }
             Box::new(InProcess::new(&cfg.world, cfg.envs, seed)?)
         }
         Games::Servers(s) => Box::new(Remote::connect(
@@ -131,7 +133,7 @@ pub const CONFIG_FILE: &str = "config.json";
 
 impl Run {
     /// A fresh run of `cfg` writing into `dir`.
-    pub fn new(cfg: TrainConfig, dir: &Path, device: &Device) -> anyhow::Result<Run> {
+    pub fn new(cfg: TrainConfig, dir: &Path, device: &Device) -> crate::Result<Run> {
         Self::new_on(cfg, dir, device, &Games::InProcess)
     }
 
@@ -141,9 +143,9 @@ impl Run {
         dir: &Path,
         device: &Device,
         games: &Games,
-    ) -> anyhow::Result<Run> {
+    ) -> crate::Result<Run> {
         cfg.validate()?;
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        std::fs::create_dir_all(dir).io("creating", dir)?;
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         let learner = Learner::new(&cfg, device, &mut rng)?;
         let backend = make_backend(&cfg, games)?;
@@ -202,7 +204,7 @@ impl Run {
     }
 
     /// Continues the run whose last checkpoint is in `dir`; `windows` may extend it.
-    pub fn resume(dir: &Path, windows: Option<u64>, device: &Device) -> anyhow::Result<Run> {
+    pub fn resume(dir: &Path, windows: Option<u64>, device: &Device) -> crate::Result<Run> {
         Self::resume_on(dir, windows, device, &Games::InProcess)
     }
 
@@ -212,13 +214,12 @@ impl Run {
         windows: Option<u64>,
         device: &Device,
         games: &Games,
-    ) -> anyhow::Result<Run> {
+    ) -> crate::Result<Run> {
         if checkpoint::find(dir).is_none() && dir.join(CONFIG_FILE).exists() {
             let path = dir.join(CONFIG_FILE);
-            let text = std::fs::read_to_string(&path)
-                .with_context(|| format!("reading {}", path.display()))?;
+            let text = std::fs::read_to_string(&path).io("reading", &path)?;
             let mut cfg: TrainConfig = serde_json::from_str(&text)
-                .with_context(|| format!("{} is corrupt", path.display()))?;
+                .map_err(|e| crate::Error::corrupt(path.display().to_string(), e))?;
             if let Some(n) = windows {
                 cfg.windows = n;
             }
@@ -235,12 +236,11 @@ impl Run {
             loaded.manifest.windows,
             loaded.dir.display()
         );
-        let mut st: RunState = bincode::deserialize(&loaded.state).map_err(|e| {
-            anyhow::anyhow!(
-                "checkpoint {} refused: state.bin is corrupt ({e})",
-                loaded.dir.display()
-            )
-        })?;
+        let mut st: RunState =
+            bincode::deserialize(&loaded.state).map_err(|e| crate::Error::Checkpoint {
+                path: loaded.dir.clone(),
+                reason: format!("state.bin is corrupt ({e})"),
+            })?;
         if let Some(n) = windows {
             st.config.windows = n;
         }
@@ -248,22 +248,25 @@ impl Run {
         let mut learner = Learner::new(&st.config, device, &mut rng)?;
         learner
             .load(&loaded.weights)
-            .with_context(|| format!("checkpoint {} refused", loaded.dir.display()))?;
-        let refused = || format!("checkpoint {} refused: its games", loaded.dir.display());
-        let backend: Box<dyn Backend> = match games {
-            Games::InProcess => Box::new(InProcess::restore(&st.backend).with_context(refused)?),
-            Games::Servers(s) => {
-                let mut r = Remote::connect(
-                    s,
-                    &st.config.world,
-                    st.config.envs,
-                    derive_seed(st.config.seed, 1),
-                    remote_away(&st.config)?,
-                )?;
-                r.restore(&st.backend).with_context(refused)?;
-                Box::new(r)
-            }
-        };
+            .map_err(|e| crate::Error::checkpoint(&loaded.dir, e))?;
+        let backend: Box<dyn Backend> =
+            match games {
+                Games::InProcess => Box::new(InProcess::restore(&st.backend).map_err(|e| {
+                    crate::Error::checkpoint(&loaded.dir, format!("its games: {e}"))
+                })?),
+                Games::Servers(s) => {
+                    let mut r = Remote::connect(
+                        s,
+                        &st.config.world,
+                        st.config.envs,
+                        derive_seed(st.config.seed, 1),
+                        remote_away(&st.config)?,
+                    )?;
+                    // a server's refusal (its status says why) or a lost server stays what it is
+                    r.restore(&st.backend)?;
+                    Box::new(r)
+                }
+            };
         st.backend.clear();
         // drop metrics lines written after the checkpoint: the run writes them again
         let metrics = dir.join("metrics.jsonl");
@@ -304,23 +307,25 @@ impl Run {
     fn load_fixed_opponent(
         cfg: &TrainConfig,
         template: &AgentSet,
-    ) -> anyhow::Result<Option<AgentSet>> {
+    ) -> crate::Result<Option<AgentSet>> {
         match &cfg.selfplay.opponent {
             OpponentSpec::Checkpoint(path) if crate::store::policy::is_policy(path) => {
                 let (a, meta) = crate::store::policy::load(path)?;
-                anyhow::ensure!(
-                    a.net.shape == template.net.shape,
-                    "opponent policy {}: its networks ({:?}, {:?}) are not this run's",
-                    path.display(),
-                    meta.agent,
-                    meta.net
-                );
+                if a.net.shape != template.net.shape {
+                    return Err(crate::Error::Policy {
+                        path: path.clone(),
+                        reason: format!(
+                            "as an opponent: its networks ({:?}, {:?}) are not this run's",
+                            meta.agent, meta.net
+                        ),
+                    });
+                }
                 Ok(Some(a))
             }
             OpponentSpec::Checkpoint(path) => {
                 let loaded = checkpoint::load(path)?;
-                Ok(Some(agents_from(&loaded.weights, template).with_context(
-                    || format!("opponent checkpoint {}", path.display()),
+                Ok(Some(agents_from(&loaded.weights, template).map_err(
+                    |e| crate::Error::checkpoint(path, format!("as an opponent: {e}")),
                 )?))
             }
             _ => Ok(None),
@@ -350,7 +355,7 @@ impl Run {
 
     /// Runs until the configured number of windows, then evaluates, logs, checkpoints and
     /// plots; returns the final evaluation.
-    pub fn run(&mut self) -> anyhow::Result<Option<Summary>> {
+    pub fn run(&mut self) -> crate::Result<Option<Summary>> {
         self.run_until(self.st.config.windows)?;
         let summary = self.evaluate()?;
         self.st.last_eval = Some(summary);
@@ -363,7 +368,7 @@ impl Run {
     }
 
     /// Keeps the acting networks as they are now in `RUN/policies/<windows>/`.
-    pub fn save_policy(&self) -> anyhow::Result<()> {
+    pub fn save_policy(&self) -> crate::Result<()> {
         crate::store::policy::save(
             &crate::store::policy::snapshot_dir(&self.dir, self.st.windows),
             self.st.config.algo.name(),
@@ -375,7 +380,7 @@ impl Run {
 
     /// Collects and trains until `total` windows (no final evaluation: a run stopped here is
     /// what a kill leaves, plus its last checkpoint).
-    pub fn run_until(&mut self, total: u64) -> anyhow::Result<()> {
+    pub fn run_until(&mut self, total: u64) -> crate::Result<()> {
         let bar = if self.quiet {
             indicatif::ProgressBar::hidden()
         } else {
@@ -419,7 +424,7 @@ impl Run {
     /// thread of their own, with the policy from before it: the games play decisions until the
     /// next update is due (or `total` windows), and their finished windows join the replay
     /// after the update. Both sides are deterministic, so the run is too.
-    fn step(&mut self, opponent: &Policy, total: u64) -> anyhow::Result<bool> {
+    fn step(&mut self, opponent: &Policy, total: u64) -> crate::Result<bool> {
         let cfg = self.st.config.clone();
         let every = if self.learner.on_policy() {
             cfg.learn.batch as u64
@@ -451,7 +456,7 @@ impl Run {
             // there on the network, and a server in this process needs the rayon workers to
             // answer (tests run one so)
             let (stats, acted) = std::thread::scope(|scope| {
-                let games = scope.spawn(|| -> anyhow::Result<()> {
+                let games = scope.spawn(|| -> crate::Result<()> {
                     let mut since = since_update - every;
                     while since < every && windows + (acting.finished.len() as u64) < total {
                         let before = acting.finished.len();
@@ -464,7 +469,7 @@ impl Run {
                     learner.update(replay, cfg.learn.batch, cfg.learn.reward_scale, rng_sample);
                 let acted = games
                     .join()
-                    .unwrap_or_else(|_| Err(anyhow::anyhow!("the games' thread panicked")));
+                    .unwrap_or_else(|_| Err(crate::Error::Panicked("the games' thread")));
                 (stats, acted)
             });
             let stats = stats?;
@@ -540,14 +545,14 @@ impl Run {
 
     /// The learner's greedy return per window against `away` over `windows` windows of the
     /// run's world (`evaluate::window_return`).
-    pub fn window_return(&self, away: &Policy, windows: usize, seed: u64) -> anyhow::Result<f64> {
+    pub fn window_return(&self, away: &Policy, windows: usize, seed: u64) -> crate::Result<f64> {
         let me = Policy::Agents(Box::new(self.learner.agents().clone()));
         crate::running::evaluate::window_return(&me, away, windows, &self.st.config.world, seed)
     }
 
     /// Greedy games against the scripted team (the fixed evaluation opponent); the games join
     /// the run's record of evaluation games.
-    fn evaluate(&mut self) -> anyhow::Result<Summary> {
+    fn evaluate(&mut self) -> crate::Result<Summary> {
         let cfg = &self.st.config;
         let me = Policy::Agents(Box::new(self.learner.agents().clone()));
         let results = play_games(
@@ -563,7 +568,7 @@ impl Run {
     }
 
     /// Writes the checkpoint (weights, optimizer moments and the whole run state).
-    pub fn checkpoint(&mut self) -> anyhow::Result<()> {
+    pub fn checkpoint(&mut self) -> crate::Result<()> {
         let mut d = TensorDict::default();
         self.learner.save(&mut d)?;
         self.st.backend = self.backend.snapshot()?;
@@ -580,14 +585,17 @@ impl Run {
 }
 
 /// The configuration a checkpoint was trained with.
-pub fn config_of(loaded: &checkpoint::Loaded) -> anyhow::Result<TrainConfig> {
-    let st: RunState = bincode::deserialize(&loaded.state)
-        .map_err(|e| anyhow::anyhow!("state.bin is corrupt ({e})"))?;
+pub fn config_of(loaded: &checkpoint::Loaded) -> crate::Result<TrainConfig> {
+    let st: RunState =
+        bincode::deserialize(&loaded.state).map_err(|e| crate::Error::Checkpoint {
+            path: loaded.dir.clone(),
+            reason: format!("state.bin is corrupt ({e})"),
+        })?;
     Ok(st.config)
 }
 
 /// Env frames/s of a short training run with `cfg`'s world and batch (train_bench).
-pub fn bench_frames_per_s(cfg: &TrainConfig, seconds: f64) -> anyhow::Result<f64> {
+pub fn bench_frames_per_s(cfg: &TrainConfig, seconds: f64) -> crate::Result<f64> {
     let dir = std::env::temp_dir().join(format!("train_bench_{}", std::process::id()));
     let mut cfg = cfg.clone();
     cfg.windows = u64::MAX;

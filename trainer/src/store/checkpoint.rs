@@ -10,7 +10,7 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context};
+use crate::error::IoContext;
 use candle_core::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 pub struct TensorDict(pub HashMap<String, Tensor>);
 
 impl TensorDict {
-    pub fn put_vec(&mut self, name: impl Into<String>, v: &[f32]) -> anyhow::Result<()> {
+    pub fn put_vec(&mut self, name: impl Into<String>, v: &[f32]) -> crate::Result<()> {
         self.0
             .insert(name.into(), Tensor::from_slice(v, v.len(), &Device::Cpu)?);
         Ok(())
@@ -29,20 +29,20 @@ impl TensorDict {
         self.0.insert(name.into(), t.clone());
     }
 
-    pub fn get(&self, name: &str) -> anyhow::Result<&Tensor> {
+    pub fn get(&self, name: &str) -> crate::Result<&Tensor> {
         self.0
             .get(name)
-            .with_context(|| format!("tensor `{name}` is missing"))
+            .ok_or_else(|| crate::Error::Tensors(format!("tensor `{name}` is missing")))
     }
 
     /// A flat f32 vector of the expected length.
-    pub fn get_vec(&self, name: &str, len: usize) -> anyhow::Result<Vec<f32>> {
+    pub fn get_vec(&self, name: &str, len: usize) -> crate::Result<Vec<f32>> {
         let v: Vec<f32> = self.get(name)?.flatten_all()?.to_vec1()?;
         if v.len() != len {
-            bail!(
+            return Err(crate::Error::Tensors(format!(
                 "tensor `{name}` has {} values, this network needs {len}",
                 v.len()
-            );
+            )));
         }
         Ok(v)
     }
@@ -59,20 +59,18 @@ pub fn fnv1a(bytes: &[u8]) -> u64 {
 }
 
 /// Writes `bytes` to `path` atomically (temporary file, fsync, rename).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> crate::Result<()> {
     use std::io::Write;
     let tmp = path.with_extension(format!(
         "{}.tmp",
         path.extension().and_then(|e| e.to_str()).unwrap_or("")
     ));
     {
-        let mut f =
-            std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
+        let mut f = std::fs::File::create(&tmp).io("creating", &tmp)?;
+        f.write_all(bytes).io("writing", &tmp)?;
+        f.sync_all().io("syncing", &tmp)?;
     }
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+    std::fs::rename(&tmp, path).io(format!("renaming {} to", tmp.display()), path)?;
     Ok(())
 }
 
@@ -97,11 +95,11 @@ const PARTIAL: &str = "checkpoint.new";
 
 /// Fsyncs a directory, so that the renames inside it survive a power cut (a no-op where the
 /// platform cannot open a directory).
-fn sync_dir(dir: &Path) -> anyhow::Result<()> {
+fn sync_dir(dir: &Path) -> crate::Result<()> {
     #[cfg(unix)]
     std::fs::File::open(dir)
         .and_then(|f| f.sync_all())
-        .with_context(|| format!("syncing {}", dir.display()))?;
+        .io("syncing", dir)?;
     #[cfg(not(unix))]
     let _ = dir;
     Ok(())
@@ -130,13 +128,12 @@ fn fault_point() {
 pub const SAVE_STEPS: u64 = 8;
 
 /// Writes `bytes` to `path` and fsyncs it.
-fn write_synced(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+fn write_synced(path: &Path, bytes: &[u8]) -> crate::Result<()> {
     use std::io::Write;
-    let mut f =
-        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut f = std::fs::File::create(path).io("creating", path)?;
     f.write_all(bytes)
         .and_then(|_| f.sync_all())
-        .with_context(|| format!("writing {}", path.display()))
+        .io("writing", path)
 }
 
 /// Writes a checkpoint of the run in `run` (as `run/checkpoint/`), atomically as a whole.
@@ -146,22 +143,20 @@ pub fn save(
     windows: u64,
     weights: &TensorDict,
     state: &[u8],
-) -> anyhow::Result<()> {
-    std::fs::create_dir_all(run).with_context(|| format!("creating {}", run.display()))?;
+) -> crate::Result<()> {
+    std::fs::create_dir_all(run).io("creating", run)?;
     let (current, previous, partial) = (run.join(CURRENT), run.join(PREVIOUS), run.join(PARTIAL));
     if partial.exists() {
         // a save that was killed: never complete, never read
-        std::fs::remove_dir_all(&partial)
-            .with_context(|| format!("removing {}", partial.display()))?;
+        std::fs::remove_dir_all(&partial).io("removing", &partial)?;
     }
-    std::fs::create_dir(&partial).with_context(|| format!("creating {}", partial.display()))?;
+    std::fs::create_dir(&partial).io("creating", &partial)?;
     let wpath = partial.join(WEIGHTS);
-    candle_core::safetensors::save(&weights.0, &wpath)
-        .with_context(|| format!("writing {}", wpath.display()))?;
+    candle_core::safetensors::save(&weights.0, &wpath)?;
     std::fs::File::open(&wpath)
         .and_then(|f| f.sync_all())
-        .with_context(|| format!("syncing {}", wpath.display()))?;
-    let wbytes = std::fs::read(&wpath)?;
+        .io("syncing", &wpath)?;
+    let wbytes = std::fs::read(&wpath).io("reading", &wpath)?;
     fault_point();
     write_synced(&partial.join(STATE), state)?;
     fault_point();
@@ -184,21 +179,19 @@ pub fn save(
     if current.exists() {
         if previous.exists() {
             // left by a save killed after its second rename: `current` is newer and whole
-            std::fs::remove_dir_all(&previous)
-                .with_context(|| format!("removing {}", previous.display()))?;
+            std::fs::remove_dir_all(&previous).io("removing", &previous)?;
         }
         std::fs::rename(&current, &previous)
-            .with_context(|| format!("renaming {} to {}", current.display(), previous.display()))?;
+            .io(format!("renaming {} to", current.display()), &previous)?;
     }
     fault_point();
     std::fs::rename(&partial, &current)
-        .with_context(|| format!("renaming {} to {}", partial.display(), current.display()))?;
+        .io(format!("renaming {} to", partial.display()), &current)?;
     fault_point();
     sync_dir(run)?;
     fault_point();
     if previous.exists() {
-        std::fs::remove_dir_all(&previous)
-            .with_context(|| format!("removing {}", previous.display()))?;
+        std::fs::remove_dir_all(&previous).io("removing", &previous)?;
     }
     fault_point();
     Ok(())
@@ -214,11 +207,11 @@ pub fn find(path: &Path) -> Option<PathBuf> {
 }
 
 /// Removes every checkpoint of the run in `run` (a fresh run in an old directory).
-pub fn clear(run: &Path) -> anyhow::Result<()> {
+pub fn clear(run: &Path) -> crate::Result<()> {
     for name in [CURRENT, PREVIOUS, PARTIAL] {
         let d = run.join(name);
         if d.exists() {
-            std::fs::remove_dir_all(&d).with_context(|| format!("removing {}", d.display()))?;
+            std::fs::remove_dir_all(&d).io("removing", &d)?;
         }
     }
     Ok(())
@@ -234,9 +227,12 @@ pub struct Loaded {
 }
 
 /// Reads and verifies the checkpoint of `path` (a run directory or a checkpoint directory).
-pub fn load(path: &Path) -> anyhow::Result<Loaded> {
+pub fn load(path: &Path) -> crate::Result<Loaded> {
     let dir = find(path).unwrap_or_else(|| path.join(CURRENT));
-    let refuse = |why: String| anyhow::anyhow!("checkpoint {} refused: {why}", dir.display());
+    let refuse = |reason: String| crate::Error::Checkpoint {
+        path: dir.to_path_buf(),
+        reason,
+    };
     let text = std::fs::read_to_string(dir.join(MANIFEST))
         .map_err(|e| refuse(format!("no readable {MANIFEST} ({e})")))?;
     let manifest: Manifest =

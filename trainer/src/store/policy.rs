@@ -10,7 +10,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
+use crate::error::IoContext;
 use candle_core::Device;
 use serde::{Deserialize, Serialize};
 
@@ -49,26 +49,32 @@ pub fn save(
     windows: u64,
     net: &NetConfig,
     agents: &AgentSet,
-) -> anyhow::Result<()> {
-    let parent = dir
-        .parent()
-        .with_context(|| format!("{} has no parent directory", dir.display()))?;
-    std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+) -> crate::Result<()> {
+    let parent = dir.parent().ok_or_else(|| crate::Error::Policy {
+        path: dir.to_path_buf(),
+        reason: "no parent directory".into(),
+    })?;
+    std::fs::create_dir_all(parent).io("creating", parent)?;
     let name = dir
         .file_name()
         .and_then(|n| n.to_str())
-        .with_context(|| format!("{}: not a directory name", dir.display()))?;
+        .ok_or_else(|| crate::Error::Policy {
+            path: dir.to_path_buf(),
+            reason: "not a directory name".into(),
+        })?;
     let tmp = parent.join(format!(".{name}.tmp"));
     if tmp.exists() {
-        std::fs::remove_dir_all(&tmp).with_context(|| format!("removing {}", tmp.display()))?;
+        std::fs::remove_dir_all(&tmp).io("removing", &tmp)?;
     }
-    std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    std::fs::create_dir_all(&tmp).io("creating", &tmp)?;
     let mut d = TensorDict::default();
     save_agents(&mut d, "agents", agents)?;
     let w = tmp.join(WEIGHTS);
-    candle_core::safetensors::save(&d.0, &w).with_context(|| format!("writing {}", w.display()))?;
-    let bytes = std::fs::read(&w).with_context(|| format!("reading {}", w.display()))?;
-    std::fs::File::open(&w)?.sync_all()?;
+    candle_core::safetensors::save(&d.0, &w)?;
+    let bytes = std::fs::read(&w).io("reading", &w)?;
+    std::fs::File::open(&w)
+        .and_then(|f| f.sync_all())
+        .io("syncing", &w)?;
     let meta = PolicyMeta {
         format: FORMAT,
         algo: algo.into(),
@@ -83,10 +89,9 @@ pub fn save(
         serde_json::to_string_pretty(&meta)?.as_bytes(),
     )?;
     if dir.exists() {
-        std::fs::remove_dir_all(dir).with_context(|| format!("removing {}", dir.display()))?;
+        std::fs::remove_dir_all(dir).io("removing", dir)?;
     }
-    std::fs::rename(&tmp, dir)
-        .with_context(|| format!("renaming {} to {}", tmp.display(), dir.display()))?;
+    std::fs::rename(&tmp, dir).io(format!("renaming {} to", tmp.display()), dir)?;
     if let Ok(f) = std::fs::File::open(parent) {
         let _ = f.sync_all();
     }
@@ -94,8 +99,11 @@ pub fn save(
 }
 
 /// Reads and verifies the snapshot in `dir`: its networks and what `policy.json` says.
-pub fn load(dir: &Path) -> anyhow::Result<(AgentSet, PolicyMeta)> {
-    let refuse = |why: String| anyhow::anyhow!("policy {} refused: {why}", dir.display());
+pub fn load(dir: &Path) -> crate::Result<(AgentSet, PolicyMeta)> {
+    let refuse = |reason: String| crate::Error::Policy {
+        path: dir.to_path_buf(),
+        reason,
+    };
     let text = std::fs::read_to_string(dir.join(META))
         .map_err(|e| refuse(format!("no readable {META} ({e})")))?;
     let meta: PolicyMeta =
@@ -127,16 +135,16 @@ pub fn snapshot_dir(run: &Path, windows: u64) -> PathBuf {
 }
 
 /// The snapshots a run kept, by the windows they were taken at (oldest first).
-pub fn list(run: &Path) -> anyhow::Result<Vec<(u64, PathBuf)>> {
+pub fn list(run: &Path) -> crate::Result<Vec<(u64, PathBuf)>> {
     let root = run.join("policies");
     let mut out = Vec::new();
     let entries = match std::fs::read_dir(&root) {
         Ok(e) => e,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(out),
-        Err(e) => return Err(e).with_context(|| format!("reading {}", root.display())),
+        Err(e) => return Err(e).io("reading", &root),
     };
     for entry in entries {
-        let entry = entry?;
+        let entry = entry.io("reading", &root)?;
         let path = entry.path();
         let Some(w) = entry
             .file_name()
