@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
+use crate::error::IoContext;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use soccer_world::{derive_seed, WorldConfig};
@@ -53,9 +53,8 @@ pub fn play(
     world: &WorldConfig,
     out: &Path,
     done: impl Fn() + Sync,
-) -> anyhow::Result<Vec<RunCurve>> {
-    std::fs::create_dir_all(out.join("cells"))
-        .with_context(|| format!("creating {}", out.join("cells").display()))?;
+) -> crate::Result<Vec<RunCurve>> {
+    std::fs::create_dir_all(out.join("cells")).io("creating", out.join("cells"))?;
     let jobs: Vec<(usize, &str, u64, &PathBuf)> = plan
         .runs
         .iter()
@@ -63,7 +62,7 @@ pub fn play(
         .flat_map(|(r, (name, snaps))| snaps.iter().map(move |(w, p)| (r, name.as_str(), *w, p)))
         .collect();
     jobs.par_iter()
-        .try_for_each(|&(r, name, windows, dir)| -> anyhow::Result<()> {
+        .try_for_each(|&(r, name, windows, dir)| -> crate::Result<()> {
             let path = cell_path(out, name, windows);
             if read_cell(&path).is_some() {
                 done();
@@ -96,9 +95,12 @@ pub fn play(
                 .iter()
                 .map(|(w, _)| {
                     let p = cell_path(out, name, *w);
-                    read_cell(&p).with_context(|| format!("{} is unreadable", p.display()))
+                    read_cell(&p).ok_or_else(|| crate::Error::Corrupt {
+                        what: p.display().to_string(),
+                        reason: "unreadable".into(),
+                    })
                 })
-                .collect::<anyhow::Result<Vec<_>>>()?;
+                .collect::<crate::Result<Vec<_>>>()?;
             let all: Vec<[u32; 2]> = cells.iter().flat_map(|c| c.results.clone()).collect();
             Ok(RunCurve {
                 run: name.clone(),
@@ -117,7 +119,7 @@ fn read_cell(path: &Path) -> Option<Cell> {
 /// curve.csv (a row a snapshot), curve.json, curve.md (each run's best 10 consecutive games)
 /// and curve.{png,svg}: reward per decision, score, concede and score-concede rate against
 /// training windows, the runs overlaid.
-pub fn write(curves: &[RunCurve], opponent: &str, out: &Path) -> anyhow::Result<()> {
+pub fn write(curves: &[RunCurve], opponent: &str, out: &Path) -> crate::Result<()> {
     let mut csv = String::from(
         "run,windows,games,score_mean,concede_mean,score_concede_rate,win_rate,reward_per_decision\n",
     );

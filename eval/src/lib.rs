@@ -2,13 +2,15 @@
 //! matches, tournaments with Elo ratings, the paper's tables and plots, and replays.
 
 pub mod curve;
+pub mod error;
 pub mod remote;
 pub mod replay;
 pub mod tournament;
 
+pub use error::{Error, Result};
+
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
 use soccer_world::BuiltIn;
 use trainer::running::evaluate::{Policy, Summary};
 use trainer::store::checkpoint;
@@ -25,17 +27,19 @@ pub enum Spec {
 impl Spec {
     /// `scripted`, `random`, `idle`, `remote:ADDR`, or a checkpoint path (a run directory or
     /// its checkpoint/) or a policy snapshot (`RUN/policies/<windows>/`, a `policy/`).
-    pub fn parse(s: &str) -> anyhow::Result<Spec> {
+    pub fn parse(s: &str) -> crate::Result<Spec> {
         Ok(match s {
             "scripted" => Spec::BuiltIn(BuiltIn::Scripted),
             "random" => Spec::BuiltIn(BuiltIn::Random),
             "idle" => Spec::BuiltIn(BuiltIn::Idle),
             p if p.starts_with("remote:") => {
                 let addr = &p["remote:".len()..];
-                anyhow::ensure!(
-                    !addr.is_empty(),
-                    "{p}: name the server, as in remote:127.0.0.1:50051"
-                );
+                if addr.is_empty() {
+                    return Err(Error::Spec {
+                        spec: p.into(),
+                        reason: "name the server, as in remote:127.0.0.1:50051".into(),
+                    });
+                }
                 Spec::Remote(addr.to_string())
             }
             p => Spec::Checkpoint(PathBuf::from(p)),
@@ -43,13 +47,14 @@ impl Spec {
     }
 
     /// The policy that plays this side.
-    pub fn policy(&self) -> anyhow::Result<Policy> {
+    pub fn policy(&self) -> crate::Result<Policy> {
         match self {
             Spec::BuiltIn(b) => Ok(Policy::BuiltIn(*b)),
             Spec::Checkpoint(path) => Ok(Policy::Agents(Box::new(load_agents(path)?))),
-            Spec::Remote(addr) => {
-                anyhow::bail!("remote:{addr} plays through its server, not in this process")
-            }
+            Spec::Remote(addr) => Err(Error::Spec {
+                spec: format!("remote:{addr}"),
+                reason: "plays through its server, not in this process".into(),
+            }),
         }
     }
 
@@ -63,18 +68,21 @@ impl Spec {
 }
 
 /// The acting networks of a checkpoint, with the shapes its own config gives.
-pub fn load_agents(path: &Path) -> anyhow::Result<trainer::nets::agents::AgentSet> {
+pub fn load_agents(path: &Path) -> crate::Result<trainer::nets::agents::AgentSet> {
     if trainer::store::policy::is_policy(path) {
         return Ok(trainer::store::policy::load(path)?.0);
     }
     let loaded = checkpoint::load(path)?;
-    let cfg = trainer::running::runner::config_of(&loaded)
-        .with_context(|| format!("checkpoint {}", loaded.dir.display()))?;
+    let cfg = trainer::running::runner::config_of(&loaded)?;
     // the template's weights are overwritten at once: any seed will do
     let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
     let template = trainer::nets::agents::AgentSet::new(cfg.agent, &cfg.net, &mut rng);
-    trainer::learners::agents_from(&loaded.weights, &template)
-        .with_context(|| format!("checkpoint {}", loaded.dir.display()))
+    trainer::learners::agents_from(&loaded.weights, &template).map_err(|e| {
+        Error::Trainer(trainer::Error::Checkpoint {
+            path: loaded.dir.clone(),
+            reason: e.to_string(),
+        })
+    })
 }
 
 /// The paper's table for one pairing, home's point of view.

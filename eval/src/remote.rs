@@ -5,7 +5,8 @@
 
 use std::time::{Duration, Instant};
 
-use anyhow::Context;
+use crate::error::IoContext;
+use crate::Error;
 use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_client::SoccerClient;
 use soccer_world::{TeamId, WorldConfig, ROBOTS_PER_TEAM, STOP_ACTION};
@@ -21,13 +22,13 @@ use crate::Spec;
 const MAX_LATE_IN_A_ROW: u64 = 20;
 
 /// The one server address of the remote sides.
-fn server_of(home: &Spec, away: &Spec) -> anyhow::Result<String> {
+fn server_of(home: &Spec, away: &Spec) -> crate::Result<String> {
     match (home, away) {
         (Spec::Remote(a), Spec::Remote(b)) if a != b => {
-            anyhow::bail!("both sides are remote but on different servers ({a}, {b}): a match lives on one server")
+            Err(Error::Remote(format!("both sides are remote but on different servers ({a}, {b}): a match lives on one server")))
         }
         (Spec::Remote(a), _) | (_, Spec::Remote(a)) => Ok(a.clone()),
-        _ => anyhow::bail!("neither side is remote"),
+        _ => Err(Error::Remote("neither side is remote".into())),
     }
 }
 
@@ -41,18 +42,19 @@ pub fn play_remote(
     minutes: f32,
     world: &WorldConfig,
     seed: u64,
-    joined: impl FnMut(&Seat) -> anyhow::Result<()>,
-) -> anyhow::Result<Vec<[u32; 2]>> {
+    joined: impl FnMut(&Seat) -> crate::Result<()>,
+) -> crate::Result<Vec<[u32; 2]>> {
     let addr = server_of(home, away)?;
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
-        .build()?;
+        .build()
+        .io("starting", "the gRPC client's runtime")?;
     let cfg = game_config(world, minutes);
     rt.block_on(play(home, away, games, &cfg, seed, &addr, joined))
 }
 
 /// A side's server driver, and the agents when this process plays it.
-fn side(spec: &Spec) -> anyhow::Result<(pb::Driver, Option<AgentSet>)> {
+fn side(spec: &Spec) -> crate::Result<(pb::Driver, Option<AgentSet>)> {
     Ok(match spec {
         Spec::BuiltIn(b) => (driver(*b), None),
         Spec::Checkpoint(p) => (pb::Driver::Client, Some(crate::load_agents(p)?)),
@@ -68,21 +70,21 @@ async fn play(
     cfg: &WorldConfig,
     seed: u64,
     addr: &str,
-    mut joined: impl FnMut(&Seat) -> anyhow::Result<()>,
-) -> anyhow::Result<Vec<[u32; 2]>> {
+    mut joined: impl FnMut(&Seat) -> crate::Result<()>,
+) -> crate::Result<Vec<[u32; 2]>> {
     let (hd, h_agents) = side(home)?;
     let (ad, a_agents) = side(away)?;
     let (url, mut client) = connect_client(addr).await?;
     let m = client
         .create_match(create_request(cfg, seed, games, hd, ad))
         .await
-        .with_context(|| format!("CreateMatch on {url}"))?
+        .map_err(Error::refused(format!("CreateMatch on {url}")))?
         .into_inner();
     let tokens = [m.home_token.clone(), m.away_token.clone()];
     let any = TeamId::BOTH
         .into_iter()
         .find(|t| !tokens[t.index()].is_empty())
-        .context("a remote match has a client-driven team")?;
+        .ok_or_else(|| Error::Remote("a remote match has a client-driven team".into()))?;
     client
         .reset(pb::ResetRequest {
             match_id: m.match_id.clone(),
@@ -90,7 +92,7 @@ async fn play(
             worlds: Vec::new(),
         })
         .await
-        .with_context(|| format!("Reset on {url}"))?;
+        .map_err(Error::refused(format!("Reset on {url}")))?;
     for (t, spec) in [(TeamId::Home, home), (TeamId::Away, away)] {
         if matches!(spec, Spec::Remote(_)) {
             joined(&Seat {
@@ -132,7 +134,7 @@ struct Game {
 }
 
 impl Game {
-    async fn observe(&mut self, team: TeamId) -> anyhow::Result<pb::StepResponse> {
+    async fn observe(&mut self, team: TeamId) -> crate::Result<pb::StepResponse> {
         Ok(self
             .client
             .observe(pb::ObserveRequest {
@@ -140,13 +142,13 @@ impl Game {
                 token: self.tokens[team.index()].clone(),
             })
             .await
-            .context("Observe")?
+            .map_err(Error::refused("Observe"))?
             .into_inner())
     }
 
     /// Plays `team` with `agents` (greedy) until every game is over; gives up when the other
     /// team, a client, misses many decisions in a row.
-    async fn drive(&mut self, team: TeamId, agents: &AgentSet, games: usize) -> anyhow::Result<()> {
+    async fn drive(&mut self, team: TeamId, agents: &AgentSet, games: usize) -> crate::Result<()> {
         let rnn = agents.net.shape.rnn;
         let mut actor = Actor::new(games, rnn);
         let mut view = self.observe(team).await?;
@@ -189,7 +191,7 @@ impl Game {
                     ..Default::default()
                 })
                 .await
-                .context("Step")?
+                .map_err(Error::refused("Step"))?
                 .into_inner();
             for (i, w) in view.worlds.iter().enumerate() {
                 if w.terminated || w.truncated {
@@ -200,10 +202,10 @@ impl Game {
             if decisions % MAX_LATE_IN_A_ROW == 0 && !self.tokens[other.index()].is_empty() {
                 let late = self.observe(other).await?.late_decisions;
                 if late - late_at >= MAX_LATE_IN_A_ROW {
-                    anyhow::bail!(
+                    return Err(Error::Remote(format!(
                         "the remote {} team missed {MAX_LATE_IN_A_ROW} decisions in a row: it is not playing",
                         if other == TeamId::Home { "home" } else { "away" }
-                    );
+                    )));
                 }
                 late_at = late;
             }
@@ -213,7 +215,7 @@ impl Game {
 
     /// Waits, watching with `team`'s token, until every game is over (the server plays the
     /// built-in side, the remote client its own); gives up when nothing moves for a minute.
-    async fn watch(&mut self, team: TeamId) -> anyhow::Result<()> {
+    async fn watch(&mut self, team: TeamId) -> crate::Result<()> {
         let mut last = (Instant::now(), Vec::new());
         loop {
             let view = self.observe(team).await?;
@@ -224,14 +226,16 @@ impl Game {
             if frames != last.1 {
                 last = (Instant::now(), frames);
             } else if last.0.elapsed() > Duration::from_secs(60) {
-                anyhow::bail!("no decision was played for 60 s: the remote team is not playing");
+                return Err(Error::Remote(
+                    "no decision was played for 60 s: the remote team is not playing".into(),
+                ));
             }
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
     }
 
     /// `[home goals, away goals]` per game, read with `team`'s token.
-    async fn scores(&mut self, team: TeamId) -> anyhow::Result<Vec<[u32; 2]>> {
+    async fn scores(&mut self, team: TeamId) -> crate::Result<Vec<[u32; 2]>> {
         let view = self.observe(team).await?;
         Ok(view
             .worlds

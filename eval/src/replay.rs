@@ -7,7 +7,8 @@
 
 use std::path::Path;
 
-use anyhow::Context;
+use crate::error::IoContext;
+use crate::Error;
 use serde::{Deserialize, Serialize};
 use soccer_world::{field, RecordedFrame, N_ROBOTS, ROBOTS_PER_TEAM};
 use trainer::store::checkpoint::fnv1a;
@@ -90,7 +91,7 @@ fn decode_frame(b: &[u8]) -> RecordedFrame {
 
 impl Replay {
     /// The file's bytes.
-    pub fn to_bytes(&self) -> anyhow::Result<Vec<u8>> {
+    pub fn to_bytes(&self) -> crate::Result<Vec<u8>> {
         let header = serde_json::to_vec(&self.header)?;
         let mut out = Vec::with_capacity(
             16 + header.len()
@@ -117,27 +118,29 @@ impl Replay {
     }
 
     /// Parses a replay file's bytes; anything but an intact file of this version is refused.
-    pub fn from_bytes(bytes: &[u8]) -> anyhow::Result<Replay> {
-        anyhow::ensure!(
-            bytes.len() >= 28 && &bytes[..8] == MAGIC,
-            "not a replay file"
-        );
+    pub fn from_bytes(bytes: &[u8]) -> crate::Result<Replay> {
+        if bytes.len() < 28 || &bytes[..8] != MAGIC {
+            return Err(Error::replay("not a replay file"));
+        }
         let (body, hash) = bytes.split_at(bytes.len() - 8);
-        let hash = u64::from_le_bytes(hash.try_into().context("hash")?);
-        anyhow::ensure!(fnv1a(body) == hash, "the replay is corrupt (hash mismatch)");
-        let u32_at = |k: usize| -> anyhow::Result<u32> {
-            Ok(u32::from_le_bytes(
-                body.get(k..k + 4).context("truncated")?.try_into()?,
-            ))
+        let hash = u64::from_le_bytes(hash.try_into().expect("8 bytes"));
+        if fnv1a(body) != hash {
+            return Err(Error::replay("the replay is corrupt (hash mismatch)"));
+        }
+        let truncated = || Error::replay("truncated");
+        let u32_at = |k: usize| -> crate::Result<u32> {
+            let b = body.get(k..k + 4).ok_or_else(truncated)?;
+            Ok(u32::from_le_bytes(b.try_into().expect("4 bytes")))
         };
         let version = u32_at(8)?;
-        anyhow::ensure!(
-            version == VERSION,
-            "replay version {version}, this evaluator reads {VERSION}"
-        );
+        if version != VERSION {
+            return Err(Error::replay(format!(
+                "replay version {version}, this evaluator reads {VERSION}"
+            )));
+        }
         let hlen = u32_at(12)? as usize;
-        let header: Header = serde_json::from_slice(body.get(16..16 + hlen).context("truncated")?)
-            .context("the replay header is not valid")?;
+        let header: Header = serde_json::from_slice(body.get(16..16 + hlen).ok_or_else(truncated)?)
+            .map_err(|e| Error::replay(format!("the replay header is not valid ({e})")))?;
         let mut at = 16 + hlen;
         let n = u32_at(at)? as usize;
         at += 4;
@@ -146,30 +149,40 @@ impl Replay {
             let frames = u32_at(at)? as usize;
             at += 4;
             let end = at + frames * FRAME_BYTES;
-            let data = body.get(at..end).context("truncated")?;
+            let data = body.get(at..end).ok_or_else(truncated)?;
             games.push(data.chunks_exact(FRAME_BYTES).map(decode_frame).collect());
             at = end;
         }
-        anyhow::ensure!(at == body.len(), "trailing bytes after the last game");
+        if at != body.len() {
+            return Err(Error::replay("trailing bytes after the last game"));
+        }
         Ok(Replay { header, games })
     }
 
     /// Reads a replay file; a bad one is refused with its path and why.
-    pub fn read(path: &Path) -> anyhow::Result<Replay> {
-        let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-        Replay::from_bytes(&bytes).with_context(|| format!("replay {}", path.display()))
+    pub fn read(path: &Path) -> crate::Result<Replay> {
+        let bytes = std::fs::read(path).io("reading", path)?;
+        Replay::from_bytes(&bytes).map_err(|e| match e {
+            Error::Replay { reason, .. } => Error::Replay {
+                path: Some(path.to_path_buf()),
+                reason,
+            },
+            other => other,
+        })
     }
 
     /// One self-contained page (no network) that plays game `game` of this replay.
-    pub fn html(&self, game: usize) -> anyhow::Result<String> {
-        let frames = self.games.get(game).with_context(|| {
-            format!(
+    pub fn html(&self, game: usize) -> crate::Result<String> {
+        let frames = self.games.get(game).ok_or_else(|| {
+            Error::replay(format!(
                 "game {game}: the replay holds {} games (0..{})",
                 self.games.len(),
                 self.games.len()
-            )
+            ))
         })?;
-        anyhow::ensure!(!frames.is_empty(), "game {game} has no frames");
+        if frames.is_empty() {
+            return Err(Error::replay(format!("game {game} has no frames")));
+        }
         let mut data = Vec::with_capacity(frames.len() * FRAME_BYTES);
         for f in frames {
             encode_frame(f, &mut data);

@@ -1,6 +1,7 @@
 //! Cross-team tournaments: a round robin with every pairing played both ways round, Elo ratings
 //! with their uncertainty, and the pairwise score-concede matrix (table and heat-map).
 
+use crate::error::IoContext;
 use std::path::Path;
 
 use plotters::prelude::*;
@@ -135,7 +136,7 @@ pub fn play(
     world: &WorldConfig,
     seed: u64,
     done: impl Fn() + Sync,
-) -> anyhow::Result<Vec<Pairing>> {
+) -> crate::Result<Vec<Pairing>> {
     schedule(policies.len())
         .into_par_iter()
         .enumerate()
@@ -259,7 +260,7 @@ pub fn markdown(names: &[String], ratings: &[Rating], pairings: &[Pairing]) -> S
 }
 
 /// The score-concede matrix as a heat-map PNG (blue: the row entrant scores more).
-pub fn heatmap(path: &Path, names: &[String], pairings: &[Pairing]) -> anyhow::Result<()> {
+pub fn heatmap(path: &Path, names: &[String], pairings: &[Pairing]) -> crate::Result<()> {
     trainer::running::plot::register_font();
     let n = names.len();
     let m = matrix(n, pairings);
@@ -309,7 +310,7 @@ pub fn heatmap(path: &Path, names: &[String], pairings: &[Pairing]) -> anyhow::R
         }
         root.present()?;
     }
-    std::fs::rename(&tmp, path)?;
+    std::fs::rename(&tmp, path).io(format!("renaming {} to", tmp.display()), path)?;
     Ok(())
 }
 

@@ -1,0 +1,93 @@
+//! The evaluator library's errors: a variant per kind of failure (binaries wrap it in `anyhow`).
+
+use std::path::{Path, PathBuf};
+
+/// What went wrong in the evaluator library.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The trainer library failed: a checkpoint or policy refused, a game, a plot.
+    #[error(transparent)]
+    Trainer(#[from] trainer::Error),
+    /// Reading or writing a file or directory.
+    #[error("{what} {path}: {source}")]
+    Io {
+        what: String,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A side (SPEC) that cannot play here.
+    #[error("{spec}: {reason}")]
+    Spec { spec: String, reason: String },
+    /// Remote sides that cannot make one match.
+    #[error("{0}")]
+    Remote(String),
+    /// A named soccer.v1 call was refused, or the server went away.
+    #[error("{call}: {}", .status.message())]
+    Refused {
+        call: String,
+        #[source]
+        status: tonic::Status,
+    },
+    /// A replay file that is corrupt or not a replay.
+    #[error("replay{}: {reason}", .path.as_ref().map(|p| format!(" {}", p.display())).unwrap_or_default())]
+    Replay {
+        path: Option<PathBuf>,
+        reason: String,
+    },
+    /// A cell, table or header that does not decode or encode.
+    #[error("{what}: {reason}")]
+    Corrupt { what: String, reason: String },
+    /// A figure that could not be drawn.
+    #[error("plot: {0}")]
+    Plot(String),
+}
+
+/// The evaluator library's results.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    pub(crate) fn replay(reason: impl Into<String>) -> Error {
+        Error::Replay {
+            path: None,
+            reason: reason.into(),
+        }
+    }
+
+    pub(crate) fn refused(call: impl Into<String>) -> impl FnOnce(tonic::Status) -> Error {
+        let call = call.into();
+        move |status| Error::Refused { call, status }
+    }
+}
+
+/// `.io("creating", path)` on an I/O result: the error names the action and the path.
+pub(crate) trait IoContext<T> {
+    fn io(self, what: impl Into<String>, path: impl AsRef<Path>) -> Result<T>;
+}
+
+impl<T> IoContext<T> for std::io::Result<T> {
+    fn io(self, what: impl Into<String>, path: impl AsRef<Path>) -> Result<T> {
+        self.map_err(|source| Error::Io {
+            what: what.into(),
+            path: path.as_ref().to_path_buf(),
+            source,
+        })
+    }
+}
+
+impl<E: std::error::Error + Send + Sync> From<plotters::drawing::DrawingAreaErrorKind<E>>
+    for Error
+{
+    fn from(e: plotters::drawing::DrawingAreaErrorKind<E>) -> Error {
+        Error::Plot(e.to_string())
+    }
+}
+
+impl From<serde_json::Error> for Error {
+    fn from(e: serde_json::Error) -> Error {
+        Error::Corrupt {
+            what: "JSON".into(),
+            reason: e.to_string(),
+        }
+    }
+}
