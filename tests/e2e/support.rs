@@ -12,7 +12,7 @@ use trainer::running::remote::Seat;
 pub struct TestServer {
     pub addr: SocketAddr,
     stop: Option<tokio::sync::oneshot::Sender<()>>,
-    task: Option<tokio::task::JoinHandle<anyhow::Result<()>>>,
+    task: Option<tokio::task::JoinHandle<Result<(), env_server::server::StartError>>>,
 }
 
 impl TestServer {

@@ -19,6 +19,24 @@ pub enum ServerError {
     Internal(String),
 }
 
+/// Why the server could not start or stopped serving (what `serve` and the snapshot key's
+/// loading return; a request's errors are [`ServerError`]s).
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    /// The snapshot key file is unreadable or too short.
+    #[error("the snapshot key {path}: {reason}")]
+    SnapshotKey {
+        path: std::path::PathBuf,
+        reason: String,
+    },
+    /// The reflection service could not be built.
+    #[error("server reflection: {0}")]
+    Reflection(#[from] tonic_reflection::server::Error),
+    /// The transport failed (binding, accepting).
+    #[error("serving: {0}")]
+    Transport(#[from] tonic::transport::Error),
+}
+
 impl From<ServerError> for tonic::Status {
     fn from(e: ServerError) -> tonic::Status {
         use tonic::Status;

@@ -16,6 +16,7 @@ use tokio::net::TcpListener;
 use tonic::service::interceptor::InterceptedService;
 use tonic::{Request, Status};
 
+pub use error::StartError;
 pub use matches::{Limits, Registry};
 pub use seal::SnapshotKey;
 pub use service::SoccerService;
@@ -70,7 +71,7 @@ pub async fn serve(
     listener: TcpListener,
     cfg: ServerConfig,
     shutdown: impl Future<Output = ()> + Send + 'static,
-) -> anyhow::Result<()> {
+) -> Result<(), StartError> {
     let key = cfg.snapshot_key.clone().unwrap_or_else(SnapshotKey::random);
     let mut registry = Registry::new(cfg.limits.clone(), key);
     registry.panic_on_seed = cfg.panic_on_seed;

@@ -5,10 +5,11 @@
 
 use std::path::Path;
 
-use anyhow::Context;
 use hmac::{Hmac, Mac};
 use rand::RngCore;
 use sha2::Sha256;
+
+use super::error::StartError;
 
 type HmacSha256 = Hmac<Sha256>;
 
@@ -38,16 +39,19 @@ impl SnapshotKey {
 
     /// The key in `path` (its bytes as they are, at least 16), so that the servers of one
     /// deployment accept each other's snapshots.
-    pub fn from_file(path: &Path) -> anyhow::Result<SnapshotKey> {
-        let k = std::fs::read(path)
-            .with_context(|| format!("reading the snapshot key {}", path.display()))?;
-        anyhow::ensure!(
-            k.len() >= MIN_KEY_BYTES,
-            "the snapshot key {} has {} bytes, at least {MIN_KEY_BYTES} are needed (e.g. `head -c 32 /dev/urandom > {}`)",
-            path.display(),
-            k.len(),
-            path.display()
-        );
+    pub fn from_file(path: &Path) -> Result<SnapshotKey, StartError> {
+        let refuse = |reason: String| StartError::SnapshotKey {
+            path: path.to_path_buf(),
+            reason,
+        };
+        let k = std::fs::read(path).map_err(|e| refuse(format!("unreadable ({e})")))?;
+        if k.len() < MIN_KEY_BYTES {
+            return Err(refuse(format!(
+                "{} bytes, at least {MIN_KEY_BYTES} are needed (e.g. `head -c 32 /dev/urandom > {}`)",
+                k.len(),
+                path.display()
+            )));
+        }
         Ok(SnapshotKey(k))
     }
 
