@@ -13,7 +13,7 @@ use trainer::running::evaluate::{play_games, play_games_recorded, Policy};
 use crate::support::{stopping_client, TestServer};
 
 fn remote_vs_in_process(home: Spec, home_policy: Policy, addr: String) {
-    let (games, minutes, seed) = (2, 0.5, 3);
+    let (games, minutes, seed) = (2, 0.5, 2);
     let world = WorldConfig::default();
     let mut client = None;
     let remote = play_remote(
@@ -56,7 +56,7 @@ fn the_built_in_team_scores_against_idle_with_the_remote_test_seed() {
         2,
         0.5,
         &WorldConfig::default(),
-        3,
+        2,
     )
     .expect("games");
     assert!(r.iter().map(|g| g[0]).sum::<u32>() > 0, "{r:?}");

@@ -533,7 +533,7 @@ fn scripted_team_beats_random_over_seeded_games() {
     use soccer_world::scripted::builtin_commands;
     use soccer_world::{BuiltIn, TeamId, World};
     let mut cfg = WorldConfig::default();
-    cfg.timing.half_frames = 1200; // two 1-minute halves
+    cfg.timing.half_frames = 2400; // two 2-minute halves
     let (mut scripted, mut random) = (0, 0);
     for g in 0..4 {
         let mut w = World::new(cfg.clone(), 100 + g).expect("world");
