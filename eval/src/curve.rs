@@ -5,10 +5,10 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::error::IoContext;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use soccer_world::{derive_seed, WorldConfig};
+use trainer::error::IoContext;
 use trainer::running::evaluate::{max_consecutive_rate, play_games_rewards, Policy, Summary};
 use trainer::running::plot::{plot_panels, Series};
 use trainer::store::checkpoint::write_atomic;

@@ -1,21 +1,14 @@
 //! The evaluator library's errors: a variant per kind of failure (binaries wrap it in `anyhow`).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// What went wrong in the evaluator library.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    /// The trainer library failed: a checkpoint or policy refused, a game, a plot.
+    /// The trainer library failed: a checkpoint or policy refused, a game, a plot, or reading
+    /// or writing a file (`trainer::Error::Io`, with its path).
     #[error(transparent)]
     Trainer(#[from] trainer::Error),
-    /// Reading or writing a file or directory.
-    #[error("{what} {path}: {source}")]
-    Io {
-        what: String,
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
     /// A side (SPEC) that cannot play here.
     #[error("{spec}: {reason}")]
     Spec { spec: String, reason: String },
@@ -57,21 +50,6 @@ impl Error {
     pub(crate) fn refused(call: impl Into<String>) -> impl FnOnce(tonic::Status) -> Error {
         let call = call.into();
         move |status| Error::Refused { call, status }
-    }
-}
-
-/// `.io("creating", path)` on an I/O result: the error names the action and the path.
-pub(crate) trait IoContext<T> {
-    fn io(self, what: impl Into<String>, path: impl AsRef<Path>) -> Result<T>;
-}
-
-impl<T> IoContext<T> for std::io::Result<T> {
-    fn io(self, what: impl Into<String>, path: impl AsRef<Path>) -> Result<T> {
-        self.map_err(|source| Error::Io {
-            what: what.into(),
-            path: path.as_ref().to_path_buf(),
-            source,
-        })
     }
 }
 

@@ -5,12 +5,12 @@
 
 use std::time::{Duration, Instant};
 
-use crate::error::IoContext;
 use crate::Error;
 use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_client::SoccerClient;
 use soccer_world::{TeamId, WorldConfig, ROBOTS_PER_TEAM, STOP_ACTION};
 use tonic::transport::Channel;
+use trainer::error::IoContext;
 use trainer::nets::agents::{argmax, Actor, AgentSet};
 use trainer::running::evaluate::game_config;
 pub use trainer::running::remote::Seat;

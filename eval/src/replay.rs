@@ -7,10 +7,10 @@
 
 use std::path::Path;
 
-use crate::error::IoContext;
 use crate::Error;
 use serde::{Deserialize, Serialize};
 use soccer_world::{field, RecordedFrame, N_ROBOTS, ROBOTS_PER_TEAM};
+use trainer::error::IoContext;
 use trainer::store::checkpoint::fnv1a;
 
 const MAGIC: &[u8; 8] = b"SOCREPL\0";

@@ -1,8 +1,8 @@
 //! Cross-team tournaments: a round robin with every pairing played both ways round, Elo ratings
 //! with their uncertainty, and the pairwise score-concede matrix (table and heat-map).
 
-use crate::error::IoContext;
 use std::path::Path;
+use trainer::error::IoContext;
 
 use plotters::prelude::*;
 use rayon::prelude::*;

@@ -92,8 +92,9 @@ impl Error {
     }
 }
 
-/// `.io("creating", path)` on an I/O result: the error names the action and the path.
-pub(crate) trait IoContext<T> {
+/// `.io("creating", path)` on an I/O result: the error names the action and the path (the
+/// evaluator uses it too).
+pub trait IoContext<T> {
     fn io(self, what: impl Into<String>, path: impl AsRef<Path>) -> Result<T>;
 }
 
