@@ -433,12 +433,12 @@ fn corrupt_checkpoint_is_refused_with_its_path() {
 
 /// Greedy return per window against the scripted team, before and after training on the quick
 /// preset against it (acting and learning overlapped, the default), summed over seeds 0, 1 and 2:
-/// one seed's untrained network can be a lucky one (seed 1's scores 478 where seeds 0 and 2
+/// one seed's untrained network can be a lucky one (seed 1's scores 494 where seeds 0 and 2
 /// score ~210, and short training takes some algorithms below it), so a single seed says little
 /// either way. Measured with `learn_check` (docs/trainer.md) on the 2-core Intel Xeon (AVX-512),
-/// with a goal ending the window as a truncation, held robots stopping and no goal straight from
-/// a kickoff: TSHCT +37%, QMIX +40% after 1000 windows; VDN +17% after 2000; COMA +18% after
-/// 600. The margins are below these and above what a network that did not learn would show.
+/// with a goal ending the window as a truncation, held robots stopping and the indirect kickoff:
+/// TSHCT +38%, QMIX +36% after 1000 windows; VDN +40% after 2000; COMA +18% after 600. The
+/// margins are below these and above what a network that did not learn would show.
 #[test]
 fn short_training_improves_on_the_untrained_policy() {
     for (algo, windows, margin) in [
