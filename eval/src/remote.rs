@@ -5,7 +5,6 @@
 
 use std::time::{Duration, Instant};
 
-use crate::Error;
 use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_client::SoccerClient;
 use soccer_world::{TeamId, WorldConfig, ROBOTS_PER_TEAM, STOP_ACTION};
@@ -16,6 +15,7 @@ use trainer::running::evaluate::game_config;
 pub use trainer::running::remote::Seat;
 use trainer::running::remote::{connect_client, create_request, driver, team_obs};
 
+use crate::Error;
 use crate::Spec;
 
 /// Decisions in a row that a remote team may miss before the match is given up.

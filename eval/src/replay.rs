@@ -7,11 +7,12 @@
 
 use std::path::Path;
 
-use crate::Error;
 use serde::{Deserialize, Serialize};
 use soccer_world::{field, RecordedFrame, N_ROBOTS, ROBOTS_PER_TEAM};
 use trainer::error::IoContext;
 use trainer::store::checkpoint::fnv1a;
+
+use crate::Error;
 
 const MAGIC: &[u8; 8] = b"SOCREPL\0";
 const VERSION: u32 = 1;

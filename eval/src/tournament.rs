@@ -2,12 +2,12 @@
 //! with their uncertainty, and the pairwise score-concede matrix (table and heat-map).
 
 use std::path::Path;
-use trainer::error::IoContext;
 
 use plotters::prelude::*;
 use rayon::prelude::*;
 use serde::Serialize;
 use soccer_world::{derive_seed, WorldConfig};
+use trainer::error::IoContext;
 use trainer::running::evaluate::{play_games, Policy, Summary};
 
 /// One pairing's games, `home` entrant against `away` entrant.

@@ -1,13 +1,14 @@
 //! A run's metrics: the sums since the last line, the `metrics.jsonl` lines, and the plots
 //! read back from them (docs/metrics.md).
 
-use soccer_world::N_ROLES;
 use std::io::Write;
 use std::path::Path;
 
-use crate::error::IoContext;
 use serde::{Deserialize, Serialize};
 
+use soccer_world::N_ROLES;
+
+use crate::error::IoContext;
 use crate::learners::value_decomposition::UpdateStats;
 use crate::running::plot::{plot_panels, Series};
 use crate::running::runner::Run;

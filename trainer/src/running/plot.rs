@@ -1,10 +1,11 @@
 //! PNG and SVG line plots of training metrics (one or more runs overlaid), with an embedded
 //! font so that no system font is needed.
 
-use crate::error::IoContext;
 use std::path::Path;
 
 use plotters::prelude::*;
+
+use crate::error::IoContext;
 
 /// One curve: a label and its (x, y) points.
 #[derive(Debug, Clone, PartialEq)]

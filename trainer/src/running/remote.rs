@@ -2,7 +2,6 @@
 //! split over the servers; every decision is one Step per server, sent concurrently. The home
 //! team is the learner; the away team is the server's built-in team or driven by this client.
 
-use crate::error::IoContext;
 use rand_chacha::ChaCha8Rng;
 use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_client::SoccerClient;
@@ -12,6 +11,7 @@ use soccer_world::{
 };
 use tonic::transport::Channel;
 
+use crate::error::IoContext;
 pub use crate::running::backend::Seat;
 use crate::running::backend::{Away, Backend, Outcome, TeamObs};
 

@@ -5,7 +5,6 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use crate::error::IoContext;
 use candle_core::Device;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -14,6 +13,7 @@ use serde::{Deserialize, Serialize};
 use soccer_world::{derive_seed, BuiltIn, TeamId};
 
 use crate::config::{OpponentSpec, TrainConfig, WarmupOpponent};
+use crate::error::IoContext;
 use crate::learners::replay::{Replay, Window};
 use crate::learners::{agents_from, Learner};
 use crate::nets::agents::{Actor, AgentSet};

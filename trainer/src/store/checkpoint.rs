@@ -10,9 +10,10 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use crate::error::IoContext;
 use candle_core::{Device, Tensor};
 use serde::{Deserialize, Serialize};
+
+use crate::error::IoContext;
 
 /// Named tensors of a checkpoint.
 #[derive(Debug, Default)]

@@ -10,11 +10,11 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::error::IoContext;
 use candle_core::Device;
 use serde::{Deserialize, Serialize};
 
 use crate::config::NetConfig;
+use crate::error::IoContext;
 use crate::learners::{agents_from, save_agents};
 use crate::nets::agents::AgentSet;
 use crate::nets::qnet::AgentKind;
