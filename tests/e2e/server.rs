@@ -884,3 +884,55 @@ async fn a_panic_fails_its_match_alone() {
     .expect("close");
     server.stop().await;
 }
+
+/// A Play stream is Step without a call per decision: the same answers, in order, for the same
+/// requests on a match of the same seed; a refused request ends the stream with Step's status.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_play_stream_answers_as_step_calls_do() {
+    let server = TestServer::default().await;
+    let mut c = server.client().await;
+    let (unary_id, unary_token) = client_vs_scripted(&mut c, 17).await;
+    let (play_id, play_token) = client_vs_scripted(&mut c, 17).await;
+    let plan: Vec<[u32; 5]> = (0..30u32)
+        .map(|k| [k % 20, (k * 7) % 20, 3, 11, 19])
+        .collect();
+    let mut unary = Vec::new();
+    for ids in &plan {
+        let r = c
+            .step(step_req(&unary_id, &unary_token, *ids))
+            .await
+            .expect("step")
+            .into_inner();
+        unary.push(r);
+    }
+    let reqs: Vec<pb::StepRequest> = plan
+        .iter()
+        .map(|ids| step_req(&play_id, &play_token, *ids))
+        .collect();
+    let mut answers = c
+        .play(tokio_stream::iter(reqs))
+        .await
+        .expect("play")
+        .into_inner();
+    let mut streamed = Vec::new();
+    while let Some(r) = answers.message().await.expect("streamed step") {
+        streamed.push(r);
+    }
+    assert_eq!(streamed.len(), plan.len(), "one answer a request");
+    assert_eq!(streamed, unary, "the stream answers as Step calls do");
+    // a bad action id ends the stream with INVALID_ARGUMENT, after the good request's answer
+    let bad = vec![
+        step_req(&play_id, &play_token, [0; 5]),
+        step_req(&play_id, &play_token, [25, 0, 0, 0, 0]),
+        step_req(&play_id, &play_token, [0; 5]),
+    ];
+    let mut answers = c
+        .play(tokio_stream::iter(bad))
+        .await
+        .expect("play")
+        .into_inner();
+    assert!(answers.message().await.expect("first").is_some());
+    let status = answers.message().await.expect_err("refused");
+    assert_eq!(status.code(), tonic::Code::InvalidArgument, "{status:?}");
+    server.stop().await;
+}

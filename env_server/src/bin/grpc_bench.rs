@@ -1,5 +1,7 @@
 //! gRPC benchmark: starts a server on loopback and prints a final JSON line with the unary
-//! Step latency (one world, one client), the frames/s through gRPC with 64 worlds per call
+//! Step latency (one world, one client), the same decisions over a Play stream, each beside
+//! the same decision in process (overheads are p50 minus the in-process p50), the frames/s
+//! through gRPC with 64 worlds per call
 //! relative to in-process stepping of the same batch, and errors of 32 concurrent clients.
 //!
 //! `cargo run --release -p env_server --bin grpc_bench [-- --steps N]`
@@ -122,6 +124,42 @@ async fn main() {
     }
     let inproc_p50 = percentile(&mut inproc, 0.5);
     eprintln!("unary Step, 1 world: p50 {p50:.0} µs, p99 {p99:.0} µs; the same decision in process: p50 {inproc_p50:.0} µs");
+    // the same decisions over a Play stream: one request in flight, each answer awaited
+    let (id, tok) = start_match(&mut c, 1, 1).await;
+    let (tx, rx) = tokio::sync::mpsc::channel::<pb::StepRequest>(1);
+    let mut answers = c
+        .play(tokio_stream::wrappers::ReceiverStream::new(rx))
+        .await
+        .expect("play")
+        .into_inner();
+    let mut stream_lat = Vec::with_capacity(steps);
+    for k in 0..steps {
+        let t0 = Instant::now();
+        tx.send(pb::StepRequest {
+            match_id: id.clone(),
+            token: tok.clone(),
+            worlds: actions(1, k as u32),
+            ..Default::default()
+        })
+        .await
+        .expect("send");
+        let r = answers
+            .message()
+            .await
+            .expect("streamed step")
+            .expect("an answer");
+        stream_lat.push(t0.elapsed().as_secs_f64() * 1e6);
+        if r.worlds.iter().any(|w| w.game_over) {
+            break; // short halves make this rare; the percentiles use what was played
+        }
+    }
+    drop(tx);
+    let stream_p50 = percentile(&mut stream_lat, 0.5);
+    let (unary_overhead, stream_overhead) = (p50 - inproc_p50, stream_p50 - inproc_p50);
+    eprintln!(
+        "Play stream, 1 world: p50 {stream_p50:.0} µs ({} decisions); overhead over in process: unary {unary_overhead:.0} µs, stream {stream_overhead:.0} µs",
+        stream_lat.len()
+    );
 
     // 2. batched: 64 worlds per call vs in-process stepping of the same batch
     let worlds = 64;
@@ -183,7 +221,7 @@ async fn main() {
     let _ = stop_tx.send(());
     let _ = server.await;
     println!(
-        "{{\"step_p50_us\": {p50:.0}, \"step_p99_us\": {p99:.0}, \"inprocess_step_p50_us\": {inproc_p50:.0}, \"batched_ratio\": {ratio:.3}, \"grpc_frames_per_s\": {grpc_fps:.0}, \"inprocess_frames_per_s\": {local_fps:.0}, \"concurrent_clients_errors\": {errors}, \"concurrent_steps_per_s\": {:.0}}}",
+        "{{\"step_p50_us\": {p50:.0}, \"step_p99_us\": {p99:.0}, \"inprocess_step_p50_us\": {inproc_p50:.0}, \"inprocess_p50_us\": {inproc_p50:.0}, \"stream_p50_us\": {stream_p50:.0}, \"unary_overhead_us\": {unary_overhead:.0}, \"stream_overhead_us\": {stream_overhead:.0}, \"batched_ratio\": {ratio:.3}, \"grpc_frames_per_s\": {grpc_fps:.0}, \"inprocess_frames_per_s\": {local_fps:.0}, \"concurrent_clients_errors\": {errors}, \"concurrent_steps_per_s\": {:.0}}}",
         (clients * per) as f64 / conc_s
     );
 }

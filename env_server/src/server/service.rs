@@ -147,7 +147,105 @@ impl Soccer for SoccerService {
         &self,
         req: Request<pb::StepRequest>,
     ) -> Result<Response<pb::StepResponse>, Status> {
-        let r = Arc::new(req.into_inner());
+        Ok(Response::new(self.step_one(req.into_inner()).await?))
+    }
+
+    type PlayStream = std::pin::Pin<
+        Box<dyn tokio_stream::Stream<Item = Result<pb::StepResponse, Status>> + Send + 'static>,
+    >;
+
+    async fn play(
+        &self,
+        req: Request<tonic::Streaming<pb::StepRequest>>,
+    ) -> Result<Response<Self::PlayStream>, Status> {
+        let mut inbound = req.into_inner();
+        let service = self.clone();
+        // one request at a time, in order; the next is read while this one's answer travels
+        let (tx, rx) = tokio::sync::mpsc::channel(2);
+        tokio::spawn(async move {
+            loop {
+                let out = match inbound.message().await {
+                    Ok(Some(r)) => service.step_one(r).await,
+                    Ok(None) => break,
+                    Err(status) => Err(status),
+                };
+                let refused = out.is_err();
+                if tx.send(out).await.is_err() || refused {
+                    break;
+                }
+            }
+        });
+        Ok(Response::new(Box::pin(
+            tokio_stream::wrappers::ReceiverStream::new(rx),
+        )))
+    }
+
+    async fn observe(
+        &self,
+        req: Request<pb::ObserveRequest>,
+    ) -> Result<Response<pb::StepResponse>, Status> {
+        let r = req.into_inner();
+        let arc = self.registry.get(&r.match_id)?;
+        let resp = on_match(&arc, move |m| {
+            let team = m.team_of(&r.token)?;
+            Ok(observed(m, team))
+        })
+        .await?;
+        Ok(Response::new(resp))
+    }
+
+    async fn snapshot(
+        &self,
+        req: Request<pb::SnapshotRequest>,
+    ) -> Result<Response<pb::SnapshotResponse>, Status> {
+        let r = req.into_inner();
+        let arc = self.registry.get(&r.match_id)?;
+        let key = self.registry.key.clone();
+        let data = on_match(&arc, move |m| {
+            m.team_of(&r.token)?;
+            m.snapshot(&key)
+        })
+        .await?;
+        Ok(Response::new(pb::SnapshotResponse { data }))
+    }
+
+    async fn restore(
+        &self,
+        req: Request<pb::RestoreRequest>,
+    ) -> Result<Response<pb::RestoreResponse>, Status> {
+        let r = req.into_inner();
+        let arc = self.registry.get(&r.match_id)?;
+        let key = self.registry.key.clone();
+        on_match(&arc, move |m| {
+            m.team_of(&r.token)?;
+            m.restore(&r.data, &key)
+        })
+        .await?;
+        Ok(Response::new(pb::RestoreResponse {}))
+    }
+
+    async fn close_match(
+        &self,
+        req: Request<pb::CloseMatchRequest>,
+    ) -> Result<Response<pb::CloseMatchResponse>, Status> {
+        let r = req.into_inner();
+        let arc = self.registry.get(&r.match_id)?;
+        {
+            // a failed match can still be closed
+            let mut m = arc.lock().await;
+            m.team_of(&r.token)?;
+            m.close();
+        }
+        self.registry.remove(&r.match_id);
+        tracing::info!(match_id = %r.match_id, "match closed");
+        Ok(Response::new(pb::CloseMatchResponse {}))
+    }
+}
+
+impl SoccerService {
+    /// One Step: what the unary call and each message of a Play stream do.
+    async fn step_one(&self, r: pb::StepRequest) -> Result<pb::StepResponse, Status> {
+        let r = Arc::new(r);
         let arc = self.registry.get(&r.match_id)?;
         let req = r.clone();
         let (team, generation, mut rx, wait) = on_match(&arc, move |m| {
@@ -211,67 +309,6 @@ impl Soccer for SoccerService {
             })
         })
         .await?;
-        Ok(Response::new(resp))
-    }
-
-    async fn observe(
-        &self,
-        req: Request<pb::ObserveRequest>,
-    ) -> Result<Response<pb::StepResponse>, Status> {
-        let r = req.into_inner();
-        let arc = self.registry.get(&r.match_id)?;
-        let resp = on_match(&arc, move |m| {
-            let team = m.team_of(&r.token)?;
-            Ok(observed(m, team))
-        })
-        .await?;
-        Ok(Response::new(resp))
-    }
-
-    async fn snapshot(
-        &self,
-        req: Request<pb::SnapshotRequest>,
-    ) -> Result<Response<pb::SnapshotResponse>, Status> {
-        let r = req.into_inner();
-        let arc = self.registry.get(&r.match_id)?;
-        let key = self.registry.key.clone();
-        let data = on_match(&arc, move |m| {
-            m.team_of(&r.token)?;
-            m.snapshot(&key)
-        })
-        .await?;
-        Ok(Response::new(pb::SnapshotResponse { data }))
-    }
-
-    async fn restore(
-        &self,
-        req: Request<pb::RestoreRequest>,
-    ) -> Result<Response<pb::RestoreResponse>, Status> {
-        let r = req.into_inner();
-        let arc = self.registry.get(&r.match_id)?;
-        let key = self.registry.key.clone();
-        on_match(&arc, move |m| {
-            m.team_of(&r.token)?;
-            m.restore(&r.data, &key)
-        })
-        .await?;
-        Ok(Response::new(pb::RestoreResponse {}))
-    }
-
-    async fn close_match(
-        &self,
-        req: Request<pb::CloseMatchRequest>,
-    ) -> Result<Response<pb::CloseMatchResponse>, Status> {
-        let r = req.into_inner();
-        let arc = self.registry.get(&r.match_id)?;
-        {
-            // a failed match can still be closed
-            let mut m = arc.lock().await;
-            m.team_of(&r.token)?;
-            m.close();
-        }
-        self.registry.remove(&r.match_id);
-        tracing::info!(match_id = %r.match_id, "match closed");
-        Ok(Response::new(pb::CloseMatchResponse {}))
+        Ok(resp)
     }
 }
