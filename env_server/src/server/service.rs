@@ -248,7 +248,7 @@ impl SoccerService {
         let r = Arc::new(r);
         let arc = self.registry.get(&r.match_id)?;
         let req = r.clone();
-        let (team, generation, mut rx, wait) = on_match(&arc, move |m| {
+        let submitted = on_match(&arc, move |m| {
             let r = req;
             let team = m.team_of(&r.token)?;
             let mine = m.validate(team, &orders(&r.worlds)?)?;
@@ -271,18 +271,34 @@ impl SoccerService {
                 advanced |= m.submit(t, cmds);
             }
             advanced |= m.submit(team, mine);
-            // lockstep: unless this call played the decision, wait for the other team up to
-            // the deadline (or, before its first Step, the join timeout)
-            let wait = (!advanced).then(|| m.wait_for_other(team));
-            Ok((team, generation, rx, wait))
+            if advanced {
+                // this call played the decision: answer under the same lock, on the same
+                // thread (one hand-off a decision, not two)
+                return Ok(Submitted::Answered(answer(m, team, &r)?));
+            }
+            // lockstep: wait for the other team up to the deadline (or, before its first Step,
+            // the join timeout)
+            let deadline = m.wait_for_other(team);
+            Ok(Submitted::Waiting {
+                team,
+                generation,
+                rx,
+                deadline,
+            })
         })
         .await?;
-        let timed_out = match wait {
-            Some(deadline) => tokio::time::timeout(deadline, rx.wait_for(|g| *g > generation))
-                .await
-                .is_err(),
-            None => false,
+        let (team, generation, mut rx, deadline) = match submitted {
+            Submitted::Answered(resp) => return Ok(resp),
+            Submitted::Waiting {
+                team,
+                generation,
+                rx,
+                deadline,
+            } => (team, generation, rx, deadline),
         };
+        let timed_out = tokio::time::timeout(deadline, rx.wait_for(|g| *g > generation))
+            .await
+            .is_err();
         let resp = on_match(&arc, move |m| {
             if m.closed {
                 return Err(ServerError::NotFound(format!(
@@ -294,21 +310,38 @@ impl SoccerService {
                 tracing::warn!(match_id = %m.id, ?team, "the other team missed the deadline: it plays stop");
                 m.force(generation);
             }
-            let last = m
-                .last()
-                .ok_or_else(|| ServerError::Internal("no decision result".into()))?;
-            let other_worlds = if r.other_token.is_empty() {
-                Vec::new()
-            } else {
-                view(m, team.other(), Some(&last))
-            };
-            Ok(pb::StepResponse {
-                worlds: view(m, team, Some(&last)),
-                late_decisions: m.late[team.index()],
-                other_worlds,
-            })
+            answer(m, team, &r)
         })
         .await?;
         Ok(resp)
     }
+}
+
+/// What a Step's first visit to its match left: the answer, when the call played the decision,
+/// or what to wait on for the other team.
+enum Submitted {
+    Answered(pb::StepResponse),
+    Waiting {
+        team: TeamId,
+        generation: u64,
+        rx: tokio::sync::watch::Receiver<u64>,
+        deadline: Duration,
+    },
+}
+
+/// The answer to `r` from `team`'s view of the decision just played.
+fn answer(m: &Match, team: TeamId, r: &pb::StepRequest) -> Result<pb::StepResponse, ServerError> {
+    let last = m
+        .last()
+        .ok_or_else(|| ServerError::Internal("no decision result".into()))?;
+    let other_worlds = if r.other_token.is_empty() {
+        Vec::new()
+    } else {
+        view(m, team.other(), Some(&last))
+    };
+    Ok(pb::StepResponse {
+        worlds: view(m, team, Some(&last)),
+        late_decisions: m.late[team.index()],
+        other_worlds,
+    })
 }
