@@ -83,6 +83,14 @@ impl Error {
         }
     }
 
+    /// A policy snapshot at `path` refused for `reason`.
+    pub(crate) fn policy(path: &Path, reason: impl std::fmt::Display) -> Error {
+        Error::Policy {
+            path: path.to_path_buf(),
+            reason: reason.to_string(),
+        }
+    }
+
     /// Bytes or text that do not decode as `what`.
     pub(crate) fn corrupt(what: impl Into<String>, reason: impl std::fmt::Display) -> Error {
         Error::Corrupt {

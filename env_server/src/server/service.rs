@@ -265,7 +265,6 @@ impl SoccerService {
                 Some((t, m.validate(t, &orders(&r.other_worlds)?)?))
             };
             let generation = m.generation();
-            let rx = m.subscribe();
             let mut advanced = false;
             if let Some((t, cmds)) = other {
                 advanced |= m.submit(t, cmds);
@@ -278,12 +277,12 @@ impl SoccerService {
             }
             // lockstep: wait for the other team up to the deadline (or, before its first Step,
             // the join timeout)
-            let deadline = m.wait_for_other(team);
+            // subscribed under the lock: the other team's submission cannot come in between
             Ok(Submitted::Waiting {
                 team,
                 generation,
-                rx,
-                deadline,
+                rx: m.subscribe(),
+                deadline: m.wait_for_other(team),
             })
         })
         .await?;

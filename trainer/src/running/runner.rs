@@ -236,11 +236,9 @@ impl Run {
             loaded.manifest.windows,
             loaded.dir.display()
         );
-        let mut st: RunState =
-            bincode::deserialize(&loaded.state).map_err(|e| crate::Error::Checkpoint {
-                path: loaded.dir.clone(),
-                reason: format!("state.bin is corrupt ({e})"),
-            })?;
+        let mut st: RunState = bincode::deserialize(&loaded.state).map_err(|e| {
+            crate::Error::checkpoint(&loaded.dir, format!("state.bin is corrupt ({e})"))
+        })?;
         if let Some(n) = windows {
             st.config.windows = n;
         }
@@ -312,13 +310,13 @@ impl Run {
             OpponentSpec::Checkpoint(path) if crate::store::policy::is_policy(path) => {
                 let (a, meta) = crate::store::policy::load(path)?;
                 if a.net.shape != template.net.shape {
-                    return Err(crate::Error::Policy {
-                        path: path.clone(),
-                        reason: format!(
+                    return Err(crate::Error::policy(
+                        path,
+                        format!(
                             "as an opponent: its networks ({:?}, {:?}) are not this run's",
                             meta.agent, meta.net
                         ),
-                    });
+                    ));
                 }
                 Ok(Some(a))
             }
@@ -586,11 +584,9 @@ impl Run {
 
 /// The configuration a checkpoint was trained with.
 pub fn config_of(loaded: &checkpoint::Loaded) -> crate::Result<TrainConfig> {
-    let st: RunState =
-        bincode::deserialize(&loaded.state).map_err(|e| crate::Error::Checkpoint {
-            path: loaded.dir.clone(),
-            reason: format!("state.bin is corrupt ({e})"),
-        })?;
+    let st: RunState = bincode::deserialize(&loaded.state).map_err(|e| {
+        crate::Error::checkpoint(&loaded.dir, format!("state.bin is corrupt ({e})"))
+    })?;
     Ok(st.config)
 }
 

@@ -230,10 +230,7 @@ pub struct Loaded {
 /// Reads and verifies the checkpoint of `path` (a run directory or a checkpoint directory).
 pub fn load(path: &Path) -> crate::Result<Loaded> {
     let dir = find(path).unwrap_or_else(|| path.join(CURRENT));
-    let refuse = |reason: String| crate::Error::Checkpoint {
-        path: dir.to_path_buf(),
-        reason,
-    };
+    let refuse = |reason: String| crate::Error::checkpoint(&dir, reason);
     let text = std::fs::read_to_string(dir.join(MANIFEST))
         .map_err(|e| refuse(format!("no readable {MANIFEST} ({e})")))?;
     let manifest: Manifest =

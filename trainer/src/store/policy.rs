@@ -50,18 +50,14 @@ pub fn save(
     net: &NetConfig,
     agents: &AgentSet,
 ) -> crate::Result<()> {
-    let parent = dir.parent().ok_or_else(|| crate::Error::Policy {
-        path: dir.to_path_buf(),
-        reason: "no parent directory".into(),
-    })?;
+    let parent = dir
+        .parent()
+        .ok_or_else(|| crate::Error::policy(dir, "no parent directory"))?;
     std::fs::create_dir_all(parent).io("creating", parent)?;
     let name = dir
         .file_name()
         .and_then(|n| n.to_str())
-        .ok_or_else(|| crate::Error::Policy {
-            path: dir.to_path_buf(),
-            reason: "not a directory name".into(),
-        })?;
+        .ok_or_else(|| crate::Error::policy(dir, "not a directory name"))?;
     let tmp = parent.join(format!(".{name}.tmp"));
     if tmp.exists() {
         std::fs::remove_dir_all(&tmp).io("removing", &tmp)?;
@@ -100,10 +96,7 @@ pub fn save(
 
 /// Reads and verifies the snapshot in `dir`: its networks and what `policy.json` says.
 pub fn load(dir: &Path) -> crate::Result<(AgentSet, PolicyMeta)> {
-    let refuse = |reason: String| crate::Error::Policy {
-        path: dir.to_path_buf(),
-        reason,
-    };
+    let refuse = |reason: String| crate::Error::policy(dir, reason);
     let text = std::fs::read_to_string(dir.join(META))
         .map_err(|e| refuse(format!("no readable {META} ({e})")))?;
     let meta: PolicyMeta =
