@@ -1,5 +1,6 @@
 //! End-to-end tests: a real server on 127.0.0.1:0, clients over gRPC, the trainer.
 
+mod dm_env_rpc;
 mod eval;
 mod server;
 mod support;

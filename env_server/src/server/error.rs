@@ -17,6 +17,8 @@ pub enum ServerError {
     ResourceExhausted(String),
     #[error("{0}")]
     Internal(String),
+    #[error("{0}")]
+    Unimplemented(String),
 }
 
 /// Why the server could not start or stopped serving (what `serve` and the snapshot key's
@@ -47,6 +49,7 @@ impl From<ServerError> for tonic::Status {
             ServerError::FailedPrecondition(m) => Status::failed_precondition(m),
             ServerError::ResourceExhausted(m) => Status::resource_exhausted(m),
             ServerError::Internal(m) => Status::internal(m),
+            ServerError::Unimplemented(m) => Status::unimplemented(m),
         }
     }
 }

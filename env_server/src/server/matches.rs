@@ -72,6 +72,14 @@ pub struct Match {
     /// Test hook: the first decision panics (`ServerConfig::panic_on_seed`).
     panic_on_step: bool,
     tx: watch::Sender<u64>,
+    /// Created over dm_env_rpc (CreateWorld): a connection joins a team by naming it, without
+    /// its token, and DestroyWorld may close it (docs/dm_env_rpc.md).
+    pub open: bool,
+    /// Counts the starts of new games (Reset, ResetWorld, Restore): a dm_env_rpc connection
+    /// whose sequence began in an older one is told INTERRUPTED.
+    pub epoch: u64,
+    /// Teams a dm_env_rpc connection has joined (one connection a team).
+    seated: [bool; 2],
 }
 
 /// How a match is played, besides its worlds.
@@ -82,6 +90,8 @@ pub struct MatchOptions {
     pub global_state: bool,
     pub deadline: Option<Duration>,
     pub join_timeout: Option<Duration>,
+    /// Created over dm_env_rpc (`Match::open`).
+    pub open: bool,
 }
 
 /// What a Snapshot holds besides the worlds.
@@ -96,6 +106,14 @@ struct MatchState {
 const SNAPSHOT_MAGIC: &[u8; 8] = b"SOCCERM\0";
 /// 2: sealed with a MAC (`seal`).
 const SNAPSHOT_VERSION: u32 = 2;
+
+/// "home" or "away".
+pub fn team_name(t: TeamId) -> &'static str {
+    match t {
+        TeamId::Home => "home",
+        TeamId::Away => "away",
+    }
+}
 
 fn new_token(rng: &mut impl Rng) -> String {
     format!("{:016x}{:016x}", rng.random::<u64>(), rng.random::<u64>())
@@ -128,6 +146,43 @@ impl Match {
         }
     }
 
+    /// Whether the first Reset has started the match's games.
+    pub fn started(&self) -> bool {
+        self.started
+    }
+
+    /// The token of a client-driven team (what a dm_env_rpc connection of that team plays
+    /// with); none for a built-in team.
+    pub fn token_of(&self, team: TeamId) -> Option<&str> {
+        self.tokens[team.index()].as_deref()
+    }
+
+    /// Seats a dm_env_rpc connection on `team`; refused when the team is built-in or another
+    /// connection holds it.
+    pub fn seat(&mut self, team: TeamId) -> Result<(), ServerError> {
+        if self.tokens[team.index()].is_none() {
+            return Err(ServerError::FailedPrecondition(format!(
+                "match {}: the {} team is driven by the server, not a client",
+                self.id,
+                team_name(team)
+            )));
+        }
+        if self.seated[team.index()] {
+            return Err(ServerError::FailedPrecondition(format!(
+                "match {}: another dm_env_rpc connection has joined the {} team",
+                self.id,
+                team_name(team)
+            )));
+        }
+        self.seated[team.index()] = true;
+        Ok(())
+    }
+
+    /// Frees `team`'s seat (LeaveWorld, or its connection ended).
+    pub fn unseat(&mut self, team: TeamId) {
+        self.seated[team.index()] = false;
+    }
+
     fn check_started(&self) -> Result<(), ServerError> {
         if !self.started {
             return Err(ServerError::FailedPrecondition(format!(
@@ -157,6 +212,7 @@ impl Match {
             }
         }
         self.started = true;
+        self.epoch += 1;
         // orders already sent stay pending: a team waiting in lockstep while the other resets
         // some worlds plays them in the next decision
         self.last = None;
@@ -373,6 +429,7 @@ impl Match {
         self.rng = st.rng;
         self.pending = [None, None];
         self.last = None;
+        self.epoch += 1;
         Ok(())
     }
 }
@@ -386,6 +443,9 @@ pub struct Registry {
     pub panic_on_seed: Option<u64>,
     matches: std::sync::Mutex<HashMap<String, Arc<Mutex<Match>>>>,
     counter: std::sync::atomic::AtomicU64,
+    /// Set when the server shuts down: open streams (Play, dm_env_rpc's Process) end, so that
+    /// a graceful shutdown does not wait on a client that never hangs up.
+    stopping: watch::Sender<bool>,
 }
 
 impl Registry {
@@ -396,6 +456,20 @@ impl Registry {
             panic_on_seed: None,
             matches: std::sync::Mutex::new(HashMap::new()),
             counter: std::sync::atomic::AtomicU64::new(0),
+            stopping: watch::channel(false).0,
+        }
+    }
+
+    /// Ends every open stream (the server is shutting down).
+    pub fn stop_streams(&self) {
+        self.stopping.send_replace(true);
+    }
+
+    /// Resolves once the server is shutting down.
+    pub fn stopping(&self) -> impl std::future::Future<Output = ()> + Send + 'static {
+        let mut rx = self.stopping.subscribe();
+        async move {
+            let _ = rx.wait_for(|s| *s).await;
         }
     }
 
@@ -462,6 +536,9 @@ impl Registry {
             binding,
             panic_on_step: self.panic_on_seed == Some(opts.seed),
             tx: watch::channel(0).0,
+            open: opts.open,
+            epoch: 0,
+            seated: [false; 2],
         };
         let mut map = self.map();
         if map.len() >= self.limits.max_matches {

@@ -1,7 +1,8 @@
-//! The soccer.v1 gRPC server around the world: the service, its match registry, limits,
-//! authentication, health checking, reflection and graceful shutdown.
+//! The gRPC server around the world: soccer.v1 and dm_env_rpc.v1 over one match registry, its
+//! limits, authentication, health checking, reflection and graceful shutdown.
 
 pub mod convert;
+pub mod dm_env_rpc;
 pub mod error;
 pub mod matches;
 pub mod seal;
@@ -11,11 +12,13 @@ use std::future::Future;
 use std::sync::Arc;
 use std::time::Duration;
 
+use soccer_proto::dm_env_rpc::v1::environment_server::EnvironmentServer;
 use soccer_proto::v1::soccer_server::SoccerServer;
 use tokio::net::TcpListener;
 use tonic::service::interceptor::InterceptedService;
 use tonic::{Request, Status};
 
+pub use dm_env_rpc::DmEnvService;
 pub use error::StartError;
 pub use matches::{Limits, Registry};
 pub use seal::SnapshotKey;
@@ -66,7 +69,7 @@ fn check_auth(expected: &Option<String>, req: &Request<()>) -> Result<(), Status
     }
 }
 
-/// Serves soccer.v1 (plus health and reflection) on `listener` until `shutdown` resolves.
+/// Serves soccer.v1 and dm_env_rpc.v1 (plus health and reflection) on `listener` until `shutdown` resolves.
 pub async fn serve(
     listener: TcpListener,
     cfg: ServerConfig,
@@ -90,21 +93,44 @@ pub async fn serve(
             }
         })
     };
-    let service = SoccerService { registry };
-    let soccer = SoccerServer::new(service)
-        .max_decoding_message_size(cfg.max_message_bytes)
-        .max_encoding_message_size(cfg.max_message_bytes);
+    let soccer = SoccerServer::new(SoccerService {
+        registry: registry.clone(),
+    })
+    .max_decoding_message_size(cfg.max_message_bytes)
+    .max_encoding_message_size(cfg.max_message_bytes);
+    let dm_env = EnvironmentServer::new(DmEnvService {
+        registry: registry.clone(),
+    })
+    .max_decoding_message_size(cfg.max_message_bytes)
+    .max_encoding_message_size(cfg.max_message_bytes);
     let (health_reporter, health) = tonic_health::server::health_reporter();
     health_reporter
         .set_serving::<SoccerServer<SoccerService>>()
         .await;
+    health_reporter
+        .set_serving::<EnvironmentServer<DmEnvService>>()
+        .await;
     // both reflection versions: many tools (grpcurl, Python's grpcio-reflection) speak v1alpha
-    let reflection = tonic_reflection::server::Builder::configure()
-        .register_encoded_file_descriptor_set(soccer_proto::v1::FILE_DESCRIPTOR_SET)
-        .build_v1()?;
-    let reflection_alpha = tonic_reflection::server::Builder::configure()
-        .register_encoded_file_descriptor_set(soccer_proto::v1::FILE_DESCRIPTOR_SET)
-        .build_v1alpha()?;
+    let descriptors = [
+        soccer_proto::v1::FILE_DESCRIPTOR_SET,
+        soccer_proto::dm_env_rpc::v1::FILE_DESCRIPTOR_SET,
+    ];
+    let mut reflection = tonic_reflection::server::Builder::configure();
+    let mut reflection_alpha = tonic_reflection::server::Builder::configure();
+    for d in descriptors {
+        reflection = reflection.register_encoded_file_descriptor_set(d);
+        reflection_alpha = reflection_alpha.register_encoded_file_descriptor_set(d);
+    }
+    let reflection = reflection.build_v1()?;
+    let reflection_alpha = reflection_alpha.build_v1alpha()?;
+    // streams end when the server shuts down (a graceful shutdown waits for open streams)
+    let shutdown = {
+        let registry = registry.clone();
+        async move {
+            shutdown.await;
+            registry.stop_streams();
+        }
+    };
     let auth = cfg.auth_token.clone();
     let interceptor = move |req: Request<()>| -> Result<Request<()>, Status> {
         check_auth(&auth, &req)?;
@@ -117,7 +143,8 @@ pub async fn serve(
             reflection_alpha,
             interceptor.clone(),
         ))
-        .add_service(InterceptedService::new(soccer, interceptor))
+        .add_service(InterceptedService::new(soccer, interceptor.clone()))
+        .add_service(InterceptedService::new(dm_env, interceptor))
         .serve_with_incoming_shutdown(
             // no Nagle: a Step is a small request that wants its answer at once
             tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true)),

@@ -17,7 +17,7 @@ use super::matches::{Match, MatchOptions, Registry};
 /// stepping worlds never holds up a tokio worker. A panic inside `f` is contained: the call
 /// answers INTERNAL naming the match, the match is marked failed (every later call on it
 /// answers FAILED_PRECONDITION), and every other match goes on untouched.
-async fn on_match<T: Send + 'static>(
+pub(super) async fn on_match<T: Send + 'static>(
     arc: &Arc<tokio::sync::Mutex<Match>>,
     f: impl FnOnce(&mut Match) -> Result<T, ServerError> + Send + 'static,
 ) -> Result<T, ServerError> {
@@ -114,6 +114,7 @@ impl Soccer for SoccerService {
             global_state: r.global_state,
             deadline: ms(r.deadline_ms),
             join_timeout: ms(r.join_timeout_ms),
+            open: false,
         };
         let registry = self.registry.clone();
         let (id, tokens) = tokio::task::spawn_blocking(move || registry.create(cfg, worlds, opts))
@@ -162,9 +163,15 @@ impl Soccer for SoccerService {
         let service = self.clone();
         // one request at a time, in order; the next is read while this one's answer travels
         let (tx, rx) = tokio::sync::mpsc::channel(2);
+        let stopping = self.registry.stopping();
         tokio::spawn(async move {
+            tokio::pin!(stopping);
             loop {
-                let out = match inbound.message().await {
+                let next = tokio::select! {
+                    m = inbound.message() => m,
+                    _ = &mut stopping => break,
+                };
+                let out = match next {
                     Ok(Some(r)) => service.step_one(r).await,
                     Ok(None) => break,
                     Err(status) => Err(status),
@@ -248,7 +255,7 @@ impl SoccerService {
         let r = Arc::new(r);
         let arc = self.registry.get(&r.match_id)?;
         let req = r.clone();
-        let submitted = on_match(&arc, move |m| {
+        let submit = move |m: &mut Match| {
             let r = req;
             let team = m.team_of(&r.token)?;
             let mine = m.validate(team, &orders(&r.worlds)?)?;
@@ -264,62 +271,78 @@ impl SoccerService {
                 }
                 Some((t, m.validate(t, &orders(&r.other_worlds)?)?))
             };
-            let generation = m.generation();
             let mut advanced = false;
             if let Some((t, cmds)) = other {
                 advanced |= m.submit(t, cmds);
             }
             advanced |= m.submit(team, mine);
-            if advanced {
-                // this call played the decision: answer under the same lock, on the same
-                // thread (one hand-off a decision, not two)
-                return Ok(Submitted::Answered(answer(m, team, &r)?));
-            }
-            // lockstep: wait for the other team up to the deadline (or, before its first Step,
-            // the join timeout)
-            // subscribed under the lock: the other team's submission cannot come in between
-            Ok(Submitted::Waiting {
-                team,
-                generation,
-                rx: m.subscribe(),
-                deadline: m.wait_for_other(team),
-            })
-        })
-        .await?;
-        let (team, generation, mut rx, deadline) = match submitted {
-            Submitted::Answered(resp) => return Ok(resp),
-            Submitted::Waiting {
-                team,
-                generation,
-                rx,
-                deadline,
-            } => (team, generation, rx, deadline),
+            Ok((team, advanced))
         };
-        let timed_out = tokio::time::timeout(deadline, rx.wait_for(|g| *g > generation))
-            .await
-            .is_err();
-        let resp = on_match(&arc, move |m| {
-            if m.closed {
-                return Err(ServerError::NotFound(format!(
-                    "match {} was closed while this Step waited for the other team",
-                    m.id
-                )));
-            }
-            if timed_out {
-                tracing::warn!(match_id = %m.id, ?team, "the other team missed the deadline: it plays stop");
-                m.force(generation);
-            }
-            answer(m, team, &r)
-        })
-        .await?;
-        Ok(resp)
+        Ok(decide(&arc, submit, move |m, team| answer(m, team, &r)).await?)
     }
+}
+
+/// One decision of a client team: `submit` checks and stores its orders under the match's lock
+/// and says which team it is and whether that played the decision; if not, the call waits in
+/// lockstep for the other team up to the deadline (or, before its first Step, the join
+/// timeout), after which the late team plays stop. `answer` is built under the lock from the
+/// decision played. What soccer.v1's Step and Play and dm_env_rpc's Step share.
+pub(super) async fn decide<T: Send + 'static>(
+    arc: &Arc<tokio::sync::Mutex<Match>>,
+    submit: impl FnOnce(&mut Match) -> Result<(TeamId, bool), ServerError> + Send + 'static,
+    answer: impl Fn(&Match, TeamId) -> Result<T, ServerError> + Send + Sync + 'static,
+) -> Result<T, ServerError> {
+    let answer = Arc::new(answer);
+    let first = answer.clone();
+    let submitted = on_match(arc, move |m| {
+        let generation = m.generation();
+        let (team, advanced) = submit(m)?;
+        if advanced {
+            // this call played the decision: answer under the same lock, on the same thread
+            // (one hand-off a decision, not two)
+            return Ok(Submitted::Answered(first(m, team)?));
+        }
+        // subscribed under the lock: the other team's submission cannot come in between
+        Ok(Submitted::Waiting {
+            team,
+            generation,
+            rx: m.subscribe(),
+            deadline: m.wait_for_other(team),
+        })
+    })
+    .await?;
+    let (team, generation, mut rx, deadline) = match submitted {
+        Submitted::Answered(resp) => return Ok(resp),
+        Submitted::Waiting {
+            team,
+            generation,
+            rx,
+            deadline,
+        } => (team, generation, rx, deadline),
+    };
+    let timed_out = tokio::time::timeout(deadline, rx.wait_for(|g| *g > generation))
+        .await
+        .is_err();
+    on_match(arc, move |m| {
+        if m.closed {
+            return Err(ServerError::NotFound(format!(
+                "match {} was closed while this Step waited for the other team",
+                m.id
+            )));
+        }
+        if timed_out {
+            tracing::warn!(match_id = %m.id, ?team, "the other team missed the deadline: it plays stop");
+            m.force(generation);
+        }
+        answer(m, team)
+    })
+    .await
 }
 
 /// What a Step's first visit to its match left: the answer, when the call played the decision,
 /// or what to wait on for the other team.
-enum Submitted {
-    Answered(pb::StepResponse),
+enum Submitted<T> {
+    Answered(T),
     Waiting {
         team: TeamId,
         generation: u64,
