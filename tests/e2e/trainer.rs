@@ -123,3 +123,47 @@ async fn training_against_a_joined_remote_opponent() {
     .expect("join");
     server.stop().await;
 }
+
+/// The remote back-end's decisions go over a Play stream, and a refused decision (orders for a
+/// game that is not there) leaves the back-end able to go on (the stream opened again).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_remote_back_end_plays_over_a_stream_and_recovers_from_a_refusal() {
+    use rand::SeedableRng;
+    use soccer_world::{BuiltIn, Command, WorldConfig, ROBOTS_PER_TEAM};
+    use trainer::running::backend::{Away, Backend};
+    use trainer::running::remote::{Remote, RemoteAway};
+
+    let server = TestServer::default().await;
+    let addr = server.addr.to_string();
+    tokio::task::spawn_blocking(move || {
+        let mut r = Remote::connect(
+            &[addr],
+            &WorldConfig::default(),
+            2,
+            3,
+            RemoteAway::Server(BuiltIn::Idle),
+        )
+        .expect("connect");
+        assert!(r.streamed(), "the server has Play: the back-end streams");
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        let stop = [Command::STOP; ROBOTS_PER_TEAM];
+        for _ in 0..3 {
+            let out = r
+                .step(&[stop, stop], Away::BuiltIn(BuiltIn::Idle), &mut rng)
+                .expect("a streamed decision");
+            assert_eq!(out.len(), 2);
+        }
+        let mut bad = stop;
+        bad[2].left = 7.0;
+        assert!(
+            r.step(&[bad, stop], Away::BuiltIn(BuiltIn::Idle), &mut rng)
+                .is_err(),
+            "a wheel fraction of 7 is refused"
+        );
+        r.step(&[stop, stop], Away::BuiltIn(BuiltIn::Idle), &mut rng)
+            .expect("the next decision, on a new stream");
+    })
+    .await
+    .expect("join");
+    server.stop().await;
+}

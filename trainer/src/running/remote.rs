@@ -1,6 +1,7 @@
 //! `Remote`: the trainer's games as matches on one or more soccer.v1 servers. The worlds are
-//! split over the servers; every decision is one Step per server, sent concurrently. The home
-//! team is the learner; the away team is the server's built-in team or driven by this client.
+//! split over the servers; every decision is one Step per server, sent concurrently, over a
+//! `Play` stream where the server has one (a unary Step otherwise). The home team is the
+//! learner; the away team is the server's built-in team or driven by this client.
 
 use rand_chacha::ChaCha8Rng;
 use soccer_proto::v1 as pb;
@@ -58,9 +59,48 @@ pub fn finish_join(mut c: std::process::Child) {
     let _ = c.wait();
 }
 
+/// A `Play` stream: each request sent is answered in order by one response.
+struct PlayStream {
+    tx: tokio::sync::mpsc::Sender<pb::StepRequest>,
+    answers: tonic::Streaming<pb::StepResponse>,
+}
+
+impl PlayStream {
+    /// Opens one; `None` when the server has no Play (an older server: unary Steps then).
+    async fn open(client: &mut SoccerClient<Channel>) -> Result<Option<PlayStream>, tonic::Status> {
+        let (tx, rx) = tokio::sync::mpsc::channel(1);
+        match client
+            .play(tokio_stream::wrappers::ReceiverStream::new(rx))
+            .await
+        {
+            Ok(r) => Ok(Some(PlayStream {
+                tx,
+                answers: r.into_inner(),
+            })),
+            Err(s) if s.code() == tonic::Code::Unimplemented => Ok(None),
+            Err(s) => Err(s),
+        }
+    }
+
+    async fn step(&mut self, r: pb::StepRequest) -> Result<pb::StepResponse, tonic::Status> {
+        self.tx
+            .send(r)
+            .await
+            .map_err(|_| tonic::Status::unavailable("the Play stream is closed"))?;
+        self.answers
+            .message()
+            .await?
+            .ok_or_else(|| tonic::Status::unavailable("the server ended the Play stream"))
+    }
+}
+
 struct Conn {
     addr: String,
     client: SoccerClient<Channel>,
+    /// The decisions' stream; reopened after a refusal ended it.
+    play: Option<PlayStream>,
+    /// The server has Play (false: unary Steps).
+    streams: bool,
     match_id: String,
     home: String,
     away: String,
@@ -176,7 +216,33 @@ fn discrete_or_raw(c: &[Command; ROBOTS_PER_TEAM]) -> pb::TeamActions {
     }
 }
 
+impl Conn {
+    /// One decision over the Play stream (opened again if a refusal ended the last one), or a
+    /// unary Step where the server has no Play.
+    async fn step(&mut self, r: pb::StepRequest) -> Result<pb::StepResponse, tonic::Status> {
+        if !self.streams {
+            return Ok(self.client.step(r).await?.into_inner());
+        }
+        if self.play.is_none() {
+            self.play = PlayStream::open(&mut self.client).await?;
+        }
+        let Some(p) = self.play.as_mut() else {
+            return Ok(self.client.step(r).await?.into_inner());
+        };
+        let out = p.step(r).await;
+        if out.is_err() {
+            self.play = None;
+        }
+        out
+    }
+}
+
 impl Remote {
+    /// Whether every server's decisions go over a Play stream.
+    pub fn streamed(&self) -> bool {
+        self.conns.iter().all(|c| c.streams)
+    }
+
     /// `n` games split over `servers` (`host:port`), world `i` of the run seeded as in process.
     pub fn connect(
         servers: &[String],
@@ -224,9 +290,17 @@ impl Remote {
                     status,
                 })?
                 .into_inner();
+            let play = rt
+                .block_on(PlayStream::open(&mut client))
+                .map_err(|status| crate::Error::Refused {
+                    call: format!("Play on {url}"),
+                    status,
+                })?;
             conns.push(Conn {
                 addr: addr.clone(),
                 client,
+                streams: play.is_some(),
+                play,
                 match_id: m.match_id,
                 home: m.home_token,
                 away: m.away_token,
@@ -423,17 +497,18 @@ impl Backend for Remote {
             });
             offset += c.worlds;
         }
-        let futures = self.conns.iter_mut().zip(reqs).map(|(c, r)| {
-            let mut client = c.client.clone();
-            async move { client.step(r).await }
-        });
+        let futures = self
+            .conns
+            .iter_mut()
+            .zip(reqs)
+            .map(|(c, r)| async move { c.step(r).await });
         let responses = self
             .rt
             .block_on(async { futures_join(futures.collect()).await });
         let mut out = Vec::with_capacity(self.obs.len());
         let mut i = 0;
         for r in responses {
-            let r = r?.into_inner();
+            let r = r?;
             for (k, w) in r.worlds.iter().enumerate() {
                 let home = team_step(w)?;
                 let away_obs = match r.other_worlds.get(k) {
