@@ -1,7 +1,9 @@
-"""A thin client of the soccer.v1 server: one method per RPC, errors as SoccerError."""
+"""A thin client of the soccer.v1 server: one method per RPC, errors as SoccerError. Steps go
+over one `Play` stream (no call set-up per decision) where the server has it."""
 
 from __future__ import annotations
 
+import queue
 from dataclasses import dataclass
 from typing import Iterable, Optional, Sequence
 
@@ -37,10 +39,34 @@ class MatchInfo:
     away_token: str
 
 
-class SoccerClient:
-    """A connection to one server (`host:port`)."""
+class _PlayStream:
+    """One `Play` stream: each request put in is answered, in order, by one response."""
 
-    def __init__(self, addr: str, auth_token: Optional[str] = None, timeout_s: float = 120.0):
+    def __init__(self, stub, metadata):
+        self._requests: queue.SimpleQueue = queue.SimpleQueue()
+        self._answers = stub.Play(iter(self._requests.get, None), metadata=metadata)
+
+    def step(self, request: pb.StepRequest) -> pb.StepResponse:
+        self._requests.put(request)
+        return next(self._answers)
+
+    def close(self) -> None:
+        self._requests.put(None)
+        self._answers.cancel()
+
+
+class SoccerClient:
+    """A connection to one server (`host:port`). `stream=False` sends every Step as its own
+    call; by default Steps go over a Play stream, opened at the first Step (and again after a
+    refusal ended it), or as calls where the server has no Play."""
+
+    def __init__(
+        self,
+        addr: str,
+        auth_token: Optional[str] = None,
+        timeout_s: float = 120.0,
+        stream: bool = True,
+    ):
         opts = [
             ("grpc.max_receive_message_length", 256 << 20),
             ("grpc.max_send_message_length", 256 << 20),
@@ -50,6 +76,34 @@ class SoccerClient:
         self._stub = pb_grpc.SoccerStub(self._channel)
         self._metadata = [("authorization", f"Bearer {auth_token}")] if auth_token else None
         self._timeout = timeout_s
+        self._stream_wanted = stream
+        self._play: Optional[_PlayStream] = None
+
+    @property
+    def streams(self) -> bool:
+        """Whether Steps go over a Play stream."""
+        return self._stream_wanted
+
+    def _step(self, request: pb.StepRequest) -> pb.StepResponse:
+        if not self._stream_wanted:
+            return self._call("Step", request)
+        if self._play is None:
+            self._play = _PlayStream(self._stub, self._metadata)
+        try:
+            return self._play.step(request)
+        except grpc.RpcError as e:
+            self._play = None
+            if e.code() == grpc.StatusCode.UNIMPLEMENTED:
+                # an older server: calls from now on
+                self._stream_wanted = False
+                return self._call("Step", request)
+            # the refusal Step would have answered (it ended this stream; the next Step opens one)
+            raise SoccerError("Step", e.code(), e.details() or "") from None
+        except StopIteration:
+            self._play = None
+            raise SoccerError(
+                "Step", grpc.StatusCode.UNAVAILABLE, "the server ended the Play stream"
+            ) from None
 
     def _call(self, name: str, request):
         try:
@@ -60,6 +114,9 @@ class SoccerClient:
             raise SoccerError(name, e.code(), e.details() or "") from None
 
     def close(self) -> None:
+        if self._play is not None:
+            self._play.close()
+            self._play = None
         self._channel.close()
 
     def __enter__(self) -> "SoccerClient":
@@ -120,8 +177,7 @@ class SoccerClient:
         actions: Sequence[Sequence[int]],
     ) -> pb.StepResponse:
         """One decision: `actions[world][slot]` discrete action ids, one list per world."""
-        return self._call(
-            "Step",
+        return self._step(
             pb.StepRequest(
                 match_id=match_id,
                 token=token,
@@ -133,8 +189,7 @@ class SoccerClient:
         self, match_id: str, token: str, commands: Sequence[Sequence[dict]]
     ) -> pb.StepResponse:
         """One decision with raw commands: `commands[world][slot]` dicts of RawCommand fields."""
-        return self._call(
-            "Step",
+        return self._step(
             pb.StepRequest(
                 match_id=match_id,
                 token=token,

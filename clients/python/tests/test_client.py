@@ -59,6 +59,19 @@ def test_bad_calls_raise_with_the_servers_status_and_message(server):
         assert c.step(m.match_id, m.home_token, [[0] * 5]).worlds[0].frame == 2
 
 
+def test_streamed_and_unary_steps_play_the_same_match(server):
+    frames = {}
+    for stream in (True, False):
+        with SoccerClient(server, stream=stream) as c:
+            assert c.streams == stream
+            m = c.create_match(seed=9, away="scripted", half_frames=100)
+            c.reset(m.match_id, m.home_token)
+            seen = [c.step(m.match_id, m.home_token, [[k % 20] * 5]) for k in range(30)]
+            frames[stream] = [list(r.worlds[0].obs) + [r.worlds[0].total_reward] for r in seen]
+            c.close_match(m.match_id, m.home_token)
+    assert frames[True] == frames[False]
+
+
 def test_reflection_answers_python_grpcio_reflection(server):
     # grpcio-reflection's client speaks grpc.reflection.v1alpha
     from grpc_reflection.v1alpha.proto_reflection_descriptor_database import (
