@@ -1,6 +1,7 @@
 //! gRPC benchmark: starts a server on loopback and prints a final JSON line with the unary
-//! Step latency (one world, one client), the same decisions over a Play stream, each beside
-//! the same decision in process (overheads are p50 minus the in-process p50), the frames/s
+//! Step latency (one world, one client), the same decisions over a Play stream and over a
+//! dm_env_rpc Process stream, each beside the same decision in process (overheads are p50
+//! minus the in-process p50), the frames/s
 //! through gRPC with 64 worlds per call
 //! relative to in-process stepping of the same batch, and errors of 32 concurrent clients.
 //!
@@ -9,6 +10,7 @@
 use std::time::{Duration, Instant};
 
 use env_server::server::{serve, ServerConfig};
+use soccer_proto::dm_env_rpc::v1 as dm;
 use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_client::SoccerClient;
 use soccer_world::{Command, EnvBatch, WorldConfig, N_ROBOTS};
@@ -73,6 +75,108 @@ async fn step(
         .await?;
     }
     Ok(r)
+}
+
+/// The same decisions as a dm_env_rpc client plays them: one world against the idle team,
+/// frame skip 1, each Step asking for the observation and the reward, one request in flight.
+async fn dm_env_rpc_latencies(addr: &str, steps: usize) -> Vec<f64> {
+    use dm::environment_request::Payload as Req;
+    use dm::environment_response::Payload as Resp;
+    use dm::tensor::Payload;
+    let ch = Channel::from_shared(format!("http://{addr}"))
+        .expect("url")
+        .connect()
+        .await
+        .expect("connect");
+    let mut client = dm::environment_client::EnvironmentClient::new(ch);
+    let (tx, rx) = tokio::sync::mpsc::channel::<dm::EnvironmentRequest>(1);
+    let mut answers = client
+        .process(tokio_stream::wrappers::ReceiverStream::new(rx))
+        .await
+        .expect("process")
+        .into_inner();
+    let send = |r: Req| {
+        let tx = tx.clone();
+        async move {
+            tx.send(dm::EnvironmentRequest { payload: Some(r) })
+                .await
+                .expect("send")
+        }
+    };
+    let scalar = |p: Payload| dm::Tensor {
+        payload: Some(p),
+        shape: vec![],
+    };
+    let settings = [
+        (
+            "seed",
+            scalar(Payload::Int64s(dm::tensor::Int64Array { array: vec![1] })),
+        ),
+        (
+            "frame_skip",
+            scalar(Payload::Int64s(dm::tensor::Int64Array { array: vec![1] })),
+        ),
+        (
+            "away",
+            scalar(Payload::Strings(dm::tensor::StringArray {
+                array: vec!["idle".into()],
+            })),
+        ),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect();
+    send(Req::CreateWorld(dm::CreateWorldRequest { settings })).await;
+    let world = match answers
+        .message()
+        .await
+        .expect("answer")
+        .and_then(|r| r.payload)
+    {
+        Some(Resp::CreateWorld(r)) => r.world_name,
+        other => panic!("CreateWorld answered {other:?}"),
+    };
+    send(Req::JoinWorld(dm::JoinWorldRequest {
+        world_name: world,
+        settings: Default::default(),
+    }))
+    .await;
+    answers.message().await.expect("join");
+    let mut lat = Vec::with_capacity(steps);
+    // a step after a sequence ended begins the next (no decision): not timed
+    let (mut running, mut k) = (false, 0u32);
+    while lat.len() < steps {
+        let ids = (0..5).map(|s| ((k + s) % 20) as i32).collect();
+        k += 1;
+        let actions = [(
+            1u64,
+            dm::Tensor {
+                payload: Some(Payload::Int32s(dm::tensor::Int32Array { array: ids })),
+                shape: vec![5],
+            },
+        )]
+        .into_iter()
+        .collect();
+        let t0 = Instant::now();
+        send(Req::Step(dm::StepRequest {
+            actions,
+            requested_observations: vec![1, 3],
+        }))
+        .await;
+        let r = answers
+            .message()
+            .await
+            .expect("answer")
+            .and_then(|r| r.payload);
+        if running {
+            lat.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
+        match r {
+            Some(Resp::Step(s)) => running = s.state == dm::EnvironmentStateType::Running as i32,
+            other => panic!("Step answered {other:?}"),
+        }
+    }
+    lat
 }
 
 fn percentile(v: &mut [f64], p: f64) -> f64 {
@@ -155,6 +259,13 @@ async fn main() {
     }
     drop(tx);
     let stream_p50 = percentile(&mut stream_lat, 0.5);
+    let dm_lat = dm_env_rpc_latencies(&addr.to_string(), steps).await;
+    let dm_p50 = percentile(&mut dm_lat.clone(), 0.5);
+    let dm_overhead = dm_p50 - inproc_p50;
+    eprintln!(
+        "dm_env_rpc Process stream, 1 world: p50 {dm_p50:.0} µs ({} decisions), overhead {dm_overhead:.0} µs",
+        dm_lat.len()
+    );
     let (unary_overhead, stream_overhead) = (p50 - inproc_p50, stream_p50 - inproc_p50);
     eprintln!(
         "Play stream, 1 world: p50 {stream_p50:.0} µs ({} decisions); overhead over in process: unary {unary_overhead:.0} µs, stream {stream_overhead:.0} µs",
@@ -221,7 +332,7 @@ async fn main() {
     let _ = stop_tx.send(());
     let _ = server.await;
     println!(
-        "{{\"step_p50_us\": {p50:.0}, \"step_p99_us\": {p99:.0}, \"inprocess_step_p50_us\": {inproc_p50:.0}, \"inprocess_p50_us\": {inproc_p50:.0}, \"stream_p50_us\": {stream_p50:.0}, \"unary_overhead_us\": {unary_overhead:.0}, \"stream_overhead_us\": {stream_overhead:.0}, \"batched_ratio\": {ratio:.3}, \"grpc_frames_per_s\": {grpc_fps:.0}, \"inprocess_frames_per_s\": {local_fps:.0}, \"concurrent_clients_errors\": {errors}, \"concurrent_steps_per_s\": {:.0}}}",
+        "{{\"step_p50_us\": {p50:.0}, \"step_p99_us\": {p99:.0}, \"inprocess_step_p50_us\": {inproc_p50:.0}, \"inprocess_p50_us\": {inproc_p50:.0}, \"stream_p50_us\": {stream_p50:.0}, \"unary_overhead_us\": {unary_overhead:.0}, \"stream_overhead_us\": {stream_overhead:.0}, \"dm_env_rpc_p50_us\": {dm_p50:.0}, \"dm_env_rpc_overhead_us\": {dm_overhead:.0}, \"batched_ratio\": {ratio:.3}, \"grpc_frames_per_s\": {grpc_fps:.0}, \"inprocess_frames_per_s\": {local_fps:.0}, \"concurrent_clients_errors\": {errors}, \"concurrent_steps_per_s\": {:.0}}}",
         (clients * per) as f64 / conc_s
     );
 }

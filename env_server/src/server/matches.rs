@@ -298,18 +298,24 @@ impl Match {
             .collect();
         // a world whose game is over stays as it is until Reset (its orders are ignored); the
         // commands are validated, so stepping a live world cannot fail
-        let steps: Vec<Result<Option<EnvStep>, soccer_world::WorldError>> = self
-            .envs
-            .par_iter_mut()
-            .zip(cmds.par_iter())
-            .map(|(e, c)| {
-                if e.game_over() {
-                    Ok(None)
-                } else {
-                    e.step(c).map(Some)
-                }
-            })
-            .collect();
+        let play = |(e, c): (&mut SoccerEnv, &[Command; N_ROBOTS])| {
+            if e.game_over() {
+                Ok(None)
+            } else {
+                e.step(c).map(Some)
+            }
+        };
+        // one world is stepped on this thread: handing it to the pool and waiting costs more
+        // than the parallelism gives
+        let steps: Vec<Result<Option<EnvStep>, soccer_world::WorldError>> = if n == 1 {
+            self.envs.iter_mut().zip(cmds.iter()).map(play).collect()
+        } else {
+            self.envs
+                .par_iter_mut()
+                .zip(cmds.par_iter())
+                .map(play)
+                .collect()
+        };
         // the orders are validated, so only a broken world (its physics panicked) fails here
         if let Some((i, e)) = steps
             .iter()

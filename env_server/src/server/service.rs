@@ -13,16 +13,18 @@ use super::convert;
 use super::error::ServerError;
 use super::matches::{Match, MatchOptions, Registry};
 
-/// Runs `f` on match `arc` under its lock, off the async runtime (a blocking thread), so that
-/// stepping worlds never holds up a tokio worker. A panic inside `f` is contained: the call
-/// answers INTERNAL naming the match, the match is marked failed (every later call on it
-/// answers FAILED_PRECONDITION), and every other match goes on untouched.
+/// Runs `f` on match `arc` under its lock, so that stepping worlds never holds up the async
+/// runtime: on a multi-threaded runtime in place (`block_in_place`: this worker's other tasks
+/// move to another thread while `f` runs, and the call pays no hand-off to a blocking thread
+/// and back), else on a blocking thread. A panic inside `f` is contained: the call answers
+/// INTERNAL naming the match, the match is marked failed (every later call on it answers
+/// FAILED_PRECONDITION), and every other match goes on untouched.
 pub(super) async fn on_match<T: Send + 'static>(
     arc: &Arc<tokio::sync::Mutex<Match>>,
     f: impl FnOnce(&mut Match) -> Result<T, ServerError> + Send + 'static,
 ) -> Result<T, ServerError> {
     let mut m = arc.clone().lock_owned().await;
-    tokio::task::spawn_blocking(move || {
+    let run = move || {
         m.check_failed()?;
         match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(&mut m))) {
             Ok(r) => r,
@@ -34,9 +36,13 @@ pub(super) async fn on_match<T: Send + 'static>(
                 Err(ServerError::Internal(format!("match {}: {why}", m.id)))
             }
         }
-    })
-    .await
-    .map_err(|e| ServerError::Internal(format!("the match's worker thread: {e}")))?
+    };
+    match tokio::runtime::Handle::current().runtime_flavor() {
+        tokio::runtime::RuntimeFlavor::CurrentThread => tokio::task::spawn_blocking(run)
+            .await
+            .map_err(|e| ServerError::Internal(format!("the match's worker thread: {e}")))?,
+        _ => tokio::task::block_in_place(run),
+    }
 }
 
 /// The soccer.v1 service.
