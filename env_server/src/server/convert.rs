@@ -21,17 +21,49 @@ fn field(f: FieldSpec) -> pb::FieldSpec {
     }
 }
 
+/// A raw command's fields in order, with their ranges (dribble: on above 0.5 where a protocol
+/// sends it as a number).
+pub const RAW_COMMAND_FIELDS: [(&str, f32, f32); 6] = [
+    ("left", -1.0, 1.0),
+    ("right", -1.0, 1.0),
+    ("kick_speed", 0.0, 10.0),
+    ("kick_angle", 0.0, 10.0),
+    ("jump", 0.0, 10.0),
+    ("dribble", 0.0, 1.0),
+];
+
+/// The rule switches as soccer.v1 sends them.
+pub fn rules_message(r: &RuleSwitches) -> pb::Rules {
+    pb::Rules {
+        kickoff: r.kickoff,
+        deadlock: r.deadlock,
+        out_of_play: r.out_of_play,
+        penalty_area_crowding: r.penalty_area_crowding,
+        reposition: r.reposition,
+        foul_zone: r.foul_zone,
+        no_kick_in_opponent_penalty_area: r.no_kick_in_opponent_penalty_area,
+        halves: r.halves,
+        no_goal_from_kickoff: r.no_goal_from_kickoff,
+    }
+}
+
+/// The reward coefficients as soccer.v1 sends them.
+pub fn reward_message(r: &RewardConfig) -> pb::RewardCoefficients {
+    pb::RewardCoefficients {
+        target: r.target,
+        bearing: r.bearing,
+        approach: r.approach,
+        bonus: r.bonus,
+        team_ball_goal: r.team_ball_goal,
+        team_ball_speed: r.team_ball_speed,
+        score: r.score,
+        concede: r.concede,
+    }
+}
+
 /// The full spec a client builds its spaces from.
 pub fn spec(max_worlds: u32) -> pb::Spec {
     let t = soccer_world::TimingConfig::default();
-    let raw = [
-        ("left", -1.0, 1.0),
-        ("right", -1.0, 1.0),
-        ("kick_speed", 0.0, 10.0),
-        ("kick_angle", 0.0, 10.0),
-        ("jump", 0.0, 10.0),
-        ("dribble", 0.0, 1.0),
-    ];
     pb::Spec {
         protocol: "soccer.v1".into(),
         robots_per_team: ROBOTS_PER_TEAM as u32,
@@ -60,7 +92,7 @@ pub fn spec(max_worlds: u32) -> pb::Spec {
                 }
             })
             .collect(),
-        raw_command: raw
+        raw_command: RAW_COMMAND_FIELDS
             .iter()
             .enumerate()
             .map(|(i, (n, lo, hi))| pb::FieldSpec {

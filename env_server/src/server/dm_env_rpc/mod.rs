@@ -17,7 +17,7 @@ use tonic::{Request, Response, Status};
 
 use dm::environment_request::Payload as Req;
 use dm::environment_response::Payload as Resp;
-use soccer_world::{RewardConfig, TeamId};
+use soccer_world::{RewardConfig, RuleSwitches, TeamId};
 
 use super::convert;
 use super::error::ServerError;
@@ -88,34 +88,14 @@ fn driver(key: &str, t: &dm::Tensor) -> Result<i32, ServerError> {
 fn create_request(
     settings: &HashMap<String, dm::Tensor>,
 ) -> Result<pb::CreateMatchRequest, ServerError> {
-    let rd = RewardConfig::default();
     let mut req = pb::CreateMatchRequest {
         worlds: 1,
         home: pb::Driver::Client as i32,
         away: pb::Driver::Scripted as i32,
         ..Default::default()
     };
-    let mut rules = pb::Rules {
-        kickoff: true,
-        deadlock: true,
-        out_of_play: true,
-        penalty_area_crowding: true,
-        reposition: true,
-        foul_zone: true,
-        no_kick_in_opponent_penalty_area: true,
-        halves: true,
-        no_goal_from_kickoff: true,
-    };
-    let mut reward = pb::RewardCoefficients {
-        target: rd.target,
-        bearing: rd.bearing,
-        approach: rd.approach,
-        bonus: rd.bonus,
-        team_ball_goal: rd.team_ball_goal,
-        team_ball_speed: rd.team_ball_speed,
-        score: rd.score,
-        concede: rd.concede,
-    };
+    let mut rules = convert::rules_message(&RuleSwitches::default());
+    let mut reward = convert::reward_message(&RewardConfig::default());
     let (mut any_rule, mut any_reward, mut seed) = (false, false, None);
     // sorted: the first bad key named is the same every time
     let mut keys: Vec<&String> = settings.keys().collect();

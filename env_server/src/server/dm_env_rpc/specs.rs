@@ -38,15 +38,8 @@ impl ActionForm {
 pub const ACTION_UID: u64 = 1;
 pub const COMMAND_UID: u64 = 2;
 
-/// The raw command's fields, in order, with their bounds (dribble is on above 0.5).
-pub const COMMAND_FIELDS: [(&str, f32, f32); 6] = [
-    ("left", -1.0, 1.0),
-    ("right", -1.0, 1.0),
-    ("kick_speed", 0.0, 10.0),
-    ("kick_angle", 0.0, 10.0),
-    ("jump", 0.0, 10.0),
-    ("dribble", 0.0, 1.0),
-];
+// the raw command's fields, in order, with their bounds
+use crate::server::convert::RAW_COMMAND_FIELDS as COMMAND_FIELDS;
 
 /// The observations, by UID.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
