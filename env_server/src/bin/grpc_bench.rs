@@ -184,22 +184,43 @@ fn percentile(v: &mut [f64], p: f64) -> f64 {
     v[((v.len() - 1) as f64 * p).round() as usize]
 }
 
-#[tokio::main(flavor = "multi_thread")]
-async fn main() {
+fn main() {
     let steps: usize = std::env::args()
         .collect::<Vec<_>>()
         .windows(2)
         .find(|w| w[0] == "--steps")
         .and_then(|w| w[1].parse().ok())
         .unwrap_or(3000);
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
-        .await
+    // the server on its own multi-threaded runtime, as the env_server binary runs it
+    let server_rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .expect("server runtime");
+    let listener = server_rt
+        .block_on(tokio::net::TcpListener::bind("127.0.0.1:0"))
         .expect("bind");
     let addr = listener.local_addr().expect("addr");
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(serve(listener, ServerConfig::default(), async {
+    let server = server_rt.spawn(serve(listener, ServerConfig::default(), async {
         let _ = stop_rx.await;
     }));
+    // the client on a runtime of its own, on this thread, as a client process has its own
+    // (sharing the server's workers would make each side wait for the other's tasks)
+    let client_rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .expect("client runtime");
+    let json = client_rt.block_on(client(addr, steps));
+    // the client's connections close with its runtime (the server's graceful shutdown waits
+    // for them)
+    drop(client_rt);
+    let _ = stop_tx.send(());
+    let _ = server_rt.block_on(server);
+    println!("{json}");
+}
+
+/// Every measurement, from the client's side; returns the final JSON line.
+async fn client(addr: std::net::SocketAddr, steps: usize) -> String {
     tokio::time::sleep(Duration::from_millis(100)).await;
     let mut c = SoccerClient::connect(format!("http://{addr}"))
         .await
@@ -329,10 +350,8 @@ async fn main() {
         "{clients} clients × {per} steps: {errors} errors in {conc_s:.1} s ({:.0} steps/s)",
         (clients * per) as f64 / conc_s
     );
-    let _ = stop_tx.send(());
-    let _ = server.await;
-    println!(
+    format!(
         "{{\"step_p50_us\": {p50:.0}, \"step_p99_us\": {p99:.0}, \"inprocess_step_p50_us\": {inproc_p50:.0}, \"inprocess_p50_us\": {inproc_p50:.0}, \"stream_p50_us\": {stream_p50:.0}, \"unary_overhead_us\": {unary_overhead:.0}, \"stream_overhead_us\": {stream_overhead:.0}, \"dm_env_rpc_p50_us\": {dm_p50:.0}, \"dm_env_rpc_overhead_us\": {dm_overhead:.0}, \"batched_ratio\": {ratio:.3}, \"grpc_frames_per_s\": {grpc_fps:.0}, \"inprocess_frames_per_s\": {local_fps:.0}, \"concurrent_clients_errors\": {errors}, \"concurrent_steps_per_s\": {:.0}}}",
         (clients * per) as f64 / conc_s
-    );
+    )
 }

@@ -13,10 +13,11 @@ use super::convert;
 use super::error::ServerError;
 use super::matches::{Match, MatchOptions, Registry};
 
-/// Runs `f` on match `arc` under its lock, so that stepping worlds never holds up the async
-/// runtime: on a multi-threaded runtime in place (`block_in_place`: this worker's other tasks
-/// move to another thread while `f` runs, and the call pays no hand-off to a blocking thread
-/// and back), else on a blocking thread. A panic inside `f` is contained: the call answers
+/// Runs `f` on match `arc` under its lock. A match of one world runs it in place: its work is
+/// one world's (a decision ~0.1 ms), and a hand-off to a blocking thread and back cost more than
+/// that on the critical path (docs/server.md, benchmark). A match of more worlds runs it on a
+/// blocking thread, off the async runtime, so that stepping many worlds never holds up a tokio
+/// worker. A panic inside `f` is contained: the call answers
 /// INTERNAL naming the match, the match is marked failed (every later call on it answers
 /// FAILED_PRECONDITION), and every other match goes on untouched.
 pub(super) async fn on_match<T: Send + 'static>(
@@ -24,6 +25,7 @@ pub(super) async fn on_match<T: Send + 'static>(
     f: impl FnOnce(&mut Match) -> Result<T, ServerError> + Send + 'static,
 ) -> Result<T, ServerError> {
     let mut m = arc.clone().lock_owned().await;
+    let inline = m.envs.len() == 1;
     let run = move || {
         m.check_failed()?;
         match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(&mut m))) {
@@ -37,12 +39,12 @@ pub(super) async fn on_match<T: Send + 'static>(
             }
         }
     };
-    match tokio::runtime::Handle::current().runtime_flavor() {
-        tokio::runtime::RuntimeFlavor::CurrentThread => tokio::task::spawn_blocking(run)
-            .await
-            .map_err(|e| ServerError::Internal(format!("the match's worker thread: {e}")))?,
-        _ => tokio::task::block_in_place(run),
+    if inline {
+        return run();
     }
+    tokio::task::spawn_blocking(run)
+        .await
+        .map_err(|e| ServerError::Internal(format!("the match's worker thread: {e}")))?
 }
 
 /// The soccer.v1 service.
