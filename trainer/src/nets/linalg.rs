@@ -530,7 +530,14 @@ mod tests {
         for r in 0..20 {
             let mut one = vec![0.0; n];
             matmul(&mut one, 1, n, k, &a[r * k..], false, &b, false, false);
-            assert_eq!(one, all[r * n..(r + 1) * n]);
+            if own_kernel() {
+                assert_eq!(one, all[r * n..(r + 1) * n]);
+            } else {
+                // no AVX-512 here: the gemm crate's sums may group k differently by m
+                for (x, y) in one.iter().zip(&all[r * n..(r + 1) * n]) {
+                    assert!((x - y).abs() < 1e-4 * (1.0 + x.abs()), "{x} vs {y}");
+                }
+            }
         }
     }
 
