@@ -33,7 +33,7 @@ VENV=target/pyenv
 if [ ! -x "$VENV/bin/python" ]; then
     "$PY" -m venv "$VENV"
 fi
-"$VENV/bin/python" -m pip install -q --disable-pip-version-check setuptools wheel "grpcio-tools>=1.60" "grpcio-reflection>=1.60" "supersuit>=3.9" "pytest>=7" "ruff>=0.5" "dm-env-rpc>=1.1" "dm-env[test_utils]>=1.6"
+"$VENV/bin/python" -m pip install -q --disable-pip-version-check setuptools wheel "grpcio-tools>=1.60" "grpcio-reflection>=1.60" "supersuit>=3.9" "pytest>=7" "ruff>=0.5" "dm-env-rpc>=1.1" "dm-env>=1.6" "dm-tree" "absl-py"
 # the Python client's lints (its pyproject.toml says which)
 "$VENV/bin/ruff" check clients/python
 # the stubs are generated from proto/ by the package's build (grpcio-tools, above)
