@@ -241,7 +241,7 @@ def _fields(descriptor):
 
 
 def test_the_wire_contract_is_the_published_one(server):
-    from google.protobuf import descriptor_pb2, descriptor_pool
+    from google.protobuf import descriptor_pool
     from grpc_reflection.v1alpha.proto_reflection_descriptor_database import (
         ProtoReflectionDescriptorDatabase,
     )
@@ -253,7 +253,6 @@ def test_the_wire_contract_is_the_published_one(server):
         ours = pool.FindFileContainingSymbol("dm_env_rpc.v1.Environment")
         assert ours.package == "dm_env_rpc.v1"
         assert _fields(ours) == _fields(dm_env_rpc_pb2.DESCRIPTOR)
-        del descriptor_pb2
     finally:
         channel.close()
 
