@@ -1,6 +1,8 @@
 //! The server's protocols, generated from `proto/`: soccer.v1 (`proto/soccer/v1/soccer.proto`),
 //! and DeepMind's dm_env_rpc.v1 (`proto/dm_env_rpc/v1/dm_env_rpc.proto`) with the
-//! google.rpc.Status it carries errors in.
+//! google.rpc.Status it carries errors in; and the channel this repo's Rust clients connect with.
+
+pub mod channel;
 
 #[allow(clippy::all, missing_docs)]
 pub mod v1 {

@@ -616,12 +616,14 @@ pub async fn connect_client(addr: &str) -> crate::Result<(String, SoccerClient<C
     } else {
         format!("http://{addr}")
     };
-    let client = SoccerClient::connect(url.clone())
+    // a request's headers and body in one write (soccer_proto::channel)
+    let channel = soccer_proto::channel::connect(url.clone())
         .await
         .map_err(|source| crate::Error::Connect {
             url: url.clone(),
             source,
-        })?
+        })?;
+    let client = SoccerClient::new(channel)
         .max_decoding_message_size(256 << 20)
         .max_encoding_message_size(256 << 20);
     Ok((url, client))
