@@ -4,12 +4,16 @@
 //! minus the in-process p50), the frames/s
 //! through gRPC with 64 worlds per call
 //! relative to in-process stepping of the same batch, and errors of 32 concurrent clients.
+//! The clients connect as this repo's do (`soccer_proto::channel`); the unary Step is also
+//! timed over tonic's stock channel, and two floors are measured: an empty unary call
+//! (health Check) and a bare TCP round trip of 64 bytes between two threads.
 //!
 //! `cargo run --release -p env_server --bin grpc_bench [-- --steps N]`
 
 use std::time::{Duration, Instant};
 
 use env_server::server::{serve, ServerConfig};
+use soccer_proto::channel;
 use soccer_proto::dm_env_rpc::v1 as dm;
 use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_client::SoccerClient;
@@ -77,106 +81,313 @@ async fn step(
     Ok(r)
 }
 
+/// Decisions are timed a block at a time, every way in turn (round-robin), so that each
+/// series sees the same state of the machine (a shared 2-core VM drifts by tens of percent
+/// within a minute).
+const BLOCK: usize = 100;
+
+fn micros(t0: Instant) -> f64 {
+    t0.elapsed().as_secs_f64() * 1e6
+}
+
+/// The decision in process: what every overhead is measured against.
+struct Local {
+    batch: EnvBatch,
+    k: u32,
+}
+
+impl Local {
+    fn new() -> Self {
+        let mut cfg = WorldConfig::default();
+        cfg.timing.frame_skip = 1;
+        Local {
+            batch: EnvBatch::new(&cfg, 1, 1).expect("batch"),
+            k: 0,
+        }
+    }
+
+    fn block(&mut self, lat: &mut Vec<f64>) {
+        for _ in 0..BLOCK {
+            let cmds = vec![[Command::from_action(self.k % 20).unwrap_or(Command::STOP); N_ROBOTS]];
+            self.k += 1;
+            let t0 = Instant::now();
+            self.batch.step(&cmds).expect("step");
+            lat.push(micros(t0));
+        }
+    }
+}
+
+/// Unary Steps of one world on a match of its own.
+struct Unary {
+    c: SoccerClient<Channel>,
+    id: String,
+    tok: String,
+    k: u32,
+}
+
+impl Unary {
+    async fn new(ch: Channel) -> Self {
+        let mut c = SoccerClient::new(ch);
+        let (id, tok) = start_match(&mut c, 1, 1).await;
+        Unary { c, id, tok, k: 0 }
+    }
+
+    async fn block(&mut self, lat: &mut Vec<f64>) {
+        for _ in 0..BLOCK {
+            self.k += 1;
+            let t0 = Instant::now();
+            step(&mut self.c, &self.id, &self.tok, 1, self.k)
+                .await
+                .expect("step");
+            lat.push(micros(t0));
+        }
+    }
+}
+
+/// The same decisions over a Play stream: one request in flight, each answer awaited.
+struct Play {
+    c: SoccerClient<Channel>,
+    id: String,
+    tok: String,
+    tx: tokio::sync::mpsc::Sender<pb::StepRequest>,
+    answers: tonic::Streaming<pb::StepResponse>,
+    k: u32,
+}
+
+impl Play {
+    async fn new(ch: Channel) -> Self {
+        let mut c = SoccerClient::new(ch);
+        let (id, tok) = start_match(&mut c, 1, 1).await;
+        let (tx, rx) = tokio::sync::mpsc::channel::<pb::StepRequest>(1);
+        let answers = c
+            .play(tokio_stream::wrappers::ReceiverStream::new(rx))
+            .await
+            .expect("play")
+            .into_inner();
+        Play {
+            c,
+            id,
+            tok,
+            tx,
+            answers,
+            k: 0,
+        }
+    }
+
+    async fn block(&mut self, lat: &mut Vec<f64>) {
+        for _ in 0..BLOCK {
+            self.k += 1;
+            let t0 = Instant::now();
+            self.tx
+                .send(pb::StepRequest {
+                    match_id: self.id.clone(),
+                    token: self.tok.clone(),
+                    worlds: actions(1, self.k),
+                    ..Default::default()
+                })
+                .await
+                .expect("send");
+            let r = self
+                .answers
+                .message()
+                .await
+                .expect("streamed step")
+                .expect("an answer");
+            lat.push(micros(t0));
+            if r.worlds.iter().any(|w| w.game_over) {
+                // short halves make this rare; the next game, untimed
+                self.c
+                    .reset(pb::ResetRequest {
+                        match_id: self.id.clone(),
+                        token: self.tok.clone(),
+                        worlds: vec![],
+                    })
+                    .await
+                    .expect("reset");
+            }
+        }
+    }
+}
+
 /// The same decisions as a dm_env_rpc client plays them: one world against the idle team,
 /// frame skip 1, each Step asking for the observation and the reward, one request in flight.
-async fn dm_env_rpc_latencies(addr: &str, steps: usize) -> Vec<f64> {
-    use dm::environment_request::Payload as Req;
-    use dm::environment_response::Payload as Resp;
-    use dm::tensor::Payload;
-    let ch = Channel::from_shared(format!("http://{addr}"))
-        .expect("url")
-        .connect()
-        .await
-        .expect("connect");
-    let mut client = dm::environment_client::EnvironmentClient::new(ch);
-    let (tx, rx) = tokio::sync::mpsc::channel::<dm::EnvironmentRequest>(1);
-    let mut answers = client
-        .process(tokio_stream::wrappers::ReceiverStream::new(rx))
-        .await
-        .expect("process")
-        .into_inner();
-    let send = |r: Req| {
-        let tx = tx.clone();
-        async move {
-            tx.send(dm::EnvironmentRequest { payload: Some(r) })
-                .await
-                .expect("send")
-        }
-    };
-    let scalar = |p: Payload| dm::Tensor {
-        payload: Some(p),
-        shape: vec![],
-    };
-    let settings = [
-        (
-            "seed",
-            scalar(Payload::Int64s(dm::tensor::Int64Array { array: vec![1] })),
-        ),
-        (
-            "frame_skip",
-            scalar(Payload::Int64s(dm::tensor::Int64Array { array: vec![1] })),
-        ),
-        (
-            "away",
-            scalar(Payload::Strings(dm::tensor::StringArray {
-                array: vec!["idle".into()],
-            })),
-        ),
-    ]
-    .into_iter()
-    .map(|(k, v)| (k.to_string(), v))
-    .collect();
-    send(Req::CreateWorld(dm::CreateWorldRequest { settings })).await;
-    let world = match answers
-        .message()
-        .await
-        .expect("answer")
-        .and_then(|r| r.payload)
-    {
-        Some(Resp::CreateWorld(r)) => r.world_name,
-        other => panic!("CreateWorld answered {other:?}"),
-    };
-    send(Req::JoinWorld(dm::JoinWorldRequest {
-        world_name: world,
-        settings: Default::default(),
-    }))
-    .await;
-    answers.message().await.expect("join");
-    let mut lat = Vec::with_capacity(steps);
-    // a step after a sequence ended begins the next (no decision): not timed
-    let (mut running, mut k) = (false, 0u32);
-    while lat.len() < steps {
-        let ids = (0..5).map(|s| ((k + s) % 20) as i32).collect();
-        k += 1;
-        let actions = [(
-            1u64,
-            dm::Tensor {
-                payload: Some(Payload::Int32s(dm::tensor::Int32Array { array: ids })),
-                shape: vec![5],
-            },
-        )]
+struct DmEnv {
+    tx: tokio::sync::mpsc::Sender<dm::EnvironmentRequest>,
+    answers: tonic::Streaming<dm::EnvironmentResponse>,
+    running: bool,
+    k: u32,
+}
+
+impl DmEnv {
+    async fn new(ch: Channel) -> Self {
+        use dm::environment_request::Payload as Req;
+        use dm::environment_response::Payload as Resp;
+        use dm::tensor::Payload;
+        let mut client = dm::environment_client::EnvironmentClient::new(ch);
+        let (tx, rx) = tokio::sync::mpsc::channel::<dm::EnvironmentRequest>(1);
+        let answers = client
+            .process(tokio_stream::wrappers::ReceiverStream::new(rx))
+            .await
+            .expect("process")
+            .into_inner();
+        let mut env = DmEnv {
+            tx,
+            answers,
+            running: false,
+            k: 0,
+        };
+        let scalar = |p: Payload| dm::Tensor {
+            payload: Some(p),
+            shape: vec![],
+        };
+        let int = |v: i64| scalar(Payload::Int64s(dm::tensor::Int64Array { array: vec![v] }));
+        let settings = [
+            ("seed", int(1)),
+            ("frame_skip", int(1)),
+            (
+                "away",
+                scalar(Payload::Strings(dm::tensor::StringArray {
+                    array: vec!["idle".into()],
+                })),
+            ),
+        ]
         .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
         .collect();
-        let t0 = Instant::now();
-        send(Req::Step(dm::StepRequest {
-            actions,
-            requested_observations: vec![1, 3],
+        let world = match env
+            .call(Req::CreateWorld(dm::CreateWorldRequest { settings }))
+            .await
+        {
+            Some(Resp::CreateWorld(r)) => r.world_name,
+            other => panic!("CreateWorld answered {other:?}"),
+        };
+        env.call(Req::JoinWorld(dm::JoinWorldRequest {
+            world_name: world,
+            settings: Default::default(),
         }))
         .await;
-        let r = answers
+        env
+    }
+
+    async fn call(
+        &mut self,
+        r: dm::environment_request::Payload,
+    ) -> Option<dm::environment_response::Payload> {
+        self.tx
+            .send(dm::EnvironmentRequest { payload: Some(r) })
+            .await
+            .expect("send");
+        self.answers
             .message()
             .await
             .expect("answer")
-            .and_then(|r| r.payload);
-        if running {
-            lat.push(t0.elapsed().as_secs_f64() * 1e6);
-        }
-        match r {
-            Some(Resp::Step(s)) => running = s.state == dm::EnvironmentStateType::Running as i32,
-            other => panic!("Step answered {other:?}"),
+            .and_then(|r| r.payload)
+    }
+
+    async fn block(&mut self, lat: &mut Vec<f64>) {
+        use dm::environment_request::Payload as Req;
+        use dm::environment_response::Payload as Resp;
+        use dm::tensor::Payload;
+        let mut timed = 0;
+        // a step after a sequence ended begins the next (no decision): not timed
+        while timed < BLOCK {
+            let ids = (0..5).map(|s| ((self.k + s) % 20) as i32).collect();
+            self.k += 1;
+            let actions = [(
+                1u64,
+                dm::Tensor {
+                    payload: Some(Payload::Int32s(dm::tensor::Int32Array { array: ids })),
+                    shape: vec![5],
+                },
+            )]
+            .into_iter()
+            .collect();
+            let t0 = Instant::now();
+            let r = self
+                .call(Req::Step(dm::StepRequest {
+                    actions,
+                    requested_observations: vec![1, 3],
+                }))
+                .await;
+            if self.running {
+                lat.push(micros(t0));
+                timed += 1;
+            }
+            match r {
+                Some(Resp::Step(s)) => {
+                    self.running = s.state == dm::EnvironmentStateType::Running as i32
+                }
+                other => panic!("Step answered {other:?}"),
+            }
         }
     }
-    lat
+}
+
+/// Empty unary calls (health Check) through the same server: the floor of a call.
+struct Empty(tonic_health::pb::health_client::HealthClient<Channel>);
+
+impl Empty {
+    async fn block(&mut self, lat: &mut Vec<f64>) {
+        for _ in 0..BLOCK {
+            let t0 = Instant::now();
+            self.0
+                .check(tonic_health::pb::HealthCheckRequest::default())
+                .await
+                .expect("health check");
+            lat.push(micros(t0));
+        }
+    }
+}
+
+/// 64-byte round trips over loopback TCP to an echo thread: the floor of any transport
+/// between two processes here.
+struct Tcp {
+    s: std::net::TcpStream,
+    echo: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Tcp {
+    fn new() -> Self {
+        use std::io::{Read, Write};
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
+        let addr = listener.local_addr().expect("addr");
+        let echo = std::thread::spawn(move || {
+            let (mut s, _) = listener.accept().expect("accept");
+            s.set_nodelay(true).expect("nodelay");
+            let mut buf = [0u8; 64];
+            while s.read_exact(&mut buf).is_ok() {
+                if s.write_all(&buf).is_err() {
+                    break;
+                }
+            }
+        });
+        let s = std::net::TcpStream::connect(addr).expect("connect");
+        s.set_nodelay(true).expect("nodelay");
+        Tcp {
+            s,
+            echo: Some(echo),
+        }
+    }
+
+    fn block(&mut self, lat: &mut Vec<f64>) {
+        use std::io::{Read, Write};
+        let mut buf = [7u8; 64];
+        for _ in 0..BLOCK {
+            let t0 = Instant::now();
+            self.s.write_all(&buf).expect("write");
+            self.s.read_exact(&mut buf).expect("read");
+            lat.push(micros(t0));
+        }
+    }
+}
+
+impl Drop for Tcp {
+    fn drop(&mut self) {
+        let _ = self.s.shutdown(std::net::Shutdown::Both);
+        if let Some(echo) = self.echo.take() {
+            let _ = echo.join();
+        }
+    }
 }
 
 fn percentile(v: &mut [f64], p: f64) -> f64 {
@@ -222,76 +433,62 @@ fn main() {
 /// Every measurement, from the client's side; returns the final JSON line.
 async fn client(addr: std::net::SocketAddr, steps: usize) -> String {
     tokio::time::sleep(Duration::from_millis(100)).await;
-    let mut c = SoccerClient::connect(format!("http://{addr}"))
+    let url = format!("http://{addr}");
+    let ch = channel::connect(url.clone()).await.expect("connect");
+    let mut c = SoccerClient::new(ch.clone());
+
+    // 1. latency: one world, frame skip 1 (one 50 ms frame = 5 physics steps per call), every
+    // way in turn a block at a time; one block of each first, untimed
+    let stock = Channel::from_shared(url.clone())
+        .expect("url")
+        .connect()
         .await
         .expect("connect");
-
-    // 1. latency: one world, frame skip 1 (one 50 ms frame = 5 physics steps per call)
-    let (id, tok) = start_match(&mut c, 1, 1).await;
-    let mut lat = Vec::with_capacity(steps);
-    for k in 0..steps {
-        let t0 = Instant::now();
-        step(&mut c, &id, &tok, 1, k as u32).await.expect("step");
-        lat.push(t0.elapsed().as_secs_f64() * 1e6);
-    }
-    let p50 = percentile(&mut lat, 0.5);
-    let p99 = percentile(&mut lat, 0.99);
-    // the same decision in process, to separate the protocol's cost from the physics
-    let mut cfg = WorldConfig::default();
-    cfg.timing.frame_skip = 1;
-    let mut local = EnvBatch::new(&cfg, 1, 1).expect("batch");
-    let mut inproc = Vec::with_capacity(steps);
-    for k in 0..steps {
-        let cmds = vec![[Command::from_action(k as u32 % 20).unwrap_or(Command::STOP); N_ROBOTS]];
-        let t0 = Instant::now();
-        local.step(&cmds).expect("step");
-        inproc.push(t0.elapsed().as_secs_f64() * 1e6);
-    }
-    let inproc_p50 = percentile(&mut inproc, 0.5);
-    eprintln!("unary Step, 1 world: p50 {p50:.0} µs, p99 {p99:.0} µs; the same decision in process: p50 {inproc_p50:.0} µs");
-    // the same decisions over a Play stream: one request in flight, each answer awaited
-    let (id, tok) = start_match(&mut c, 1, 1).await;
-    let (tx, rx) = tokio::sync::mpsc::channel::<pb::StepRequest>(1);
-    let mut answers = c
-        .play(tokio_stream::wrappers::ReceiverStream::new(rx))
-        .await
-        .expect("play")
-        .into_inner();
-    let mut stream_lat = Vec::with_capacity(steps);
-    for k in 0..steps {
-        let t0 = Instant::now();
-        tx.send(pb::StepRequest {
-            match_id: id.clone(),
-            token: tok.clone(),
-            worlds: actions(1, k as u32),
-            ..Default::default()
-        })
-        .await
-        .expect("send");
-        let r = answers
-            .message()
-            .await
-            .expect("streamed step")
-            .expect("an answer");
-        stream_lat.push(t0.elapsed().as_secs_f64() * 1e6);
-        if r.worlds.iter().any(|w| w.game_over) {
-            break; // short halves make this rare; the percentiles use what was played
+    let mut local = Local::new();
+    let mut unary = Unary::new(ch.clone()).await;
+    // the same over tonic's stock channel (a request's headers and body in two writes)
+    let mut unary_stock = Unary::new(stock).await;
+    let mut play = Play::new(ch.clone()).await;
+    let mut dm_env = DmEnv::new(ch.clone()).await;
+    let mut empty = Empty(tonic_health::pb::health_client::HealthClient::new(
+        ch.clone(),
+    ));
+    let mut tcp = Tcp::new();
+    let mut lat: [Vec<f64>; 7] = Default::default();
+    let rounds = steps.div_ceil(BLOCK);
+    for round in 0..=rounds {
+        local.block(&mut lat[0]);
+        unary.block(&mut lat[1]).await;
+        unary_stock.block(&mut lat[2]).await;
+        play.block(&mut lat[3]).await;
+        dm_env.block(&mut lat[4]).await;
+        empty.block(&mut lat[5]).await;
+        tcp.block(&mut lat[6]);
+        if round == 0 {
+            lat.iter_mut().for_each(Vec::clear);
         }
     }
-    drop(tx);
-    let stream_p50 = percentile(&mut stream_lat, 0.5);
-    let dm_lat = dm_env_rpc_latencies(&addr.to_string(), steps).await;
-    let dm_p50 = percentile(&mut dm_lat.clone(), 0.5);
-    let dm_overhead = dm_p50 - inproc_p50;
-    eprintln!(
-        "dm_env_rpc Process stream, 1 world: p50 {dm_p50:.0} µs ({} decisions), overhead {dm_overhead:.0} µs",
-        dm_lat.len()
-    );
+    drop(tcp);
+    let [inproc, unary_lat, stock_lat, stream_lat, dm_lat, empty_lat, tcp_lat] = &mut lat;
+    let inproc_p50 = percentile(inproc, 0.5);
+    let p50 = percentile(unary_lat, 0.5);
+    let p99 = percentile(unary_lat, 0.99);
+    let stock_p50 = percentile(stock_lat, 0.5);
+    let stream_p50 = percentile(stream_lat, 0.5);
+    let dm_p50 = percentile(dm_lat, 0.5);
+    let empty_p50 = percentile(empty_lat, 0.5);
+    let tcp_p50 = percentile(tcp_lat, 0.5);
     let (unary_overhead, stream_overhead) = (p50 - inproc_p50, stream_p50 - inproc_p50);
+    let (stock_overhead, dm_overhead) = (stock_p50 - inproc_p50, dm_p50 - inproc_p50);
     eprintln!(
-        "Play stream, 1 world: p50 {stream_p50:.0} µs ({} decisions); overhead over in process: unary {unary_overhead:.0} µs, stream {stream_overhead:.0} µs",
-        stream_lat.len()
+        "{} decisions each way, in blocks of {BLOCK}, every way in turn",
+        rounds * BLOCK
     );
+    eprintln!("in process: p50 {inproc_p50:.0} µs");
+    eprintln!("unary Step, 1 world: p50 {p50:.0} µs, p99 {p99:.0} µs, overhead {unary_overhead:.0} µs (tonic's stock channel: p50 {stock_p50:.0} µs, overhead {stock_overhead:.0} µs)");
+    eprintln!("Play stream: p50 {stream_p50:.0} µs, overhead {stream_overhead:.0} µs");
+    eprintln!("dm_env_rpc Process stream: p50 {dm_p50:.0} µs, overhead {dm_overhead:.0} µs");
+    eprintln!("floors: an empty unary call p50 {empty_p50:.0} µs, a 64-byte TCP round trip p50 {tcp_p50:.1} µs");
 
     // 2. batched: 64 worlds per call vs in-process stepping of the same batch
     let worlds = 64;
@@ -321,8 +518,8 @@ async fn client(addr: std::net::SocketAddr, steps: usize) -> String {
     let mut tasks = Vec::new();
     for _ in 0..clients {
         tasks.push(tokio::spawn(async move {
-            let mut c = match SoccerClient::connect(format!("http://{addr}")).await {
-                Ok(c) => c,
+            let mut c = match channel::connect(format!("http://{addr}")).await {
+                Ok(ch) => SoccerClient::new(ch),
                 Err(_) => return per as u64,
             };
             let (id, tok) = start_match(&mut c, 1, 1).await;
@@ -351,7 +548,7 @@ async fn client(addr: std::net::SocketAddr, steps: usize) -> String {
         (clients * per) as f64 / conc_s
     );
     format!(
-        "{{\"step_p50_us\": {p50:.0}, \"step_p99_us\": {p99:.0}, \"inprocess_step_p50_us\": {inproc_p50:.0}, \"inprocess_p50_us\": {inproc_p50:.0}, \"stream_p50_us\": {stream_p50:.0}, \"unary_overhead_us\": {unary_overhead:.0}, \"stream_overhead_us\": {stream_overhead:.0}, \"dm_env_rpc_p50_us\": {dm_p50:.0}, \"dm_env_rpc_overhead_us\": {dm_overhead:.0}, \"batched_ratio\": {ratio:.3}, \"grpc_frames_per_s\": {grpc_fps:.0}, \"inprocess_frames_per_s\": {local_fps:.0}, \"concurrent_clients_errors\": {errors}, \"concurrent_steps_per_s\": {:.0}}}",
+        "{{\"step_p50_us\": {p50:.0}, \"step_p99_us\": {p99:.0}, \"inprocess_step_p50_us\": {inproc_p50:.0}, \"inprocess_p50_us\": {inproc_p50:.0}, \"stream_p50_us\": {stream_p50:.0}, \"unary_overhead_us\": {unary_overhead:.0}, \"stream_overhead_us\": {stream_overhead:.0}, \"dm_env_rpc_p50_us\": {dm_p50:.0}, \"dm_env_rpc_overhead_us\": {dm_overhead:.0}, \"unary_stock_channel_p50_us\": {stock_p50:.0}, \"unary_stock_channel_overhead_us\": {stock_overhead:.0}, \"empty_unary_p50_us\": {empty_p50:.0}, \"tcp_rtt_p50_us\": {tcp_p50:.1}, \"batched_ratio\": {ratio:.3}, \"grpc_frames_per_s\": {grpc_fps:.0}, \"inprocess_frames_per_s\": {local_fps:.0}, \"concurrent_clients_errors\": {errors}, \"concurrent_steps_per_s\": {:.0}}}",
         (clients * per) as f64 / conc_s
     )
 }
