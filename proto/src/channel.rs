@@ -1,12 +1,6 @@
-//! A tonic [`Channel`] whose socket writes are coalesced: what this repo's Rust clients (the
-//! trainer's remote back-end, the benchmarks) connect with.
-//!
-//! Why: hyper's HTTP/2 client sends a unary call's HEADERS frame and its DATA frame in two
-//! writes (the request body waits for flow-control capacity, which h2 grants only once the
-//! connection task has opened the stream and flushed the headers). On loopback every write
-//! wakes the server, which then reads and parses twice. [`CoalescedIo`] holds back a flush
-//! for one turn of the scheduler, so that the body, ready by then, goes out with the headers
-//! in one write (docs/server.md, "Where a unary call's time goes").
+//! A tonic [`Channel`] over [`CoalescedIo`]: what this repo's Rust clients (the trainer's
+//! remote back-end, the benchmarks) connect with, so that a unary request's headers and body
+//! leave in one write.
 
 use std::future::Future;
 use std::io;
@@ -14,114 +8,11 @@ use std::pin::Pin;
 use std::task::{Context, Poll};
 
 use hyper_util::rt::TokioIo;
-use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
 use tokio::net::TcpStream;
 use tonic::codegen::http::Uri;
 use tonic::transport::{Channel, Endpoint};
 
-/// Writes larger than this are not held back (nothing to gain, and a copy to pay).
-const HOLD_LIMIT: usize = 64 << 10;
-
-/// What an HTTP/2 client sends first, before its frames.
-const PREFACE: &[u8] = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n";
-
-/// Whether `bytes`, whole HTTP/2 frames (after the preface, if it starts with it), end with a
-/// HEADERS frame that does not end its stream: a request whose body is still to come.
-fn ends_with_open_headers(bytes: &[u8]) -> bool {
-    const HEADERS: u8 = 0x1;
-    const END_STREAM: u8 = 0x1;
-    let mut at = if bytes.starts_with(PREFACE) {
-        PREFACE.len()
-    } else {
-        0
-    };
-    let mut last = None;
-    while at + 9 <= bytes.len() {
-        let len = u32::from_be_bytes([0, bytes[at], bytes[at + 1], bytes[at + 2]]) as usize;
-        last = Some((bytes[at + 3], bytes[at + 4]));
-        at += 9 + len;
-    }
-    at == bytes.len() && matches!(last, Some((HEADERS, flags)) if flags & END_STREAM == 0)
-}
-
-/// A TCP stream that holds back a flush that would send a request's HEADERS frame without its
-/// body: that flush yields to the other ready tasks (the body's, which then adds the DATA
-/// frame) and asks to be polled again; the next flush sends both. Every other flush writes at
-/// once.
-#[derive(Debug)]
-pub struct CoalescedIo {
-    io: TcpStream,
-    held: Vec<u8>,
-    /// The first flush of `held` has yielded.
-    yielded: bool,
-}
-
-impl CoalescedIo {
-    pub fn new(io: TcpStream) -> Self {
-        CoalescedIo {
-            io,
-            held: Vec::new(),
-            yielded: false,
-        }
-    }
-
-    /// Writes out what is held; Pending while the socket is full.
-    fn poll_drain(&mut self, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
-        while !self.held.is_empty() {
-            let n = std::task::ready!(Pin::new(&mut self.io).poll_write(cx, &self.held))?;
-            if n == 0 {
-                return Poll::Ready(Err(io::ErrorKind::WriteZero.into()));
-            }
-            self.held.drain(..n);
-        }
-        Poll::Ready(Ok(()))
-    }
-}
-
-impl AsyncRead for CoalescedIo {
-    fn poll_read(
-        mut self: Pin<&mut Self>,
-        cx: &mut Context<'_>,
-        buf: &mut ReadBuf<'_>,
-    ) -> Poll<io::Result<()>> {
-        Pin::new(&mut self.io).poll_read(cx, buf)
-    }
-}
-
-impl AsyncWrite for CoalescedIo {
-    fn poll_write(
-        mut self: Pin<&mut Self>,
-        cx: &mut Context<'_>,
-        data: &[u8],
-    ) -> Poll<io::Result<usize>> {
-        let this = &mut *self;
-        if this.held.len() + data.len() <= HOLD_LIMIT {
-            this.held.extend_from_slice(data);
-            return Poll::Ready(Ok(data.len()));
-        }
-        // a large write: what is held goes first, then this one straight to the socket
-        std::task::ready!(this.poll_drain(cx))?;
-        Pin::new(&mut this.io).poll_write(cx, data)
-    }
-
-    fn poll_flush(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
-        let this = &mut *self;
-        if !this.yielded && ends_with_open_headers(&this.held) {
-            this.yielded = true;
-            cx.waker().wake_by_ref();
-            return Poll::Pending;
-        }
-        std::task::ready!(this.poll_drain(cx))?;
-        this.yielded = false;
-        Pin::new(&mut this.io).poll_flush(cx)
-    }
-
-    fn poll_shutdown(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
-        let this = &mut *self;
-        std::task::ready!(this.poll_drain(cx))?;
-        Pin::new(&mut this.io).poll_shutdown(cx)
-    }
-}
+use crate::io::CoalescedIo;
 
 /// Opens a [`CoalescedIo`] to a `http://host:port` URI (no TLS), without Nagle's delay.
 #[derive(Debug, Clone, Copy, Default)]
@@ -165,129 +56,7 @@ pub async fn connect(url: impl Into<String>) -> Result<Channel, tonic::transport
 
 #[cfg(test)]
 mod tests {
-    use std::sync::atomic::{AtomicBool, Ordering};
-    use std::sync::Arc;
-    use std::task::Wake;
-
-    use tokio::io::AsyncReadExt;
-
     use super::*;
-
-    /// An HTTP/2 frame: `len` payload bytes of zeros.
-    fn frame(kind: u8, flags: u8, len: usize) -> Vec<u8> {
-        let mut f = (len as u32).to_be_bytes()[1..].to_vec();
-        f.extend([kind, flags, 0, 0, 0, 1]);
-        f.extend(std::iter::repeat_n(0, len));
-        f
-    }
-    const HEADERS: u8 = 1;
-    const DATA: u8 = 0;
-    const SETTINGS: u8 = 4;
-    const END_STREAM: u8 = 1;
-
-    #[test]
-    fn only_a_trailing_headers_frame_that_leaves_its_stream_open_is_held() {
-        let open = frame(HEADERS, 0x4, 20);
-        assert!(ends_with_open_headers(&open));
-        assert!(ends_with_open_headers(
-            &[PREFACE, &frame(SETTINGS, 0, 6), &open].concat()
-        ));
-        assert!(!ends_with_open_headers(
-            &[PREFACE, &frame(SETTINGS, 0, 6)].concat()
-        ));
-        assert!(!ends_with_open_headers(&frame(
-            HEADERS,
-            0x4 | END_STREAM,
-            20
-        )));
-        assert!(!ends_with_open_headers(
-            &[&open[..], &frame(DATA, 0, 5)].concat()
-        ));
-        // not whole frames: written at once
-        assert!(!ends_with_open_headers(&open[..open.len() - 1]));
-        assert!(!ends_with_open_headers(&[]));
-    }
-
-    struct Flag(AtomicBool);
-    impl Wake for Flag {
-        fn wake(self: Arc<Self>) {
-            self.0.store(true, Ordering::SeqCst);
-        }
-    }
-
-    async fn pair() -> (CoalescedIo, TcpStream) {
-        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-        let client = TcpStream::connect(listener.local_addr().unwrap());
-        let (client, accepted) = tokio::join!(client, listener.accept());
-        (CoalescedIo::new(client.unwrap()), accepted.unwrap().0)
-    }
-
-    /// What the peer can read now, without waiting.
-    fn readable_now(peer: &TcpStream) -> usize {
-        let mut buf = [0u8; 1024];
-        match peer.try_read(&mut buf) {
-            Ok(n) => n,
-            Err(e) if e.kind() == io::ErrorKind::WouldBlock => 0,
-            Err(e) => panic!("{e}"),
-        }
-    }
-
-    #[tokio::test]
-    async fn a_request_s_headers_wait_one_turn_for_its_body_and_go_out_with_it() {
-        let (mut io, mut peer) = pair().await;
-        let flag = Arc::new(Flag(AtomicBool::new(false)));
-        let waker = std::task::Waker::from(flag.clone());
-        let mut cx = Context::from_waker(&waker);
-        let headers = frame(HEADERS, 0x4, 30);
-        let data = frame(DATA, END_STREAM, 12);
-        assert!(matches!(
-            Pin::new(&mut io).poll_write(&mut cx, &headers),
-            Poll::Ready(Ok(n)) if n == headers.len()
-        ));
-        // the first flush yields, asks to be polled again, and sends nothing
-        assert!(Pin::new(&mut io).poll_flush(&mut cx).is_pending());
-        assert!(
-            flag.0.load(Ordering::SeqCst),
-            "the yielding flush wakes its task"
-        );
-        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
-        assert_eq!(readable_now(&peer), 0, "the headers were held back");
-        // the body comes, the next flush sends both
-        let _ = Pin::new(&mut io).poll_write(&mut cx, &data);
-        assert!(matches!(
-            Pin::new(&mut io).poll_flush(&mut cx),
-            Poll::Ready(Ok(()))
-        ));
-        let mut got = vec![0u8; headers.len() + data.len()];
-        peer.read_exact(&mut got).await.unwrap();
-        assert_eq!(got, [headers, data].concat());
-    }
-
-    #[tokio::test]
-    async fn a_data_frame_and_a_large_write_go_out_at_once() {
-        let (mut io, mut peer) = pair().await;
-        let waker = std::task::Waker::noop();
-        let mut cx = Context::from_waker(waker);
-        let data = frame(DATA, 0, 100);
-        let _ = Pin::new(&mut io).poll_write(&mut cx, &data);
-        assert!(matches!(
-            Pin::new(&mut io).poll_flush(&mut cx),
-            Poll::Ready(Ok(()))
-        ));
-        let mut got = vec![0u8; data.len()];
-        peer.read_exact(&mut got).await.unwrap();
-        assert_eq!(got, data);
-        // past the hold limit a write goes to the socket without waiting for a flush
-        let big = vec![5u8; HOLD_LIMIT + 1];
-        let sent = match Pin::new(&mut io).poll_write(&mut cx, &big) {
-            Poll::Ready(Ok(n)) => n,
-            other => panic!("{other:?}"),
-        };
-        assert!(sent > 0);
-        let mut got = vec![0u8; sent];
-        peer.read_exact(&mut got).await.unwrap();
-        assert!(got.iter().all(|&b| b == 5));
-    }
 
     #[tokio::test]
     async fn a_closed_port_or_a_tls_url_is_an_error_that_says_why() {
