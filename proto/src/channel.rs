@@ -42,7 +42,7 @@ impl tonic::codegen::Service<Uri> for Connector {
                 .trim_end_matches(']');
             let io = TcpStream::connect((host, uri.port_u16().unwrap_or(80))).await?;
             io.set_nodelay(true)?;
-            Ok(TokioIo::new(CoalescedIo::new(io)))
+            Ok(TokioIo::new(CoalescedIo::client(io)))
         })
     }
 }

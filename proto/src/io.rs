@@ -1,12 +1,18 @@
 //! [`CoalescedIo`]: a TCP stream that gathers what HTTP/2 writes and sends it in as few
-//! writes as it can; what this repo's Rust clients connect over (`crate::channel`).
+//! writes as it can, on both ends of this repo's connections: the server wraps every
+//! accepted connection in it, the Rust clients connect over it (`crate::channel`). On
+//! loopback each write wakes the other side, so a call's cost counts its writes
+//! (docs/server.md, "Where a unary call's time goes").
 //!
-//! Why: hyper's HTTP/2 client sends a unary call's HEADERS frame and its DATA frame in two
-//! writes (the request body waits for flow-control capacity, which h2 grants only once the
-//! connection task has opened the stream and flushed the headers). On loopback every write
-//! wakes the server, which then reads and parses twice. [`CoalescedIo`] holds back a flush
-//! for one turn of the scheduler, so that the body, ready by then, goes out with the headers
-//! in one write (docs/server.md, "Where a unary call's time goes").
+//! - Everything written is held until a flush, which sends it in one write; and the stream
+//!   does not offer vectored writes, so h2 copies a DATA payload under 1 KiB into its frame
+//!   buffer instead of chaining it (a chained frame must be written out before the next is
+//!   encoded): a unary answer's headers, message and trailers leave in one write, not two.
+//! - A client's stream also holds back a flush that would send a request's HEADERS frame
+//!   without its body, for one turn of the scheduler: hyper's client sends a unary call's
+//!   HEADERS before the body has flow-control capacity (h2 grants it only once the
+//!   connection task has opened the stream), so the DATA frame, ready a turn later, now goes
+//!   out with the headers.
 
 use std::io;
 use std::pin::Pin;
@@ -40,23 +46,36 @@ fn ends_with_open_headers(bytes: &[u8]) -> bool {
     at == bytes.len() && matches!(last, Some((HEADERS, flags)) if flags & END_STREAM == 0)
 }
 
-/// A TCP stream that holds back a flush that would send a request's HEADERS frame without its
-/// body: that flush yields to the other ready tasks (the body's, which then adds the DATA
-/// frame) and asks to be polled again; the next flush sends both. Every other flush writes at
-/// once.
+/// A TCP stream that holds what is written until a flush; on a client's, a flush that would
+/// send a request's HEADERS frame without its body yields once to the other ready tasks (the
+/// body's, which then adds the DATA frame) and asks to be polled again, and the next flush
+/// sends both.
 #[derive(Debug)]
 pub struct CoalescedIo {
     io: TcpStream,
     held: Vec<u8>,
+    /// Hold back a flush of a request's HEADERS without its body (a client's stream).
+    hold_open_headers: bool,
     /// The first flush of `held` has yielded.
     yielded: bool,
 }
 
 impl CoalescedIo {
-    pub fn new(io: TcpStream) -> Self {
+    /// A client's end: requests' headers wait a turn for their bodies.
+    pub fn client(io: TcpStream) -> Self {
+        Self::with(io, true)
+    }
+
+    /// A server's end: every flush writes at once.
+    pub fn server(io: TcpStream) -> Self {
+        Self::with(io, false)
+    }
+
+    fn with(io: TcpStream, hold_open_headers: bool) -> Self {
         CoalescedIo {
             io,
             held: Vec::new(),
+            hold_open_headers,
             yielded: false,
         }
     }
@@ -71,6 +90,14 @@ impl CoalescedIo {
             self.held.drain(..n);
         }
         Poll::Ready(Ok(()))
+    }
+}
+
+impl tonic::transport::server::Connected for CoalescedIo {
+    type ConnectInfo = tonic::transport::server::TcpConnectInfo;
+
+    fn connect_info(&self) -> Self::ConnectInfo {
+        self.io.connect_info()
     }
 }
 
@@ -102,7 +129,7 @@ impl AsyncWrite for CoalescedIo {
 
     fn poll_flush(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
         let this = &mut *self;
-        if !this.yielded && ends_with_open_headers(&this.held) {
+        if this.hold_open_headers && !this.yielded && ends_with_open_headers(&this.held) {
             this.yielded = true;
             cx.waker().wake_by_ref();
             return Poll::Pending;
@@ -175,7 +202,7 @@ mod tests {
         let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
         let client = TcpStream::connect(listener.local_addr().unwrap());
         let (client, accepted) = tokio::join!(client, listener.accept());
-        (CoalescedIo::new(client.unwrap()), accepted.unwrap().0)
+        (CoalescedIo::client(client.unwrap()), accepted.unwrap().0)
     }
 
     /// What the peer can read now, without waiting.
@@ -243,5 +270,40 @@ mod tests {
         let mut got = vec![0u8; sent];
         peer.read_exact(&mut got).await.unwrap();
         assert!(got.iter().all(|&b| b == 5));
+    }
+
+    #[tokio::test]
+    async fn a_server_s_stream_sends_what_was_written_on_each_flush_in_one_write() {
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let client = TcpStream::connect(listener.local_addr().unwrap());
+        let (mut peer, accepted) = tokio::join!(client, listener.accept());
+        let mut io = CoalescedIo::server(accepted.unwrap().0);
+        let peer = peer.as_mut().unwrap();
+        let waker = std::task::Waker::noop();
+        let mut cx = Context::from_waker(waker);
+        assert!(!io.is_write_vectored(), "h2 copies small DATA payloads");
+        let (headers, data, trailers) = (
+            frame(HEADERS, 0x4, 20),
+            frame(DATA, 0, 900),
+            frame(HEADERS, 0x4 | END_STREAM, 3),
+        );
+        for f in [&headers, &data, &trailers] {
+            assert!(matches!(
+                Pin::new(&mut io).poll_write(&mut cx, f),
+                Poll::Ready(Ok(n)) if n == f.len()
+            ));
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+        assert_eq!(readable_now(peer), 0, "nothing is written before the flush");
+        // a server never holds back a flush, not even of headers that leave a stream open
+        assert!(Pin::new(&mut io).poll_flush(&mut cx).is_ready());
+        let mut got = vec![0u8; headers.len() + data.len() + trailers.len()];
+        peer.read_exact(&mut got).await.unwrap();
+        assert_eq!(got, [headers.clone(), data, trailers].concat());
+        let _ = Pin::new(&mut io).poll_write(&mut cx, &headers);
+        assert!(Pin::new(&mut io).poll_flush(&mut cx).is_ready());
+        let mut got = vec![0u8; headers.len()];
+        peer.read_exact(&mut got).await.unwrap();
+        assert_eq!(got, headers);
     }
 }

@@ -13,6 +13,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use soccer_proto::dm_env_rpc::v1::environment_server::EnvironmentServer;
+use soccer_proto::io::CoalescedIo;
 use soccer_proto::v1::soccer_server::SoccerServer;
 use tokio::net::TcpListener;
 use tonic::service::interceptor::InterceptedService;
@@ -146,8 +147,12 @@ pub async fn serve(
         .add_service(InterceptedService::new(soccer, interceptor.clone()))
         .add_service(InterceptedService::new(dm_env, interceptor))
         .serve_with_incoming_shutdown(
-            // no Nagle: a Step is a small request that wants its answer at once
-            tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true)),
+            // no Nagle: a Step is a small request that wants its answer at once; an answer's
+            // frames leave in one write (soccer_proto::io)
+            tokio_stream::StreamExt::map(
+                tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true)),
+                |accepted| accepted.map(CoalescedIo::server),
+            ),
             shutdown,
         )
         .await;
