@@ -54,28 +54,42 @@ fn ends_with_open_headers(bytes: &[u8]) -> bool {
 pub struct CoalescedIo {
     io: TcpStream,
     held: Vec<u8>,
-    /// Hold back a flush of a request's HEADERS without its body (a client's stream).
-    hold_open_headers: bool,
+    mode: Mode,
     /// The first flush of `held` has yielded.
     yielded: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Mode {
+    /// Hold writes until a flush; hold back a flush of a request's HEADERS without its body.
+    Client,
+    /// Hold writes until a flush.
+    Server,
+    /// The TCP stream as it is (what the benchmark compares against).
+    Plain,
 }
 
 impl CoalescedIo {
     /// A client's end: requests' headers wait a turn for their bodies.
     pub fn client(io: TcpStream) -> Self {
-        Self::with(io, true)
+        Self::with(io, Mode::Client)
     }
 
     /// A server's end: every flush writes at once.
     pub fn server(io: TcpStream) -> Self {
-        Self::with(io, false)
+        Self::with(io, Mode::Server)
     }
 
-    fn with(io: TcpStream, hold_open_headers: bool) -> Self {
+    /// The TCP stream as it is, vectored writes and all: nothing held (benchmarks compare).
+    pub fn plain(io: TcpStream) -> Self {
+        Self::with(io, Mode::Plain)
+    }
+
+    fn with(io: TcpStream, mode: Mode) -> Self {
         CoalescedIo {
             io,
             held: Vec::new(),
-            hold_open_headers,
+            mode,
             yielded: false,
         }
     }
@@ -118,7 +132,7 @@ impl AsyncWrite for CoalescedIo {
         data: &[u8],
     ) -> Poll<io::Result<usize>> {
         let this = &mut *self;
-        if this.held.len() + data.len() <= HOLD_LIMIT {
+        if this.mode != Mode::Plain && this.held.len() + data.len() <= HOLD_LIMIT {
             this.held.extend_from_slice(data);
             return Poll::Ready(Ok(data.len()));
         }
@@ -127,9 +141,30 @@ impl AsyncWrite for CoalescedIo {
         Pin::new(&mut this.io).poll_write(cx, data)
     }
 
+    fn poll_write_vectored(
+        mut self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+        bufs: &[io::IoSlice<'_>],
+    ) -> Poll<io::Result<usize>> {
+        if self.mode == Mode::Plain {
+            return Pin::new(&mut self.io).poll_write_vectored(cx, bufs);
+        }
+        // as tokio's default: the first slice that is not empty
+        let data = bufs
+            .iter()
+            .find(|b| !b.is_empty())
+            .map_or(&[][..], |b| &**b);
+        self.poll_write(cx, data)
+    }
+
+    fn is_write_vectored(&self) -> bool {
+        // no: h2 then copies small DATA payloads into its frame buffer (module docs)
+        self.mode == Mode::Plain && self.io.is_write_vectored()
+    }
+
     fn poll_flush(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
         let this = &mut *self;
-        if this.hold_open_headers && !this.yielded && ends_with_open_headers(&this.held) {
+        if this.mode == Mode::Client && !this.yielded && ends_with_open_headers(&this.held) {
             this.yielded = true;
             cx.waker().wake_by_ref();
             return Poll::Pending;
@@ -302,6 +337,24 @@ mod tests {
         assert_eq!(got, [headers.clone(), data, trailers].concat());
         let _ = Pin::new(&mut io).poll_write(&mut cx, &headers);
         assert!(Pin::new(&mut io).poll_flush(&mut cx).is_ready());
+        let mut got = vec![0u8; headers.len()];
+        peer.read_exact(&mut got).await.unwrap();
+        assert_eq!(got, headers);
+    }
+
+    #[tokio::test]
+    async fn a_plain_stream_writes_through_and_offers_vectored_writes() {
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let client = TcpStream::connect(listener.local_addr().unwrap());
+        let (mut peer, accepted) = tokio::join!(client, listener.accept());
+        let mut io = CoalescedIo::plain(accepted.unwrap().0);
+        let peer = peer.as_mut().unwrap();
+        assert!(io.is_write_vectored());
+        let headers = frame(HEADERS, 0x4, 20);
+        let waker = std::task::Waker::noop();
+        let mut cx = Context::from_waker(waker);
+        assert!(Pin::new(&mut io).poll_write(&mut cx, &headers).is_ready());
+        // no flush: already on the wire
         let mut got = vec![0u8; headers.len()];
         peer.read_exact(&mut got).await.unwrap();
         assert_eq!(got, headers);

@@ -5,8 +5,10 @@
 //! through gRPC with 64 worlds per call
 //! relative to in-process stepping of the same batch, and errors of 32 concurrent clients.
 //! The clients connect as this repo's do (`soccer_proto::channel`); the unary Step is also
-//! timed over tonic's stock channel, and two floors are measured: an empty unary call
-//! (health Check) and a bare TCP round trip of 64 bytes between two threads.
+//! timed over tonic's stock channel, to a second server whose connections are plain TCP
+//! streams (`ServerConfig::coalesce_writes` false), and both; and two floors are measured:
+//! an empty unary call (health Check) and a bare TCP round trip of 64 bytes between two
+//! threads.
 //!
 //! `cargo run --release -p env_server --bin grpc_bench [-- --steps N]`
 
@@ -407,31 +409,45 @@ fn main() {
         .enable_all()
         .build()
         .expect("server runtime");
-    let listener = server_rt
-        .block_on(tokio::net::TcpListener::bind("127.0.0.1:0"))
-        .expect("bind");
-    let addr = listener.local_addr().expect("addr");
-    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let server = server_rt.spawn(serve(listener, ServerConfig::default(), async {
-        let _ = stop_rx.await;
-    }));
+    // and a second one whose connections are plain TCP streams (the comparison)
+    let start = |cfg: ServerConfig| {
+        let listener = server_rt
+            .block_on(tokio::net::TcpListener::bind("127.0.0.1:0"))
+            .expect("bind");
+        let addr = listener.local_addr().expect("addr");
+        let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+        let server = server_rt.spawn(serve(listener, cfg, async {
+            let _ = stop_rx.await;
+        }));
+        (addr, stop_tx, server)
+    };
+    let (addr, stop, server) = start(ServerConfig::default());
+    let (plain_addr, plain_stop, plain_server) = start(ServerConfig {
+        coalesce_writes: false,
+        ..ServerConfig::default()
+    });
     // the client on a runtime of its own, on this thread, as a client process has its own
     // (sharing the server's workers would make each side wait for the other's tasks)
     let client_rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
         .expect("client runtime");
-    let json = client_rt.block_on(client(addr, steps));
+    let json = client_rt.block_on(client(addr, plain_addr, steps));
     // the client's connections close with its runtime (the server's graceful shutdown waits
     // for them)
     drop(client_rt);
-    let _ = stop_tx.send(());
+    let _ = (stop.send(()), plain_stop.send(()));
     let _ = server_rt.block_on(server);
+    let _ = server_rt.block_on(plain_server);
     println!("{json}");
 }
 
 /// Every measurement, from the client's side; returns the final JSON line.
-async fn client(addr: std::net::SocketAddr, steps: usize) -> String {
+async fn client(
+    addr: std::net::SocketAddr,
+    plain_addr: std::net::SocketAddr,
+    steps: usize,
+) -> String {
     tokio::time::sleep(Duration::from_millis(100)).await;
     let url = format!("http://{addr}");
     let ch = channel::connect(url.clone()).await.expect("connect");
@@ -439,22 +455,29 @@ async fn client(addr: std::net::SocketAddr, steps: usize) -> String {
 
     // 1. latency: one world, frame skip 1 (one 50 ms frame = 5 physics steps per call), every
     // way in turn a block at a time; one block of each first, untimed
-    let stock = Channel::from_shared(url.clone())
-        .expect("url")
-        .connect()
-        .await
-        .expect("connect");
+    let stock = |url: String| async move {
+        Channel::from_shared(url)
+            .expect("url")
+            .connect()
+            .await
+            .expect("connect")
+    };
+    let plain_url = format!("http://{plain_addr}");
     let mut local = Local::new();
     let mut unary = Unary::new(ch.clone()).await;
-    // the same over tonic's stock channel (a request's headers and body in two writes)
-    let mut unary_stock = Unary::new(stock).await;
+    // the same over tonic's stock channel (a request's headers and body in two writes), to a
+    // server of plain TCP streams (an answer's frames in two writes), and both
+    let mut unary_stock = Unary::new(stock(url.clone()).await).await;
+    let mut unary_plain =
+        Unary::new(channel::connect(plain_url.clone()).await.expect("connect")).await;
+    let mut unary_neither = Unary::new(stock(plain_url).await).await;
     let mut play = Play::new(ch.clone()).await;
     let mut dm_env = DmEnv::new(ch.clone()).await;
     let mut empty = Empty(tonic_health::pb::health_client::HealthClient::new(
         ch.clone(),
     ));
     let mut tcp = Tcp::new();
-    let mut lat: [Vec<f64>; 7] = Default::default();
+    let mut lat: [Vec<f64>; 9] = Default::default();
     let rounds = steps.div_ceil(BLOCK);
     for round in 0..=rounds {
         local.block(&mut lat[0]);
@@ -464,28 +487,37 @@ async fn client(addr: std::net::SocketAddr, steps: usize) -> String {
         dm_env.block(&mut lat[4]).await;
         empty.block(&mut lat[5]).await;
         tcp.block(&mut lat[6]);
+        unary_plain.block(&mut lat[7]).await;
+        unary_neither.block(&mut lat[8]).await;
         if round == 0 {
             lat.iter_mut().for_each(Vec::clear);
         }
     }
     drop(tcp);
-    let [inproc, unary_lat, stock_lat, stream_lat, dm_lat, empty_lat, tcp_lat] = &mut lat;
+    let [inproc, unary_lat, stock_lat, stream_lat, dm_lat, empty_lat, tcp_lat, plain_lat, neither_lat] =
+        &mut lat;
     let inproc_p50 = percentile(inproc, 0.5);
     let p50 = percentile(unary_lat, 0.5);
     let p99 = percentile(unary_lat, 0.99);
     let stock_p50 = percentile(stock_lat, 0.5);
+    let plain_p50 = percentile(plain_lat, 0.5);
+    let neither_p50 = percentile(neither_lat, 0.5);
     let stream_p50 = percentile(stream_lat, 0.5);
     let dm_p50 = percentile(dm_lat, 0.5);
     let empty_p50 = percentile(empty_lat, 0.5);
     let tcp_p50 = percentile(tcp_lat, 0.5);
     let (unary_overhead, stream_overhead) = (p50 - inproc_p50, stream_p50 - inproc_p50);
     let (stock_overhead, dm_overhead) = (stock_p50 - inproc_p50, dm_p50 - inproc_p50);
+    let (plain_overhead, neither_overhead) = (plain_p50 - inproc_p50, neither_p50 - inproc_p50);
     eprintln!(
         "{} decisions each way, in blocks of {BLOCK}, every way in turn",
         rounds * BLOCK
     );
     eprintln!("in process: p50 {inproc_p50:.0} µs");
-    eprintln!("unary Step, 1 world: p50 {p50:.0} µs, p99 {p99:.0} µs, overhead {unary_overhead:.0} µs (tonic's stock channel: p50 {stock_p50:.0} µs, overhead {stock_overhead:.0} µs)");
+    eprintln!(
+        "unary Step, 1 world: p50 {p50:.0} µs, p99 {p99:.0} µs, overhead {unary_overhead:.0} µs"
+    );
+    eprintln!("  overhead with tonic's stock channel {stock_overhead:.0} µs, to a server of plain TCP streams {plain_overhead:.0} µs, both {neither_overhead:.0} µs");
     eprintln!("Play stream: p50 {stream_p50:.0} µs, overhead {stream_overhead:.0} µs");
     eprintln!("dm_env_rpc Process stream: p50 {dm_p50:.0} µs, overhead {dm_overhead:.0} µs");
     eprintln!("floors: an empty unary call p50 {empty_p50:.0} µs, a 64-byte TCP round trip p50 {tcp_p50:.1} µs");
@@ -548,7 +580,7 @@ async fn client(addr: std::net::SocketAddr, steps: usize) -> String {
         (clients * per) as f64 / conc_s
     );
     format!(
-        "{{\"step_p50_us\": {p50:.0}, \"step_p99_us\": {p99:.0}, \"inprocess_step_p50_us\": {inproc_p50:.0}, \"inprocess_p50_us\": {inproc_p50:.0}, \"stream_p50_us\": {stream_p50:.0}, \"unary_overhead_us\": {unary_overhead:.0}, \"stream_overhead_us\": {stream_overhead:.0}, \"dm_env_rpc_p50_us\": {dm_p50:.0}, \"dm_env_rpc_overhead_us\": {dm_overhead:.0}, \"unary_stock_channel_p50_us\": {stock_p50:.0}, \"unary_stock_channel_overhead_us\": {stock_overhead:.0}, \"empty_unary_p50_us\": {empty_p50:.0}, \"tcp_rtt_p50_us\": {tcp_p50:.1}, \"batched_ratio\": {ratio:.3}, \"grpc_frames_per_s\": {grpc_fps:.0}, \"inprocess_frames_per_s\": {local_fps:.0}, \"concurrent_clients_errors\": {errors}, \"concurrent_steps_per_s\": {:.0}}}",
+        "{{\"step_p50_us\": {p50:.0}, \"step_p99_us\": {p99:.0}, \"inprocess_step_p50_us\": {inproc_p50:.0}, \"inprocess_p50_us\": {inproc_p50:.0}, \"stream_p50_us\": {stream_p50:.0}, \"unary_overhead_us\": {unary_overhead:.0}, \"stream_overhead_us\": {stream_overhead:.0}, \"dm_env_rpc_p50_us\": {dm_p50:.0}, \"dm_env_rpc_overhead_us\": {dm_overhead:.0}, \"unary_stock_channel_p50_us\": {stock_p50:.0}, \"unary_stock_channel_overhead_us\": {stock_overhead:.0}, \"unary_plain_server_p50_us\": {plain_p50:.0}, \"unary_plain_server_overhead_us\": {plain_overhead:.0}, \"unary_stock_plain_p50_us\": {neither_p50:.0}, \"unary_stock_plain_overhead_us\": {neither_overhead:.0}, \"empty_unary_p50_us\": {empty_p50:.0}, \"tcp_rtt_p50_us\": {tcp_p50:.1}, \"batched_ratio\": {ratio:.3}, \"grpc_frames_per_s\": {grpc_fps:.0}, \"inprocess_frames_per_s\": {local_fps:.0}, \"concurrent_clients_errors\": {errors}, \"concurrent_steps_per_s\": {:.0}}}",
         (clients * per) as f64 / conc_s
     )
 }

@@ -40,6 +40,9 @@ pub struct ServerConfig {
     /// Test hook: a match created with this seed panics in its first decision (tests of panic
     /// containment). Never set by the `env_server` binary.
     pub panic_on_seed: Option<u64>,
+    /// Accepted connections hold an answer's frames for one write (`soccer_proto::io`); false
+    /// leaves them plain TCP streams (the benchmark's comparison). True in the binary.
+    pub coalesce_writes: bool,
 }
 
 impl Default for ServerConfig {
@@ -51,6 +54,7 @@ impl Default for ServerConfig {
             reap_every: Duration::from_secs(5),
             snapshot_key: None,
             panic_on_seed: None,
+            coalesce_writes: true,
         }
     }
 }
@@ -133,6 +137,7 @@ pub async fn serve(
         }
     };
     let auth = cfg.auth_token.clone();
+    let coalesce = cfg.coalesce_writes;
     let interceptor = move |req: Request<()>| -> Result<Request<()>, Status> {
         check_auth(&auth, &req)?;
         Ok(req)
@@ -151,7 +156,13 @@ pub async fn serve(
             // frames leave in one write (soccer_proto::io)
             tokio_stream::StreamExt::map(
                 tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true)),
-                |accepted| accepted.map(CoalescedIo::server),
+                move |accepted| {
+                    accepted.map(if coalesce {
+                        CoalescedIo::server
+                    } else {
+                        CoalescedIo::plain
+                    })
+                },
             ),
             shutdown,
         )
