@@ -1,5 +1,6 @@
 //! dm_env_rpc.v1 over a real socket: a world plays as the same soccer.v1 match does, two
-//! connections play one world in lockstep, and refusals come inside the stream, which goes on.
+//! connections play one world in lockstep, refusals come inside the stream, which goes on, and a
+//! Reset by one connection interrupts the other's sequence.
 //! (DeepMind's own compliance suite runs against the server binary in the Python tests.)
 
 use std::collections::HashMap;
@@ -319,5 +320,57 @@ async fn two_connections_play_one_world_in_lockstep_and_refusals_stay_in_the_str
         g.send(Req::Step(dm::StepRequest::default())).await,
         Resp::Error(_)
     ));
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_reset_by_one_connection_interrupts_the_other_s_sequence() {
+    let server = TestServer::default().await;
+    let mut host = Conn::open(&server).await;
+    let world = host
+        .create(HashMap::from([
+            ("seed".into(), int(6)),
+            ("away".into(), string("client")),
+        ]))
+        .await;
+    let mut guest = Conn::open(&server).await;
+    let team = |t: &str| HashMap::from([("team".to_string(), string(t))]);
+    assert!(matches!(
+        host.join(&world, team("home")).await,
+        Resp::JoinWorld(_)
+    ));
+    assert!(matches!(
+        guest.join(&world, team("away")).await,
+        Resp::JoinWorld(_)
+    ));
+    host.step(None, &[]).await;
+    guest.step(None, &[]).await;
+    let play = |mut c: Conn| async move {
+        for _ in 0..5 {
+            let s = c.step(Some([3; 5]), &[FRAME]).await;
+            assert_eq!(s.state, dm::EnvironmentStateType::Running as i32);
+        }
+        c
+    };
+    let (mut host, mut guest) = tokio::join!(play(host), play(guest));
+    assert!(matches!(
+        guest.send(Req::Reset(dm::ResetRequest::default())).await,
+        Resp::Reset(_)
+    ));
+    // the host's sequence ended under it: its next step answers INTERRUPTED at once, with the
+    // new game's first frame, and plays nothing (no lockstep wait for the guest)
+    let t0 = std::time::Instant::now();
+    let s = host.step(Some([3; 5]), &[FRAME]).await;
+    assert_eq!(s.state, dm::EnvironmentStateType::Interrupted as i32);
+    assert!(t0.elapsed() < std::time::Duration::from_millis(500));
+    let frame = ints(&s.observations[&FRAME])[0];
+    assert!(
+        frame < 5,
+        "the reset game's frame, not the sixth decision's: {frame}"
+    );
+    // the next step begins a new sequence where the game stands, playing nothing either
+    let s = host.step(Some([3; 5]), &[FRAME]).await;
+    assert_eq!(s.state, dm::EnvironmentStateType::Running as i32);
+    assert_eq!(ints(&s.observations[&FRAME])[0], frame);
     server.stop().await;
 }

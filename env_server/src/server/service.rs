@@ -284,27 +284,31 @@ impl SoccerService {
                 advanced |= m.submit(t, cmds);
             }
             advanced |= m.submit(team, mine);
-            Ok((team, advanced))
+            Ok(Ok((team, advanced)))
         };
         Ok(decide(&arc, submit, move |m, team| answer(m, team, &r)).await?)
     }
 }
 
 /// One decision of a client team: `submit` checks and stores its orders under the match's lock
-/// and says which team it is and whether that played the decision; if not, the call waits in
+/// and says which team it is and whether that played the decision (or answers at once,
+/// `Err(answer)`, storing nothing); if it did not play it, the call waits in
 /// lockstep for the other team up to the deadline (or, before its first Step, the join
 /// timeout), after which the late team plays stop. `answer` is built under the lock from the
 /// decision played. What soccer.v1's Step and Play and dm_env_rpc's Step share.
 pub(super) async fn decide<T: Send + 'static>(
     arc: &Arc<tokio::sync::Mutex<Match>>,
-    submit: impl FnOnce(&mut Match) -> Result<(TeamId, bool), ServerError> + Send + 'static,
+    submit: impl FnOnce(&mut Match) -> Result<Result<(TeamId, bool), T>, ServerError> + Send + 'static,
     answer: impl Fn(&Match, TeamId) -> Result<T, ServerError> + Send + Sync + 'static,
 ) -> Result<T, ServerError> {
     let answer = Arc::new(answer);
     let first = answer.clone();
     let submitted = on_match(arc, move |m| {
         let generation = m.generation();
-        let (team, advanced) = submit(m)?;
+        let (team, advanced) = match submit(m)? {
+            Ok(submitted) => submitted,
+            Err(at_once) => return Ok(Submitted::Answered(at_once)),
+        };
         if advanced {
             // this call played the decision: answer under the same lock, on the same thread
             // (one hand-off a decision, not two)

@@ -338,17 +338,10 @@ impl Connection {
         let uids = specs::requested(&r.requested_observations)?;
         let j = self.joined()?;
         let (team, arc) = (j.team, j.arc.clone());
-        let epoch_now = arc.lock().await.epoch;
-        if !j.running || j.epoch != epoch_now {
-            let was_running = j.running;
+        if !j.running {
             // a new sequence: the actions are not looked at; a game that is over (or a match
             // never started) starts anew, one that goes on is joined where it stands
             let (state, observations, epoch) = on_match(&arc, move |m| {
-                if was_running {
-                    // the world was reset under this sequence (Reset, ResetWorld, Restore)
-                    let obs = observe_now(m, team, &uids);
-                    return Ok((dm::EnvironmentStateType::Interrupted, obs, m.epoch));
-                }
                 if !m.started() || m.envs.iter().any(|e| e.game_over()) {
                     m.reset(&[])?;
                 }
@@ -365,11 +358,18 @@ impl Connection {
             });
         }
         let order = specs::order(j.form, &r.actions)?;
-        let token = j.token.clone();
+        let (token, epoch) = (j.token.clone(), j.epoch);
+        let observed = uids.clone();
         let submit = move |m: &mut Match| {
+            if m.epoch != epoch {
+                // the world was reset under this sequence (Reset, ResetWorld, Restore): its
+                // end, and these actions are not played
+                let obs = observe_now(m, team, &observed);
+                return Ok(Err((dm::EnvironmentStateType::Interrupted, obs)));
+            }
             let t = m.team_of(&token)?;
             let cmds = m.validate(t, std::slice::from_ref(&order))?;
-            Ok((t, m.submit(t, cmds)))
+            Ok(Ok((t, m.submit(t, cmds))))
         };
         let answer = move |m: &Match, t: TeamId| {
             let last = m
