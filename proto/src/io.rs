@@ -233,11 +233,16 @@ mod tests {
         }
     }
 
-    async fn pair() -> (CoalescedIo, TcpStream) {
+    /// A connected pair: `wrap` of one end, and the other end as it is.
+    async fn pair_with(wrap: fn(TcpStream) -> CoalescedIo) -> (CoalescedIo, TcpStream) {
         let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
         let client = TcpStream::connect(listener.local_addr().unwrap());
         let (client, accepted) = tokio::join!(client, listener.accept());
-        (CoalescedIo::client(client.unwrap()), accepted.unwrap().0)
+        (wrap(client.unwrap()), accepted.unwrap().0)
+    }
+
+    async fn pair() -> (CoalescedIo, TcpStream) {
+        pair_with(CoalescedIo::client).await
     }
 
     /// What the peer can read now, without waiting.
@@ -309,11 +314,8 @@ mod tests {
 
     #[tokio::test]
     async fn a_server_s_stream_sends_what_was_written_on_each_flush_in_one_write() {
-        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-        let client = TcpStream::connect(listener.local_addr().unwrap());
-        let (mut peer, accepted) = tokio::join!(client, listener.accept());
-        let mut io = CoalescedIo::server(accepted.unwrap().0);
-        let peer = peer.as_mut().unwrap();
+        let (mut io, mut peer) = pair_with(CoalescedIo::server).await;
+        let peer = &mut peer;
         let waker = std::task::Waker::noop();
         let mut cx = Context::from_waker(waker);
         assert!(!io.is_write_vectored(), "h2 copies small DATA payloads");
@@ -344,11 +346,8 @@ mod tests {
 
     #[tokio::test]
     async fn a_plain_stream_writes_through_and_offers_vectored_writes() {
-        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-        let client = TcpStream::connect(listener.local_addr().unwrap());
-        let (mut peer, accepted) = tokio::join!(client, listener.accept());
-        let mut io = CoalescedIo::plain(accepted.unwrap().0);
-        let peer = peer.as_mut().unwrap();
+        let (mut io, mut peer) = pair_with(CoalescedIo::plain).await;
+        let peer = &mut peer;
         assert!(io.is_write_vectored());
         let headers = frame(HEADERS, 0x4, 20);
         let waker = std::task::Waker::noop();

@@ -87,6 +87,27 @@ impl Conn {
     }
 }
 
+/// `team` settings for JoinWorld.
+fn team(t: &str) -> HashMap<String, dm::Tensor> {
+    HashMap::from([("team".to_string(), string(t))])
+}
+
+/// A connection that created a world of `seed` with two client teams and joined it as home.
+async fn hosting(server: &TestServer, seed: i64) -> (Conn, String) {
+    let mut host = Conn::open(server).await;
+    let world = host
+        .create(HashMap::from([
+            ("seed".into(), int(seed)),
+            ("away".into(), string("client")),
+        ]))
+        .await;
+    assert!(matches!(
+        host.join(&world, team("home")).await,
+        Resp::JoinWorld(_)
+    ));
+    (host, world)
+}
+
 fn int(v: i64) -> dm::Tensor {
     dm::Tensor {
         payload: Some(Payload::Int64s(dm::tensor::Int64Array { array: vec![v] })),
@@ -225,19 +246,8 @@ async fn a_dm_env_rpc_world_plays_as_the_same_soccer_v1_match_does() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn two_connections_play_one_world_in_lockstep_and_refusals_stay_in_the_stream() {
     let server = TestServer::default().await;
-    let mut host = Conn::open(&server).await;
-    let world = host
-        .create(HashMap::from([
-            ("seed".into(), int(4)),
-            ("away".into(), string("client")),
-        ]))
-        .await;
+    let (mut host, world) = hosting(&server, 4).await;
     let mut guest = Conn::open(&server).await;
-    let team = |t: &str| HashMap::from([("team".to_string(), string(t))]);
-    assert!(matches!(
-        host.join(&world, team("home")).await,
-        Resp::JoinWorld(_)
-    ));
     // the home seat is held: a second connection cannot take it
     match guest.join(&world, team("home")).await {
         Resp::Error(e) => {
@@ -326,19 +336,8 @@ async fn two_connections_play_one_world_in_lockstep_and_refusals_stay_in_the_str
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_reset_by_one_connection_interrupts_the_other_s_sequence() {
     let server = TestServer::default().await;
-    let mut host = Conn::open(&server).await;
-    let world = host
-        .create(HashMap::from([
-            ("seed".into(), int(6)),
-            ("away".into(), string("client")),
-        ]))
-        .await;
+    let (mut host, world) = hosting(&server, 6).await;
     let mut guest = Conn::open(&server).await;
-    let team = |t: &str| HashMap::from([("team".to_string(), string(t))]);
-    assert!(matches!(
-        host.join(&world, team("home")).await,
-        Resp::JoinWorld(_)
-    ));
     assert!(matches!(
         guest.join(&world, team("away")).await,
         Resp::JoinWorld(_)
