@@ -45,14 +45,19 @@ async fn start_match(
         ..Default::default()
     };
     let m = c.create_match(req).await.expect("create").into_inner();
+    reset(c, &m.match_id, &m.home_token).await.expect("reset");
+    (m.match_id, m.home_token)
+}
+
+/// Starts every world of the match anew.
+async fn reset(c: &mut SoccerClient<Channel>, id: &str, token: &str) -> Result<(), tonic::Status> {
     c.reset(pb::ResetRequest {
-        match_id: m.match_id.clone(),
-        token: m.home_token.clone(),
+        match_id: id.into(),
+        token: token.into(),
         worlds: vec![],
     })
     .await
-    .expect("reset");
-    (m.match_id, m.home_token)
+    .map(drop)
 }
 
 /// Steps; resets when a game ends (short halves keep that rare).
@@ -73,12 +78,7 @@ async fn step(
         .await?
         .into_inner();
     if r.worlds.iter().any(|w| w.game_over) {
-        c.reset(pb::ResetRequest {
-            match_id: id.into(),
-            token: token.into(),
-            worlds: vec![],
-        })
-        .await?;
+        reset(c, id, token).await?;
     }
     Ok(r)
 }
@@ -198,12 +198,7 @@ impl Play {
             lat.push(micros(t0));
             if r.worlds.iter().any(|w| w.game_over) {
                 // short halves make this rare; the next game, untimed
-                self.c
-                    .reset(pb::ResetRequest {
-                        match_id: self.id.clone(),
-                        token: self.tok.clone(),
-                        worlds: vec![],
-                    })
+                reset(&mut self.c, &self.id, &self.tok)
                     .await
                     .expect("reset");
             }
