@@ -2,40 +2,89 @@
 # The whole test suite: every Rust crate's unit, crate and end-to-end tests, then the Python
 # client's tests against the real server and evaluator, and the replication pipeline at smoke size.
 # Formatting and clippy warnings fail it first (ruff's for the Python client before its tests).
-# Installs what the tests need by itself; nothing but Rust and Python is assumed:
+# Installs what the tests need by itself; nothing but Rust (with cargo-nextest) and Python is
+# assumed:
 # - Debian's chromium (the replay page is tested in a headless browser), when missing;
 # - a virtual environment in target/pyenv with the Python client and its test dependencies.
+# At its end (also when a stage fails) it prints the time of each stage, of each Rust test
+# binary and the ten slowest tests (scripts/suite_times.py).
+# Arguments go to `cargo nextest run` (e.g. a test name filter).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-if [ -z "${CHROMIUM:-}" ] && ! command -v chromium >/dev/null 2>&1; then
-    echo "installing Debian's chromium for the replay page test"
-    if [ "$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi
-    $SUDO apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq chromium >/dev/null
+PY="${PYTHON:-python3}"
+TIMES=target/suite
+mkdir -p "$TIMES"
+: > "$TIMES/stages.tsv"
+rm -f target/nextest/ci/junit.xml "$TIMES/pytest.xml"
+report() {
+    "$PY" scripts/suite_times.py "$TIMES/stages.tsv" target/nextest/ci/junit.xml "$TIMES/pytest.xml" || true
+}
+trap report EXIT
+# stage NAME CMD...: runs CMD and records its wall time (and whether it failed)
+stage() {
+    local name="$1"; shift
+    local t0; t0=$(date +%s%N)
+    local rc=0
+    "$@" || rc=$?  # (set -e does not stop a function called here: they return on failure)
+    local ms=$((($(date +%s%N) - t0) / 1000000))
+    printf '%s\t%d.%03d\t%s\n' "$name" $((ms / 1000)) $((ms % 1000)) \
+        "$([ $rc = 0 ] && echo ok || echo "failed ($rc)")" >> "$TIMES/stages.tsv"
+    return $rc
+}
+
+install_chromium() {
+    if [ -z "${CHROMIUM:-}" ] && ! command -v chromium >/dev/null 2>&1; then
+        echo "installing Debian's chromium for the replay page test"
+        if [ "$(id -u)" = 0 ]; then SUDO=""; else SUDO="sudo"; fi
+        $SUDO apt-get update -qq || return
+        DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq chromium >/dev/null
+    fi
+}
+stage "chromium (installed when missing)" install_chromium
+
+# formatting first: a difference fails the suite
+stage "cargo fmt --check" cargo fmt --all -- --check
+
+# One compilation for clippy, the tests and the binaries: clippy-driver is the workspace's
+# compiler (what `cargo clippy` runs, here with code generation), so every crate of the
+# workspace is linted with `-D warnings` in the build the tests use (dependencies are compiled
+# once, not checked apart). The test build (`--all-targets`: libraries, binaries, tests and
+# examples, with and without cfg(test)) and `cargo build --bins` (env_server, eval and trainer
+# for the Python tests and the replication smoke) share the dev profile, so the second only
+# links the binaries the first did not need.
+CLIPPY_DRIVER="$(command -v clippy-driver || true)"
+if [ -z "$CLIPPY_DRIVER" ]; then
+    echo "clippy-driver not found: rustup component add clippy" >&2
+    exit 1
 fi
+export RUSTC_WORKSPACE_WRAPPER="$CLIPPY_DRIVER"
+export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"  # cargo clippy -- -D warnings
+stage "clippy + build: tests (--all-targets)" cargo nextest run --workspace --all-targets --no-run
+stage "clippy + build: binaries" cargo build --workspace --bins
 
-# formatting and lints first: a warning fails the suite
-cargo fmt --all -- --check
-cargo clippy --workspace --all-targets -- -D warnings
-
-# the binaries the Python tests start (env_server, eval, trainer)
-cargo build --workspace --bins
-cargo test --workspace --all-targets "$@"
+# every test in its own process, two at a time (.config/nextest.toml); no doctests exist
+stage "Rust tests (cargo nextest, 2 at a time)" \
+    cargo nextest run --profile ci --workspace --all-targets "$@"
 
 # the paper's experiment end to end at smoke size (a few hundred windows a run, one game a
-# pairing), from scratch: every stage of scripts/replicate.sh must leave its files
+# pairing), from scratch: every stage of scripts/replicate.sh must leave its files; with the
+# binaries just built (nothing is built again)
 rm -rf target/replication_smoke
-bash scripts/replicate.sh --smoke
+stage "replication smoke" env TRAINER=target/debug/trainer EVAL=target/debug/eval \
+    bash scripts/replicate.sh --smoke
 
-PY="${PYTHON:-python3}"
 VENV=target/pyenv
-if [ ! -x "$VENV/bin/python" ]; then
-    "$PY" -m venv "$VENV"
-fi
-"$VENV/bin/python" -m pip install -q --disable-pip-version-check setuptools wheel "grpcio-tools>=1.60" "grpcio-reflection>=1.60" "supersuit>=3.9" "pytest>=7" "ruff>=0.5" "dm-env-rpc>=1.1" "dm-env>=1.6" "dm-tree" "absl-py"
+python_env() {
+    if [ ! -x "$VENV/bin/python" ]; then
+        "$PY" -m venv "$VENV" || return
+    fi
+    "$VENV/bin/python" -m pip install -q --disable-pip-version-check setuptools wheel "grpcio-tools>=1.60" "grpcio-reflection>=1.60" "supersuit>=3.9" "pytest>=7" "ruff>=0.5" "dm-env-rpc>=1.1" "dm-env>=1.6" "dm-tree" "absl-py"
+}
+stage "Python venv (pip)" python_env
 # the Python client's lints (its pyproject.toml says which)
-"$VENV/bin/ruff" check clients/python
+stage "ruff" "$VENV/bin/ruff" check clients/python
 # the stubs are generated from proto/ by the package's build (grpcio-tools, above)
-"$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-build-isolation ./clients/python
-SOCCER_BIN_DIR="$PWD/target/debug" "$VENV/bin/python" -m pytest -q clients/python/tests
+stage "Python client install" "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-build-isolation ./clients/python
+stage "Python tests (pytest)" env SOCCER_BIN_DIR="$PWD/target/debug" \
+    "$VENV/bin/python" -m pytest -q clients/python/tests --junitxml="$TIMES/pytest.xml"
