@@ -431,49 +431,74 @@ fn corrupt_checkpoint_is_refused_with_its_path() {
     assert!(err.contains("manifest.json is corrupt"), "{err}");
 }
 
-/// Greedy return per window against the scripted team, before and after training on the quick
-/// preset against it (acting and learning overlapped, the default), summed over seeds 0, 1 and 2:
-/// one seed's untrained network can be a lucky one (seed 1's scores 494 where seeds 0 and 2
-/// score ~210, and short training takes some algorithms below it), so a single seed says little
-/// either way. Measured with `learn_check` (docs/trainer.md) on the 2-core Intel Xeon (AVX-512),
-/// with a goal ending the window as a truncation, held robots stopping and the indirect kickoff:
-/// TSHCT +38%, QMIX +36% after 1000 windows; VDN +40% after 2000; COMA +18% after 600. The
-/// margins are below these and above what a network that did not learn would show.
-#[test]
-fn short_training_improves_on_the_untrained_policy() {
-    for (algo, windows, margin) in [
-        (Algo::Tshct, 1000, 0.10),
-        (Algo::Qmix, 1000, 0.15),
-        (Algo::Vdn, 2000, 0.02),
-        (Algo::Coma, 600, 0.05),
-    ] {
-        let (mut before, mut after) = (0.0, 0.0);
-        for seed in 0..3 {
-            let mut cfg = quick();
-            cfg.algo = algo;
-            cfg.seed = seed;
-            cfg.windows = windows;
-            cfg.eval.every = 0;
-            cfg.selfplay.opponent = OpponentSpec::Scripted;
-            let dir = tmp(&format!("learn-{}-{seed}", algo.name()));
-            let mut run = Run::new(cfg.clone(), &dir, &Device::Cpu)
-                .expect("run")
-                .quiet();
-            let opp = Policy::BuiltIn(BuiltIn::Scripted);
-            let score = |run: &Run| run.window_return(&opp, 32, 99).expect("plays");
-            before += score(&run);
-            run.run_until(windows).expect("trains");
-            after += score(&run);
-        }
-        assert!(
-            after > before * (1.0 + margin),
-            "{}: {:.1} → {:.1} a seed, wanted +{:.0}%",
-            algo.name(),
-            before / 3.0,
-            after / 3.0,
-            margin * 100.0
-        );
+/// Greedy return per window against the scripted team, before and after training `windows` on
+/// the quick preset against it (acting and learning overlapped, the default), summed over seeds
+/// 0, 1 and 2, must rise by more than `margin`: one seed's untrained network can be a lucky one
+/// (seed 1's scores 494 where seeds 0 and 2 score ~210, and short training takes some
+/// algorithms below it), so a single seed says little either way. One test an algorithm, so
+/// that they run side by side with the others.
+fn short_training_improves(algo: Algo, windows: u64, margin: f64) {
+    let (mut before, mut after) = (0.0, 0.0);
+    for seed in 0..3 {
+        let mut cfg = quick();
+        cfg.algo = algo;
+        cfg.seed = seed;
+        cfg.windows = windows;
+        cfg.eval.every = 0;
+        cfg.selfplay.opponent = OpponentSpec::Scripted;
+        let dir = tmp(&format!("learn-{}-{seed}", algo.name()));
+        let mut run = Run::new(cfg.clone(), &dir, &Device::Cpu)
+            .expect("run")
+            .quiet();
+        let opp = Policy::BuiltIn(BuiltIn::Scripted);
+        let score = |run: &Run| run.window_return(&opp, 32, 99).expect("plays");
+        before += score(&run);
+        run.run_until(windows).expect("trains");
+        after += score(&run);
+        let _ = std::fs::remove_dir_all(&dir);
     }
+    assert!(
+        after > before * (1.0 + margin),
+        "{}: {:.1} → {:.1} a seed, wanted +{:.0}%",
+        algo.name(),
+        before / 3.0,
+        after / 3.0,
+        margin * 100.0
+    );
+}
+
+// The sizes and margins, measured with `learn_check` (docs/trainer.md) on the 2-core AMD EPYC
+// (AVX2; the gemm crate's kernels) with a goal ending the window as a truncation, held robots
+// stopping and the indirect kickoff; each run is the smallest of the sizes tried whose gain
+// stays well above its margin, which is below the gain and above what a network that did not
+// learn would show (the untrained mean is 306.2 a seed).
+
+/// TSHCT, 750 windows: +40.4% measured (margin +10% kept: 30 points); was 1000 windows
+/// (+37.0%); at 500 windows +13.5%, too close to the margin.
+#[test]
+fn short_training_improves_on_the_untrained_policy_tshct() {
+    short_training_improves(Algo::Tshct, 750, 0.10);
+}
+
+/// QMIX, 500 windows: +29.8% measured (margin +15% kept: 14.8 points); was 1000 windows
+/// (+35.0%).
+#[test]
+fn short_training_improves_on_the_untrained_policy_qmix() {
+    short_training_improves(Algo::Qmix, 500, 0.15);
+}
+
+/// VDN, 1500 windows: +35.7% measured (margin +2% kept: 34 points); was 2000 windows
+/// (+47.4%); at 1000 windows -1.0% (seed 1 falls to 178).
+#[test]
+fn short_training_improves_on_the_untrained_policy_vdn() {
+    short_training_improves(Algo::Vdn, 1500, 0.02);
+}
+
+/// COMA, 600 windows: +18.0% measured, all of it seed 2's (margin +5% kept: 13 points); at 300
+/// windows -1.8%.
+#[test]
+fn short_training_improves_on_the_untrained_policy_coma() {
+    short_training_improves(Algo::Coma, 600, 0.05);
 }
 
 /// `trainer train` of the config in `cfg_file` into `out`, aborted at save step `fault`
