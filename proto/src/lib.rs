@@ -3,6 +3,7 @@
 //! google.rpc.Status it carries errors in; and the channel this repo's Rust clients connect with.
 
 pub mod channel;
+pub mod convert;
 pub mod io;
 
 #[allow(clippy::all, missing_docs)]

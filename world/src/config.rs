@@ -8,9 +8,43 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct WorldConfig {
+    /// How robots are built (docs/world.md, robot model): `simple` (one body with forces
+    /// applied by hand, the default) or `jointed` (wheels and plates on rapier joints).
+    pub robot_model: RobotModel,
     pub timing: TimingConfig,
     pub rules: RuleSwitches,
     pub reward: RewardConfig,
+}
+
+/// The two robot models (docs/world.md, robot model).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RobotModel {
+    /// Chassis, two wheels on revolute joints with torque-limited velocity motors, kick and
+    /// jump plates on prismatic joints with 200 N motors; kicks by contact.
+    Jointed,
+    /// One rigid chassis; wheel traction and the jump as forces, the kick as an impulse on a
+    /// ball in the plate's reach. The default until the trained results are retrained on the
+    /// jointed model (docs/world.md, robot model).
+    #[default]
+    Simple,
+}
+
+impl RobotModel {
+    pub const ALL: [RobotModel; 2] = [RobotModel::Jointed, RobotModel::Simple];
+
+    /// The name configs and settings use.
+    pub fn name(self) -> &'static str {
+        match self {
+            RobotModel::Jointed => "jointed",
+            RobotModel::Simple => "simple",
+        }
+    }
+
+    /// The model named `s`.
+    pub fn from_name(s: &str) -> Option<RobotModel> {
+        Self::ALL.into_iter().find(|m| m.name() == s)
+    }
 }
 
 /// Clock of the game: physics step, frame, decision and the lengths of halves and windows.
@@ -68,10 +102,86 @@ pub struct RuleSwitches {
     pub foul_zone: bool,
     pub no_kick_in_opponent_penalty_area: bool,
     pub halves: bool,
-    /// No goal straight from a kickoff: until a second robot of the kicking team (one other than
-    /// its F2) touches the ball, the ball entering the defenders' goal, off a defender or not,
-    /// gives them a goal kick (docs/world.md, rules).
-    pub no_goal_from_kickoff: bool,
+    /// Which goals a kickoff cannot score (docs/world.md, rules): `off`, `direct` (the
+    /// standard form: the kicker's own shot is no goal; any other robot's touch ends it) or
+    /// `indirect` (no goal until a second robot of the kicking team has touched the ball).
+    pub no_goal_from_kickoff: KickoffGoalRule,
+}
+
+/// The forms of the rule "no goal straight from a kickoff" (docs/world.md, rules).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum KickoffGoalRule {
+    /// A kickoff may score at once.
+    Off,
+    /// Football's form before 2016 and the robot leagues': the kicker's own shot cannot score
+    /// (the ball in the goal is a goal kick); a touch by any other robot, of either team, ends
+    /// the spell.
+    Direct,
+    /// No goal until a second robot of the kicking team (one other than its F2) has touched the
+    /// ball: a deflection off a defender does not count. The default while every committed
+    /// result ran under it (docs/world.md, rules).
+    #[default]
+    Indirect,
+}
+
+impl KickoffGoalRule {
+    pub const ALL: [KickoffGoalRule; 3] = [
+        KickoffGoalRule::Off,
+        KickoffGoalRule::Direct,
+        KickoffGoalRule::Indirect,
+    ];
+
+    /// The name configs and settings use.
+    pub fn name(self) -> &'static str {
+        match self {
+            KickoffGoalRule::Off => "off",
+            KickoffGoalRule::Direct => "direct",
+            KickoffGoalRule::Indirect => "indirect",
+        }
+    }
+
+    /// The form named `s` (`off`, `direct`, `indirect`).
+    pub fn from_name(s: &str) -> Option<KickoffGoalRule> {
+        Self::ALL.into_iter().find(|r| r.name() == s)
+    }
+}
+
+impl<'de> Deserialize<'de> for KickoffGoalRule {
+    /// A name, or the boolean of configs written before the rule had forms (`true` was
+    /// today's `indirect`, `false` is `off`).
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Form {
+            Bool(bool),
+            Name(String),
+        }
+        #[derive(Deserialize)]
+        #[serde(rename_all = "lowercase")]
+        enum Stored {
+            Off,
+            Direct,
+            Indirect,
+        }
+        if !d.is_human_readable() {
+            // snapshots (bincode): the variant as serialised
+            return Ok(match Stored::deserialize(d)? {
+                Stored::Off => KickoffGoalRule::Off,
+                Stored::Direct => KickoffGoalRule::Direct,
+                Stored::Indirect => KickoffGoalRule::Indirect,
+            });
+        }
+        match Form::deserialize(d)? {
+            Form::Bool(true) => Ok(KickoffGoalRule::Indirect),
+            Form::Bool(false) => Ok(KickoffGoalRule::Off),
+            Form::Name(n) => KickoffGoalRule::from_name(&n).ok_or_else(|| {
+                serde::de::Error::custom(format!(
+                    "no_goal_from_kickoff = {n:?}: expected \"off\", \"direct\" or \"indirect\""
+                ))
+            }),
+        }
+    }
 }
 
 impl Default for RuleSwitches {
@@ -85,7 +195,7 @@ impl Default for RuleSwitches {
             foul_zone: true,
             no_kick_in_opponent_penalty_area: true,
             halves: true,
-            no_goal_from_kickoff: true,
+            no_goal_from_kickoff: KickoffGoalRule::default(),
         }
     }
 }
@@ -216,6 +326,29 @@ mod tests {
         assert_eq!(cfg.timing.frame_skip, 3);
         assert_eq!(cfg.timing.window_decisions, 40);
         assert_eq!(cfg.reward, RewardConfig::default());
+    }
+
+    #[test]
+    fn kickoff_rule_takes_a_form_or_the_old_boolean() {
+        for (text, want) in [
+            ("\"off\"", KickoffGoalRule::Off),
+            ("\"direct\"", KickoffGoalRule::Direct),
+            ("\"indirect\"", KickoffGoalRule::Indirect),
+            ("true", KickoffGoalRule::Indirect),
+            ("false", KickoffGoalRule::Off),
+        ] {
+            let cfg = WorldConfig::from_toml(&format!("[rules]\nno_goal_from_kickoff = {text}\n"))
+                .unwrap();
+            assert_eq!(cfg.rules.no_goal_from_kickoff, want, "{text}");
+        }
+        let err =
+            WorldConfig::from_toml("[rules]\nno_goal_from_kickoff = \"sideways\"\n").unwrap_err();
+        assert!(err.to_string().contains("sideways"), "{err}");
+        assert_eq!(
+            RuleSwitches::default().no_goal_from_kickoff,
+            KickoffGoalRule::Indirect,
+            "the form every committed result ran under"
+        );
     }
 
     #[test]

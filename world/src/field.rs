@@ -98,9 +98,22 @@ pub fn build_static(world: &mut PhysicsWorld) {
     let t = 0.5; // physical thickness of walls outward: thin walls let a fast ball tunnel
     let h = WALL_HEIGHT;
     let floor_friction = 0.1;
-    let add = |world: &mut PhysicsWorld, builder: ColliderBuilder| {
+    // the floor and the walls in their collision groups (super::jointed: wheels and jump
+    // plates touch the floor alone)
+    let groups = |g: Group| InteractionGroups::new(g, Group::ALL, InteractionTestMode::And);
+    let mut first = true;
+    let mut add = |world: &mut PhysicsWorld, builder: ColliderBuilder| {
+        let g = if first {
+            super::jointed::FLOOR
+        } else {
+            super::jointed::WALLS
+        };
+        first = false;
         world.insert_collider(
-            builder.friction(floor_friction).restitution(0.3),
+            builder
+                .friction(floor_friction)
+                .restitution(0.3)
+                .collision_groups(groups(g)),
             Some(ground),
         );
     };

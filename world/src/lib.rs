@@ -9,6 +9,7 @@ pub mod config;
 pub mod env;
 pub mod field;
 pub mod ids;
+pub mod jointed;
 pub mod observation;
 pub mod referee;
 pub mod reward;
@@ -19,7 +20,9 @@ pub mod world;
 
 pub use action::{ActionError, Command, TeamAction, N_ACTIONS, STOP_ACTION};
 pub use batch::EnvBatch;
-pub use config::{ConfigError, RewardConfig, RuleSwitches, TimingConfig, WorldConfig};
+pub use config::{
+    ConfigError, KickoffGoalRule, RewardConfig, RobotModel, RuleSwitches, TimingConfig, WorldConfig,
+};
 pub use env::{derive_seed, EnvStep, RecordedFrame, SoccerEnv, TeamStep};
 pub use ids::{RobotId, Role, TeamId, N_ROBOTS, N_ROLES, ROBOTS_PER_TEAM};
 pub use observation::{OBS_DIM, STATE_DIM};

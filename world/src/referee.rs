@@ -4,9 +4,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::config::{RuleSwitches, TimingConfig};
+use super::config::{KickoffGoalRule, RuleSwitches, TimingConfig};
 use super::field;
-use super::ids::{RobotId, TeamId, N_ROBOTS};
+use super::ids::{RobotId, TeamId, N_ROBOTS, ROBOTS_PER_TEAM};
 
 /// Why play restarted this frame, from the world's point of view.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -110,6 +110,9 @@ pub struct FrameView {
     pub ball_speed: f32,
     /// Robots that touched the ball this frame.
     pub touched: [bool; N_ROBOTS],
+    /// The last physics step of the frame (1-based; 0: none) in which each robot touched it:
+    /// the last touch is the latest, whichever team's robot comes first in world order.
+    pub touch_step: [u32; N_ROBOTS],
 }
 
 /// What the world must do after a frame.
@@ -141,9 +144,9 @@ pub struct Referee {
     fallen_frames: [u32; N_ROBOTS],
     /// Frame at which a robot in the foul zone comes back.
     pub foul_until: [Option<u32>; N_ROBOTS],
-    /// The team kicking off, from its kickoff until a robot of its own other than its F2 touches
-    /// the ball (the `no_goal_from_kickoff` rule, docs/world.md, rules); the defenders' touches
-    /// do not end it.
+    /// The team kicking off, from its kickoff until a touch ends the `no_goal_from_kickoff`
+    /// spell (docs/world.md, rules): under `direct` any robot's but the kicking F2's, under
+    /// `indirect` only one of the kicking team's other robots.
     #[serde(default)]
     pub kickoff_untouched: Option<TeamId>,
 }
@@ -177,6 +180,42 @@ impl Referee {
             fallen_frames: [0; N_ROBOTS],
             foul_until: [None; N_ROBOTS],
             kickoff_untouched: None,
+        }
+    }
+
+    /// The same rule state with the teams' labels swapped (the field turned by π): what the
+    /// game looks like to the other side (tests of home/away symmetry).
+    pub fn mirrored(&self) -> Referee {
+        fn swap_robots<T: Copy>(a: &[T; N_ROBOTS]) -> [T; N_ROBOTS] {
+            std::array::from_fn(|i| a[(i + ROBOTS_PER_TEAM) % N_ROBOTS])
+        }
+        let phase = match self.phase {
+            Phase::Paused { until, piece, team } => Phase::Paused {
+                until,
+                piece,
+                team: team.other(),
+            },
+            Phase::SetPiece { piece, team, until } => Phase::SetPiece {
+                piece,
+                team: team.other(),
+                until,
+            },
+            p => p,
+        };
+        Referee {
+            rules: self.rules.clone(),
+            half_frames: self.half_frames,
+            frame: self.frame,
+            half: self.half,
+            phase,
+            score: [self.score[1], self.score[0]],
+            last_touch: self.last_touch.map(TeamId::other),
+            deadlock_frames: self.deadlock_frames,
+            in_opponent_area_frames: swap_robots(&self.in_opponent_area_frames),
+            gk_outside_frames: [self.gk_outside_frames[1], self.gk_outside_frames[0]],
+            fallen_frames: swap_robots(&self.fallen_frames),
+            foul_until: swap_robots(&self.foul_until),
+            kickoff_untouched: self.kickoff_untouched.map(TeamId::other),
         }
     }
 
@@ -300,16 +339,32 @@ impl Referee {
         (Call::None, orders)
     }
 
-    /// The last team to touch the ball, and the end of a kickoff's no-goal spell.
+    /// The last team to touch the ball, and the end of a kickoff's no-goal spell. Both judged
+    /// with no side first: the latest touch of the frame decides; when robots of both teams
+    /// touched it in that same physics step, the last touch stays as it was.
     fn note_touches(&mut self, view: &FrameView) {
-        for (i, touched) in view.touched.iter().enumerate() {
-            if *touched {
-                let id = RobotId::from_index(i);
-                self.last_touch = Some(id.team);
-                if self.kickoff_untouched == Some(id.team) && id.slot != RobotId::F2 {
-                    self.kickoff_untouched = None;
-                }
-            }
+        let latest = |team: TeamId| {
+            (0..ROBOTS_PER_TEAM)
+                .map(|slot| view.touch_step[RobotId { team, slot }.index()])
+                .max()
+                .unwrap_or(0)
+        };
+        let (h, a) = (latest(TeamId::Home), latest(TeamId::Away));
+        if h > a {
+            self.last_touch = Some(TeamId::Home);
+        } else if a > h {
+            self.last_touch = Some(TeamId::Away);
+        }
+        let Some(kicking) = self.kickoff_untouched else {
+            return;
+        };
+        let ends = |id: RobotId| match self.rules.no_goal_from_kickoff {
+            KickoffGoalRule::Off => true,
+            KickoffGoalRule::Direct => !(id.team == kicking && id.slot == RobotId::F2),
+            KickoffGoalRule::Indirect => id.team == kicking && id.slot != RobotId::F2,
+        };
+        if (0..N_ROBOTS).any(|i| view.touched[i] && ends(RobotId::from_index(i))) {
+            self.kickoff_untouched = None;
         }
     }
 
@@ -347,7 +402,9 @@ impl Referee {
             let s = self.attack_sign(team);
             if field::in_goal(bx, by, s) && bz < field::GOAL_HEIGHT {
                 let conceding = team.other();
-                if self.rules.no_goal_from_kickoff && self.kickoff_untouched == Some(team) {
+                if self.rules.no_goal_from_kickoff != KickoffGoalRule::Off
+                    && self.kickoff_untouched == Some(team)
+                {
                     // straight from the kickoff: no goal, a goal kick to the defenders
                     orders.place = Some(self.restart(SetPiece::GoalKick, conceding, by));
                     return Some(Call::GoalKick { team: conceding });

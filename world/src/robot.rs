@@ -1,17 +1,20 @@
 //! The robot model: role parameters (docs/world.md, field and robots) and the actuators — two torque-limited wheel
 //! feet, a front kick slider and a bottom jump slider — applied to one rigid chassis.
 //!
-//! Why no wheel or slider bodies: jointed wheels and sliders cost 3-6× the step time here
-//! (docs/world.md, robot model). The wheels are modelled as traction forces at their contact points, each
-//! capped by the role's wheel torque over the wheel radius and by wheel-floor friction; the kick
-//! slider is a stroke- and force-limited impulse on the ball when it lies in the slider's reach;
-//! the jump slider pushes the chassis with a bounded force over its stroke.
+//! This module holds the simple model (`robot_model = "simple"`): the wheels are traction forces
+//! at their contact points, each capped by the role's wheel torque over the wheel radius and by
+//! wheel-floor friction; the kick slider is a stroke- and force-limited impulse on the ball when
+//! it lies in the slider's reach; the jump slider pushes the chassis with a bounded force over
+//! its stroke. The jointed model (the default) is `jointed.rs`; both share the role table, the
+//! actuators' state and their triggers.
 
 use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::action::Command;
+use super::config::RobotModel;
 use super::ids::Role;
+use super::jointed;
 
 /// Chassis half extents (0.15 m square, 0.09 m high).
 pub const HALF_SIZE: f32 = 0.075;
@@ -99,6 +102,11 @@ pub struct ActuatorState {
     pub jump_push_left: f32,
     /// Chassis z when the push started.
     pub jump_start_z: f32,
+    /// Jointed model: physics steps the jump plate still pushes, and its motor's speed.
+    #[serde(default)]
+    pub jump_steps: u32,
+    #[serde(default)]
+    pub jump_speed: f32,
 }
 
 /// Low centre of mass: the wheels, sliders and battery sit at the bottom of the chassis.
@@ -180,6 +188,7 @@ pub fn apply_drive(
 /// Starts the actuators a command asks for, if their cooldowns allow. `kick_allowed` is false
 /// inside the opponent's penalty area.
 pub fn trigger(
+    model: RobotModel,
     body: &RigidBody,
     cmd: &Command,
     act: &mut ActuatorState,
@@ -189,15 +198,31 @@ pub fn trigger(
     let cooldown = COOLDOWN_FRAMES * steps_per_frame;
     if cmd.kick_speed > 0.0 && act.kick_cooldown == 0 && kick_allowed {
         let dt = super::config::TimingConfig::FRAME_S / steps_per_frame as f32;
-        act.kick_extending = ((KICK_EXTEND_S / dt).round() as u32).max(1);
+        let speed = cmd.kick_speed * KICK_SPEED_PER_UNIT;
+        let extend_s = match model {
+            RobotModel::Simple => KICK_EXTEND_S,
+            // the plate is driven out until it has had time to cover its stroke at the kick's
+            // speed (plus its acceleration at 200 N), then returns
+            RobotModel::Jointed => (KICK_STROKE / speed.max(0.5) + 0.02).min(0.3),
+        };
+        act.kick_extending = ((extend_s / dt).round() as u32).max(1);
         act.kick_speed = cmd.kick_speed * KICK_SPEED_PER_UNIT;
         act.kick_lift = (cmd.kick_angle * KICK_DEG_PER_UNIT).to_radians();
         act.kick_hit = false;
         act.kick_cooldown = cooldown;
     }
     if cmd.jump > 0.0 && act.jump_cooldown == 0 && grounded(body) {
-        act.jump_push_left = JUMP_STROKE * cmd.jump / 10.0;
-        act.jump_start_z = body.translation().z;
+        match model {
+            RobotModel::Simple => {
+                act.jump_push_left = JUMP_STROKE * cmd.jump / 10.0;
+                act.jump_start_z = body.translation().z;
+            }
+            RobotModel::Jointed => {
+                let dt = super::config::TimingConfig::FRAME_S / steps_per_frame as f32;
+                act.jump_steps = ((jointed::JUMP_PUSH_S / dt).round() as u32).max(1);
+                act.jump_speed = jointed::JUMP_PLATE_SPEED * cmd.jump / 10.0;
+            }
+        }
         act.jump_cooldown = cooldown;
     }
 }
@@ -251,4 +276,5 @@ pub fn tick(act: &mut ActuatorState) {
     act.kick_cooldown = act.kick_cooldown.saturating_sub(1);
     act.jump_cooldown = act.jump_cooldown.saturating_sub(1);
     act.kick_extending = act.kick_extending.saturating_sub(1);
+    act.jump_steps = act.jump_steps.saturating_sub(1);
 }

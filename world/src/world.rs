@@ -8,9 +8,10 @@ use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::action::Command;
-use super::config::{ConfigError, WorldConfig};
+use super::config::{ConfigError, RobotModel, WorldConfig};
 use super::field;
 use super::ids::{RobotId, TeamId, N_ROBOTS, ROBOTS_PER_TEAM};
+use super::jointed;
 use super::referee::{Call, FrameView, Placement, Referee, SetPiece};
 use super::robot::{self, ActuatorState, RoleParams};
 
@@ -105,6 +106,9 @@ pub struct World {
     physics: PhysicsWorld,
     robot_bodies: [RigidBodyHandle; N_ROBOTS],
     robot_colliders: [ColliderHandle; N_ROBOTS],
+    /// The jointed model's wheels and plates, one entry a robot (empty for the simple model).
+    #[serde(default)]
+    parts: Vec<jointed::Parts>,
     ball_body: RigidBodyHandle,
     ball_collider: ColliderHandle,
     act: [ActuatorState; N_ROBOTS],
@@ -145,20 +149,28 @@ impl World {
 
         let mut robot_bodies = [RigidBodyHandle::invalid(); N_ROBOTS];
         let mut robot_colliders = [ColliderHandle::invalid(); N_ROBOTS];
+        let mut parts = Vec::new();
         for i in 0..N_ROBOTS {
             let params = RoleParams::of(RobotId::from_index(i).role());
             let body = RigidBodyBuilder::dynamic()
                 .translation(Vector::new(0.0, 0.0, robot::HALF_HEIGHT))
                 .can_sleep(false);
-            let collider =
-                ColliderBuilder::cuboid(robot::HALF_SIZE, robot::HALF_SIZE, robot::HALF_HEIGHT)
-                    .mass_properties(robot::mass_properties(&params))
-                    .friction(0.0)
-                    .friction_combine_rule(CoefficientCombineRule::Min)
-                    .restitution(0.1);
+            let collider = match cfg.robot_model {
+                RobotModel::Simple => {
+                    ColliderBuilder::cuboid(robot::HALF_SIZE, robot::HALF_SIZE, robot::HALF_HEIGHT)
+                        .mass_properties(robot::mass_properties(&params))
+                        .friction(0.0)
+                        .friction_combine_rule(CoefficientCombineRule::Min)
+                        .restitution(0.1)
+                }
+                RobotModel::Jointed => jointed::chassis_collider(&params),
+            };
             let (b, c) = physics.insert(body, collider);
             robot_bodies[i] = b;
             robot_colliders[i] = c;
+            if cfg.robot_model == RobotModel::Jointed {
+                parts.push(jointed::build(&mut physics, b));
+            }
         }
         let ball = RigidBodyBuilder::dynamic()
             .translation(Vector::new(0.0, 0.0, BALL_RADIUS))
@@ -169,7 +181,16 @@ impl World {
         let ball_col = ColliderBuilder::ball(BALL_RADIUS)
             .mass(BALL_MASS)
             .friction(0.1)
-            .restitution(0.3);
+            .restitution(0.3)
+            .collision_groups(InteractionGroups::new(
+                jointed::BALL,
+                jointed::FLOOR
+                    | jointed::WALLS
+                    | jointed::CHASSIS
+                    | jointed::BALL
+                    | jointed::KICKER,
+                InteractionTestMode::And,
+            ));
         let (ball_body, ball_collider) = physics.insert(ball, ball_col);
 
         let referee = Referee::new(cfg.rules.clone(), &cfg.timing);
@@ -178,6 +199,7 @@ impl World {
             physics,
             robot_bodies,
             robot_colliders,
+            parts,
             ball_body,
             ball_collider,
             act: [ActuatorState::default(); N_ROBOTS],
@@ -247,14 +269,23 @@ impl World {
                 field::in_penalty_area(p.x, p.y, self.referee.attack_sign(id.team))
             });
             if self.referee.active(id) {
-                robot::trigger(body, &self.commands[i], &mut self.act[i], spf, kick_allowed);
+                let model = self.cfg.robot_model;
+                robot::trigger(
+                    model,
+                    body,
+                    &self.commands[i],
+                    &mut self.act[i],
+                    spf,
+                    kick_allowed,
+                );
             }
         }
-        let mut touched = [false; N_ROBOTS];
-        for _ in 0..spf {
-            self.physics_step(&mut touched);
+        let mut touch_step = [0u32; N_ROBOTS];
+        for step in 1..=spf {
+            self.physics_step(&mut touch_step, step);
         }
-        let view = self.frame_view(touched);
+        let view = self.frame_view(touch_step);
+        let touched = view.touched;
         let ball = &self.physics.bodies[self.ball_body];
         self.ball_at_frame_end = (ball.translation(), ball.linvel());
         let (call, orders) = self.referee.judge(&view);
@@ -269,49 +300,95 @@ impl World {
         if let Some((x, y)) = orders.relocate_ball {
             self.place_ball(x, y);
         }
-        for id in orders.reposition.iter().chain(orders.bring_back.iter()) {
-            let (x, y, h) = field::formation_position(id.slot);
-            self.place_robot_team_view(*id, x, y, h);
+        // one jitter a slot, shared by both teams' robots of that slot: no side draws first
+        let back: Vec<RobotId> = orders
+            .reposition
+            .iter()
+            .chain(orders.bring_back.iter())
+            .copied()
+            .collect();
+        for slot in 0..ROBOTS_PER_TEAM {
+            if !back.iter().any(|id| id.slot == slot) {
+                continue;
+            }
+            let j = self.jitter();
+            for id in back.iter().filter(|id| id.slot == slot) {
+                let (x, y, h) = field::formation_position(id.slot);
+                self.place_robot_team_view(*id, x, y, h, j);
+            }
         }
         for id in &orders.send_off {
             let i = id.index();
             let (x, y) = field::foul_zone_spot(i);
             self.place_robot(i, x, y, 0.0);
-            self.physics.bodies[self.robot_bodies[i]].set_enabled(false);
+            self.set_robot_enabled(i, false);
         }
         for id in &orders.bring_back {
-            self.physics.bodies[self.robot_bodies[id.index()]].set_enabled(true);
+            self.set_robot_enabled(id.index(), true);
         }
         self.last_call = call;
         Ok(call)
     }
 
-    fn physics_step(&mut self, touched: &mut [bool; N_ROBOTS]) {
+    fn set_robot_enabled(&mut self, i: usize, enabled: bool) {
+        self.physics.bodies[self.robot_bodies[i]].set_enabled(enabled);
+        if let Some(parts) = self.parts.get(i) {
+            jointed::set_enabled(&mut self.physics, parts, enabled);
+        }
+    }
+
+    /// One physics step; `touch_step[i]` becomes `step` for every robot touching the ball.
+    fn physics_step(&mut self, touch_step: &mut [u32; N_ROBOTS], step: u32) {
         let dt = self.cfg.timing.physics_dt();
         let extend_steps = ((robot::KICK_EXTEND_S / dt).round() as u32).max(1);
         for i in 0..N_ROBOTS {
-            let body = &mut self.physics.bodies[self.robot_bodies[i]];
-            if !body.is_enabled() {
+            if !self.physics.bodies[self.robot_bodies[i]].is_enabled() {
                 continue;
             }
             let params = RoleParams::of(RobotId::from_index(i).role());
-            robot::apply_drive(body, &self.commands[i], &params, &mut self.act[i], dt);
+            match self.parts.get(i) {
+                None => {
+                    let body = &mut self.physics.bodies[self.robot_bodies[i]];
+                    robot::apply_drive(body, &self.commands[i], &params, &mut self.act[i], dt);
+                }
+                Some(parts) => {
+                    let parts = *parts;
+                    let body = &mut self.physics.bodies[self.robot_bodies[i]];
+                    body.set_linear_damping(if robot::upright(body.rotation()) {
+                        0.0
+                    } else {
+                        3.0
+                    });
+                    jointed::drive(
+                        &mut self.physics,
+                        &parts,
+                        &self.commands[i],
+                        &params,
+                        &mut self.act[i],
+                    );
+                }
+            }
         }
-        // Kick plates and dribbling act on the ball directly.
+        // Kicks (simple model) and dribbling act on the ball's velocity. Every robot's effect
+        // is worked out from the same ball state, and several at once are averaged with each
+        // team's summed on its own first, so neither side's robots act first.
+        let ball = &self.physics.bodies[self.ball_body];
+        let (bpos, bvel) = (ball.translation(), ball.linvel());
+        let simple = self.parts.is_empty();
+        let mut team_sum = [Vector::ZERO; 2];
+        let mut n = 0u32;
         for i in 0..N_ROBOTS {
             let act = self.act[i];
             let body = &self.physics.bodies[self.robot_bodies[i]];
             if !body.is_enabled() {
                 continue;
             }
-            let ball = &self.physics.bodies[self.ball_body];
-            let (bpos, bvel) = (ball.translation(), ball.linvel());
-            let new_vel = if act.kick_extending > 0 && !act.kick_hit {
+            let new_vel = if simple && act.kick_extending > 0 && !act.kick_hit {
                 let reach = robot::kick_reach(&act, extend_steps);
                 let v = robot::kick_ball(body, bpos, bvel, reach, &act, BALL_RADIUS, BALL_MASS);
                 if v.is_some() {
                     self.act[i].kick_hit = true;
-                    touched[i] = true;
+                    touch_step[i] = step;
                 }
                 v
             } else if self.commands[i].dribble
@@ -326,8 +403,13 @@ impl World {
                 None
             };
             if let Some(v) = new_vel {
-                self.physics.bodies[self.ball_body].set_linvel(v, true);
+                team_sum[RobotId::from_index(i).team.index()] += v;
+                n += 1;
             }
+        }
+        if n > 0 {
+            let v = (team_sum[0] + team_sum[1]) / n as f32;
+            self.physics.bodies[self.ball_body].set_linvel(v, true);
         }
         self.physics.step();
         for a in self.act.iter_mut() {
@@ -346,13 +428,18 @@ impl World {
             } else {
                 pair.collider1
             };
-            if let Some(i) = self.robot_colliders.iter().position(|c| *c == other) {
-                touched[i] = true;
+            let robot = self
+                .robot_colliders
+                .iter()
+                .position(|c| *c == other)
+                .or_else(|| self.parts.iter().position(|p| p.kick_collider == other));
+            if let Some(i) = robot {
+                touch_step[i] = step;
             }
         }
     }
 
-    fn frame_view(&self, touched: [bool; N_ROBOTS]) -> FrameView {
+    fn frame_view(&self, touch_step: [u32; N_ROBOTS]) -> FrameView {
         let mut robot_xy = [(0.0, 0.0); N_ROBOTS];
         let mut upright = [true; N_ROBOTS];
         for i in 0..N_ROBOTS {
@@ -368,21 +455,26 @@ impl World {
             upright,
             ball: (bp.x, bp.y, bp.z),
             ball_speed: ball.linvel().length(),
-            touched,
+            touched: touch_step.map(|s| s > 0),
+            touch_step,
         }
     }
 
     /// Carries out a restart: every robot to its spot, the ball to the set piece's spot.
+    /// Each slot's jitter is drawn once and given to both teams' robots of that slot, each in
+    /// its own view, so neither side's formation depends on which is home.
     fn place(&mut self, p: &Placement) {
-        for team in TeamId::BOTH {
-            let kicking = team == p.team;
-            let formation = field::kickoff_formation(kicking && p.piece == SetPiece::Kickoff);
-            for (slot, (x, y, h)) in formation.iter().enumerate() {
+        for slot in 0..ROBOTS_PER_TEAM {
+            let j = self.jitter();
+            for team in TeamId::BOTH {
+                let kicking = team == p.team;
+                let formation = field::kickoff_formation(kicking && p.piece == SetPiece::Kickoff);
+                let (x, y, h) = formation[slot];
                 let id = RobotId { team, slot };
                 if self.referee.in_foul_zone(id) {
                     continue;
                 }
-                self.place_robot_team_view(id, *x, *y, *h);
+                self.place_robot_team_view(id, x, y, h, j);
             }
         }
         self.place_ball(p.ball.0, p.ball.1);
@@ -395,7 +487,8 @@ impl World {
                     team: p.team,
                     slot: RobotId::GK,
                 };
-                self.place_robot_team_view(gk, bx - 0.2, by, 0.0);
+                let j = self.jitter();
+                self.place_robot_team_view(gk, bx - 0.2, by, 0.0, j);
             }
             SetPiece::CornerKick | SetPiece::PenaltyKick => {
                 let f2 = RobotId {
@@ -406,17 +499,30 @@ impl World {
                 let (dx, dy) = (field::HALF_LENGTH - bx, -by);
                 let n = (dx * dx + dy * dy).sqrt().max(1e-6);
                 let (ux, uy) = (dx / n, dy / n);
-                self.place_robot_team_view(f2, bx - 0.2 * ux, by - 0.2 * uy, uy.atan2(ux));
+                let j = self.jitter();
+                self.place_robot_team_view(f2, bx - 0.2 * ux, by - 0.2 * uy, uy.atan2(ux), j);
             }
         }
     }
 
-    /// Places a robot given in its own team's view (attacking +x), with a small seeded jitter.
-    fn place_robot_team_view(&mut self, id: RobotId, x: f32, y: f32, heading: f32) {
-        let s = self.referee.attack_sign(id.team);
+    /// A small seeded jitter of a placement (x, y in m, heading in rad).
+    fn jitter(&mut self) -> (f32, f32, f32) {
         let jx = self.rng.random_range(-0.02..0.02);
         let jy = self.rng.random_range(-0.02..0.02);
         let jh = self.rng.random_range(-0.05..0.05);
+        (jx, jy, jh)
+    }
+
+    /// Places a robot given in its own team's view (attacking +x), jittered by `j` in that view.
+    fn place_robot_team_view(
+        &mut self,
+        id: RobotId,
+        x: f32,
+        y: f32,
+        heading: f32,
+        (jx, jy, jh): (f32, f32, f32),
+    ) {
+        let s = self.referee.attack_sign(id.team);
         let h = if s > 0.0 {
             heading
         } else {
@@ -426,24 +532,31 @@ impl World {
     }
 
     fn place_robot(&mut self, i: usize, x: f32, y: f32, heading: f32) {
-        let body = &mut self.physics.bodies[self.robot_bodies[i]];
-        body.set_position(
-            Pose::from_parts(
-                Vector::new(x, y, robot::HALF_HEIGHT),
-                Rotation::from_rotation_z(heading),
-            ),
-            true,
+        let pose = Pose::from_parts(
+            Vector::new(x, y, robot::HALF_HEIGHT),
+            Rotation::from_rotation_z(heading),
         );
-        body.set_linvel(Vector::ZERO, true);
-        body.set_angvel(Vector::ZERO, true);
-        body.reset_forces(true);
-        body.reset_torques(true);
+        self.set_robot_pose(i, pose, Vector::ZERO, Vector::ZERO);
         let cooldowns = (self.act[i].kick_cooldown, self.act[i].jump_cooldown);
         self.act[i] = ActuatorState {
             kick_cooldown: cooldowns.0,
             jump_cooldown: cooldowns.1,
             ..ActuatorState::default()
         };
+    }
+
+    /// Puts robot `i`'s chassis at `pose` with the given velocities, its parts at rest with it.
+    fn set_robot_pose(&mut self, i: usize, pose: Pose, linvel: Vector, angvel: Vector) {
+        let body = &mut self.physics.bodies[self.robot_bodies[i]];
+        body.set_position(pose, true);
+        body.set_linvel(linvel, true);
+        body.set_angvel(angvel, true);
+        body.reset_forces(true);
+        body.reset_torques(true);
+        if let Some(parts) = self.parts.get(i) {
+            let parts = *parts;
+            jointed::place(&mut self.physics, &parts, pose, linvel, angvel);
+        }
     }
 
     fn place_ball(&mut self, x: f32, y: f32) {
@@ -476,18 +589,65 @@ impl World {
     }
 
     /// Puts every body where `state` says (tests and scripted scenarios).
+    /// The jointed model's parts are put at rest with their chassis.
     pub fn set_field_state(&mut self, state: &FieldState) {
-        let handles = self
-            .robot_bodies
-            .iter()
-            .zip(state.robots.iter())
-            .chain(std::iter::once((&self.ball_body, &state.ball)));
-        for (h, s) in handles {
-            let b = &mut self.physics.bodies[*h];
+        for (i, s) in state.robots.iter().enumerate() {
+            self.set_robot_pose(i, Pose::from_parts(s.pos, s.rot), s.linvel, s.angvel);
+        }
+        let b = &mut self.physics.bodies[self.ball_body];
+        let s = &state.ball;
+        b.set_position(Pose::from_parts(s.pos, s.rot), true);
+        b.set_linvel(s.linvel, true);
+        b.set_angvel(s.angvel, true);
+    }
+
+    /// The same game with the field turned by π and the teams' labels swapped: every body
+    /// (the jointed robots' parts too), the actuators, the commands in force and the rule state.
+    /// The away team's view of this world is the home team's view of the mirrored one.
+    pub fn mirrored(&self) -> Result<World, WorldError> {
+        let mut m = World::restore(&self.snapshot())?;
+        let swap = |i: usize| (i + ROBOTS_PER_TEAM) % N_ROBOTS;
+        let mirror = |b: &RigidBody| {
+            let q = *b.rotation();
+            BodyState {
+                pos: b.translation(),
+                rot: if q.w < 0.0 { -q } else { q },
+                linvel: b.linvel(),
+                angvel: b.angvel(),
+            }
+            .mirrored()
+        };
+        let mut moves = Vec::new();
+        for i in 0..N_ROBOTS {
+            let j = swap(i);
+            moves.push((self.robot_bodies[j], m.robot_bodies[i]));
+            if let (Some(from), Some(to)) = (self.parts.get(j), m.parts.get(i)) {
+                for (a, b) in [from.wheels[0], from.wheels[1], from.kick, from.jump]
+                    .into_iter()
+                    .zip([to.wheels[0], to.wheels[1], to.kick, to.jump])
+                {
+                    moves.push((a, b));
+                }
+            }
+        }
+        moves.push((self.ball_body, m.ball_body));
+        for (from, to) in moves {
+            let src = &self.physics.bodies[from];
+            let s = mirror(src);
+            let enabled = src.is_enabled();
+            let b = &mut m.physics.bodies[to];
             b.set_position(Pose::from_parts(s.pos, s.rot), true);
             b.set_linvel(s.linvel, true);
             b.set_angvel(s.angvel, true);
+            b.set_enabled(enabled);
         }
+        m.act = std::array::from_fn(|i| self.act[swap(i)]);
+        m.commands = std::array::from_fn(|i| self.commands[swap(i)]);
+        m.last_touch_frame = std::array::from_fn(|i| self.last_touch_frame[swap(i)]);
+        m.referee = self.referee.mirrored();
+        let (p, v) = self.ball_at_frame_end;
+        m.ball_at_frame_end = (Vector::new(-p.x, -p.y, p.z), Vector::new(-v.x, -v.y, v.z));
+        Ok(m)
     }
 
     /// The body of robot `i` (world index).
@@ -601,7 +761,20 @@ impl World {
             .iter()
             .chain([&self.ball_collider])
             .all(|h| p.colliders.get(*h).is_some());
-        if !bodies_ok || !colliders_ok {
+        let parts_ok = self.parts.len() == fresh.parts.len()
+            && self.parts.iter().all(|pt| {
+                pt.wheels
+                    .iter()
+                    .chain([&pt.kick, &pt.jump])
+                    .all(|h| p.bodies.get(*h).is_some())
+                    && p.colliders.get(pt.kick_collider).is_some()
+                    && pt
+                        .wheel_joints
+                        .iter()
+                        .chain([&pt.kick_joint, &pt.jump_joint])
+                        .all(|j| p.impulse_joints.get(*j).is_some())
+            });
+        if !bodies_ok || !colliders_ok || !parts_ok {
             return bad("a robot or ball handle names no body or collider".into());
         }
         for (_, c) in p.colliders.iter() {

@@ -43,7 +43,7 @@ pub fn rules_message(r: &RuleSwitches) -> pb::Rules {
         foul_zone: r.foul_zone,
         no_kick_in_opponent_penalty_area: r.no_kick_in_opponent_penalty_area,
         halves: r.halves,
-        no_goal_from_kickoff: r.no_goal_from_kickoff,
+        no_goal_from_kickoff: pb::KickoffGoalRule::from(r.no_goal_from_kickoff) as i32,
     }
 }
 
@@ -143,9 +143,21 @@ pub fn world_config(req: &pb::CreateMatchRequest) -> Result<WorldConfig, ServerE
             foul_zone: r.foul_zone,
             no_kick_in_opponent_penalty_area: r.no_kick_in_opponent_penalty_area,
             halves: r.halves,
-            no_goal_from_kickoff: r.no_goal_from_kickoff,
+            no_goal_from_kickoff: soccer_proto::convert::kickoff_goal_rule(r.no_goal_from_kickoff)
+                .ok_or_else(|| {
+                    ServerError::InvalidArgument(format!(
+                        "CreateMatch: rules.no_goal_from_kickoff = {}: no such form",
+                        r.no_goal_from_kickoff
+                    ))
+                })?,
         };
     }
+    cfg.robot_model = soccer_proto::convert::robot_model(req.robot_model).ok_or_else(|| {
+        ServerError::InvalidArgument(format!(
+            "CreateMatch: robot_model = {}: no such model",
+            req.robot_model
+        ))
+    })?;
     if let Some(r) = &req.reward {
         cfg.reward = RewardConfig {
             target: r.target,

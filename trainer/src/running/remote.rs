@@ -655,7 +655,7 @@ pub fn create_request(
             foul_zone: cfg.rules.foul_zone,
             no_kick_in_opponent_penalty_area: cfg.rules.no_kick_in_opponent_penalty_area,
             halves: cfg.rules.halves,
-            no_goal_from_kickoff: cfg.rules.no_goal_from_kickoff,
+            no_goal_from_kickoff: pb::KickoffGoalRule::from(cfg.rules.no_goal_from_kickoff) as i32,
         }),
         reward: Some(pb::RewardCoefficients {
             target: cfg.reward.target,
@@ -669,5 +669,6 @@ pub fn create_request(
         }),
         deadline_ms: 0,
         join_timeout_ms: 0,
+        robot_model: pb::RobotModel::from(cfg.robot_model) as i32,
     }
 }

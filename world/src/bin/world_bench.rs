@@ -8,7 +8,9 @@ use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use soccer_world::{Call, Command, EnvBatch, SoccerEnv, WorldConfig, N_ACTIONS, N_ROBOTS};
+use soccer_world::{
+    Call, Command, EnvBatch, RobotModel, SoccerEnv, WorldConfig, N_ACTIONS, N_ROBOTS,
+};
 
 struct Tally {
     decisions: u64,
@@ -96,16 +98,34 @@ fn main() {
             _ => {}
         }
     }
+    // the default world's model first (the JSON's top-level keys), then the other model on one
+    // thread beside it, with the ratio of their real-time factors
     let cfg = WorldConfig::default();
+    let other_model = RobotModel::ALL
+        .into_iter()
+        .find(|m| *m != cfg.robot_model)
+        .unwrap_or(cfg.robot_model);
     let spf = cfg.timing.physics_steps_per_frame as f64;
     let (t, el) = run_single(&cfg, seconds);
     let frames_per_s = t.frames as f64 / el;
     let physics_steps_per_s = frames_per_s * spf;
     let realtime = frames_per_s * 0.05;
     eprintln!(
-        "one thread: {:.0} frames/s, {:.0} physics steps/s, {:.1}x real time; {} goals, {} other restarts in {} frames; upright {:.1}%",
-        frames_per_s, physics_steps_per_s, realtime, t.goals, t.restarts, t.frames,
+        "{}: one thread: {:.0} frames/s, {:.0} physics steps/s, {:.1}x real time; {} goals, {} other restarts in {} frames; upright {:.1}%",
+        cfg.robot_model.name(), frames_per_s, physics_steps_per_s, realtime, t.goals, t.restarts, t.frames,
         100.0 * t.upright_samples as f64 / t.samples as f64
+    );
+    let mut other = cfg.clone();
+    other.robot_model = other_model;
+    let (ot, oel) = run_single(&other, seconds);
+    let other_rt = ot.frames as f64 / oel * 0.05;
+    eprintln!(
+        "{}: one thread: {:.1}x real time; {} goals in {} frames; upright {:.1}%",
+        other_model.name(),
+        other_rt,
+        ot.goals,
+        ot.frames,
+        100.0 * ot.upright_samples as f64 / ot.samples as f64
     );
     let (bf, bel) = run_batch(&cfg, worlds, seconds);
     let cores = rayon::current_num_threads();
@@ -115,8 +135,14 @@ fn main() {
         bf as f64 / bel,
         batch_rt
     );
+    let (jointed_rt, simple_rt) = if cfg.robot_model == RobotModel::Jointed {
+        (realtime, other_rt)
+    } else {
+        (other_rt, realtime)
+    };
     println!(
-        "{{\"physics_steps_per_s\": {:.0}, \"frames_per_s\": {:.0}, \"decisions_per_s\": {:.0}, \"realtime_factor\": {:.1}, \"batch_realtime_factor\": {:.1}, \"batch_worlds\": {}, \"threads\": {}, \"upright_fraction\": {:.3}, \"goals\": {}, \"seconds\": {}}}",
+        "{{\"robot_model\": \"{}\", \"physics_steps_per_s\": {:.0}, \"frames_per_s\": {:.0}, \"decisions_per_s\": {:.0}, \"realtime_factor\": {:.1}, \"batch_realtime_factor\": {:.1}, \"batch_worlds\": {}, \"threads\": {}, \"upright_fraction\": {:.3}, \"goals\": {}, \"jointed_realtime_factor\": {:.1}, \"simple_realtime_factor\": {:.1}, \"jointed_over_simple\": {:.3}, \"jointed_upright_fraction\": {:.3}, \"seconds\": {}}}",
+        cfg.robot_model.name(),
         physics_steps_per_s,
         frames_per_s,
         t.decisions as f64 / el,
@@ -126,6 +152,14 @@ fn main() {
         cores,
         t.upright_samples as f64 / t.samples as f64,
         t.goals,
+        jointed_rt,
+        simple_rt,
+        jointed_rt / simple_rt,
+        if other_model == RobotModel::Jointed {
+            ot.upright_samples as f64 / ot.samples as f64
+        } else {
+            t.upright_samples as f64 / t.samples as f64
+        },
         seconds
     );
 }

@@ -1,4 +1,5 @@
-//! Physics sanity per role: top speed, acceleration by mass, kick speed and angle, jump.
+//! Physics sanity per role, for both robot models: top speed, acceleration by mass, kick speed
+//! and angle, jump.
 
 use soccer_world::robot::{RoleParams, JUMP_STROKE};
 use soccer_world::*;
@@ -11,19 +12,28 @@ fn forward() -> Command {
 
 #[test]
 fn forward_reaches_role_top_speed_within_10_percent() {
+    for model in RobotModel::ALL {
+        forward_top_speed(model);
+    }
+}
+
+fn forward_top_speed(model: RobotModel) {
     for (i, role) in [
         (0, Role::Goalkeeper),
         (1, Role::Defender),
         (3, Role::Forward),
     ] {
-        let mut w = world_with(no_rules());
+        let mut w = model_world(model, no_rules());
         scene(&mut w, &[(i, -3.0, 0.0, 0.0)], (3.0, -1.5));
         let mut cmds = stop();
         cmds[i] = forward();
         run(&mut w, &cmds, 40); // 2 s
         let v = w.robot_body(i).linvel().length();
         let max = RoleParams::of(role).max_speed;
-        assert!((v - max).abs() < 0.1 * max, "{role:?}: {v} vs {max}");
+        assert!(
+            (v - max).abs() < 0.1 * max,
+            "{model:?} {role:?}: {v} vs {max}"
+        );
         assert!(
             w.robot_body(i).translation().x > -1.0,
             "{role:?} moved forward"
@@ -33,14 +43,27 @@ fn forward_reaches_role_top_speed_within_10_percent() {
 
 #[test]
 fn heavier_robots_accelerate_differently() {
-    // After 0.1 s of full forward the speed is torque-limited: a = 2 (T / r) / m.
+    for model in RobotModel::ALL {
+        accelerations(model);
+    }
+}
+
+fn accelerations(model: RobotModel) {
+    // After 0.1 s of full forward the speed is torque-limited: a = 2 (T / r) / m. The simple
+    // model applies that force; the jointed one gets there through wheel motors, contact
+    // friction and a chassis that pitches on its skids, and reaches 40-60% of it
+    // (docs/world.md, calibration).
+    let band = match model {
+        RobotModel::Simple => (0.75, 1.25),
+        RobotModel::Jointed => (0.3, 1.1),
+    };
     let mut speeds = Vec::new();
     for (i, role) in [
         (0, Role::Goalkeeper),
         (1, Role::Defender),
         (3, Role::Forward),
     ] {
-        let mut w = world_with(no_rules());
+        let mut w = model_world(model, no_rules());
         scene(&mut w, &[(i, -3.0, 0.0, 0.0)], (3.0, -1.5));
         let mut cmds = stop();
         cmds[i] = forward();
@@ -49,72 +72,128 @@ fn heavier_robots_accelerate_differently() {
         let p = RoleParams::of(role);
         let expected = (2.0 * p.max_wheel_force() / p.total_mass() * 0.1).min(p.max_speed);
         assert!(
-            (v - expected).abs() < 0.25 * expected,
-            "{role:?}: {v} vs {expected}"
+            v > band.0 * expected && v < band.1 * expected,
+            "{model:?} {role:?}: {v} vs {expected}"
         );
         speeds.push(v);
     }
     // defender (1.2 N·m on 3.3 kg) > goalkeeper (0.8 on 3.8) > forward (0.4 on 2.8)
-    assert!(speeds[1] > speeds[0] && speeds[0] > speeds[2], "{speeds:?}");
+    // defender (1.2 N·m on 3.3 kg) > goalkeeper (0.8 on 3.8) > forward (0.4 on 2.8) in the
+    // simple model; in the jointed one the defender leads and the light forward keeps up with
+    // the heavy goalkeeper (docs/world.md, calibration)
+    match model {
+        RobotModel::Simple => assert!(
+            speeds[1] > speeds[0] && speeds[0] > speeds[2],
+            "{model:?}: {speeds:?}"
+        ),
+        RobotModel::Jointed => assert!(
+            speeds[1] > speeds[0] && speeds[1] > speeds[2],
+            "{model:?}: {speeds:?}"
+        ),
+    }
 }
 
 #[test]
 fn kick_sends_ball_at_commanded_speed_and_angle() {
-    for (speed, angle) in [(10.0f32, 0.0f32), (6.0, 10.0)] {
-        let mut w = world_with(no_rules());
-        scene(&mut w, &[(3, 0.0, 0.0, 0.0)], (0.13, 0.0));
-        let mut cmds = stop();
-        cmds[3] = Command {
-            kick_speed: speed,
-            kick_angle: angle,
-            ..Command::STOP
+    // the simple model gives the ball the commanded velocity; the jointed one's plate, driven
+    // at the commanded speed, gives it 80-110% (the plate's 200 N and its contact), and its
+    // wedge turns a lift command into a lower lob (docs/world.md, calibration)
+    for model in RobotModel::ALL {
+        let (speed_band, lift_tolerance) = match model {
+            RobotModel::Simple => ((0.9, 1.1), 5.0),
+            RobotModel::Jointed => ((0.75, 1.15), 2.0),
         };
-        run(&mut w, &cmds, 1);
-        cmds[3] = Command::STOP;
-        // read the launch velocity right after the strike
-        let v = w.ball_body().linvel();
-        let want = speed * 0.75;
-        let got = v.length();
-        assert!(
-            (got - want).abs() < 0.1 * want,
-            "speed {speed}: {got} vs {want}"
-        );
-        let lift = v.z.atan2((v.x * v.x + v.y * v.y).sqrt()).to_degrees();
-        assert!(
-            (lift - angle * 5.0).abs() < 5.0,
-            "angle {angle}: lift {lift}°"
-        );
-        assert!(v.x > 0.0, "ball goes forward");
+        for (speed, angle) in [(10.0f32, 0.0f32), (6.0, 10.0)] {
+            let mut w = model_world(model, no_rules());
+            // the ball touching the robot's front
+            scene(&mut w, &[(3, 0.0, 0.0, 0.0)], (0.13, 0.0));
+            let mut cmds = stop();
+            cmds[3] = Command {
+                kick_speed: speed,
+                kick_angle: angle,
+                ..Command::STOP
+            };
+            // the fastest launch within 0.2 s of the command
+            let mut v = rapier3d::prelude::Vector::ZERO;
+            let mut peak: f32 = 0.0;
+            for f in 0..20 {
+                run(&mut w, &cmds, 1);
+                cmds[3] = Command::STOP;
+                let b = w.ball_body();
+                if f < 4 && b.linvel().length() > v.length() {
+                    v = b.linvel();
+                }
+                peak = peak.max(b.translation().z - 0.05);
+            }
+            let want = speed * 0.75;
+            let got = v.length();
+            assert!(
+                got > speed_band.0 * want && got < speed_band.1 * want,
+                "{model:?} speed {speed}: {got} vs {want}"
+            );
+            let lift = v.z.atan2((v.x * v.x + v.y * v.y).sqrt()).to_degrees();
+            let lift_ok = match model {
+                RobotModel::Simple => (lift - angle * 5.0).abs() < lift_tolerance,
+                // the wedge lifts the ball, by less than the command
+                RobotModel::Jointed => lift < angle * 5.0 + lift_tolerance,
+            };
+            assert!(lift_ok, "{model:?} angle {angle}: lift {lift}°");
+            if angle > 0.0 {
+                assert!(
+                    lift > 5.0 && peak > 0.05,
+                    "{model:?}: a lob rises ({lift}°, {peak} m)"
+                );
+            } else {
+                assert!(
+                    peak < 0.02,
+                    "{model:?}: a flat kick stays on the floor ({peak} m)"
+                );
+            }
+            assert!(v.x > 0.0, "ball goes forward");
+        }
     }
 }
 
 #[test]
 fn kick_has_a_cooldown() {
-    let mut w = world_with(no_rules());
+    for model in RobotModel::ALL {
+        kick_cooldown(model);
+    }
+}
+
+fn kick_cooldown(model: RobotModel) {
+    let mut w = model_world(model, no_rules());
     scene(&mut w, &[(3, 0.0, 0.0, 0.0)], (0.13, 0.0));
     let mut cmds = stop();
     cmds[3] = Command {
         kick_speed: 10.0,
         ..Command::STOP
     };
-    run(&mut w, &cmds, 1);
-    assert!(w.ball_body().linvel().length() > 5.0);
+    run(&mut w, &cmds, 2);
+    assert!(w.ball_body().linvel().length() > 5.0, "{model:?}");
+    run(&mut w, &stop(), 2);
     // put the ball back in front: a kick within 1 s does nothing
     let mut s = w.field_state();
     s.ball = body(0.13, 0.0, 0.05, 0.0);
     s.robots[3] = body(0.0, 0.0, 0.045, 0.0);
     w.set_field_state(&s);
-    run(&mut w, &cmds, 1);
+    run(&mut w, &cmds, 2);
     assert!(
         w.ball_body().linvel().length() < 1.0,
-        "no second kick in the cooldown"
+        "{model:?}: no second kick in the cooldown"
     );
 }
 
 #[test]
 fn jump_lifts_the_robot_and_it_lands_upright() {
+    for model in RobotModel::ALL {
+        jump(model);
+    }
+}
+
+fn jump(model: RobotModel) {
     for i in [0usize, 1, 3] {
-        let mut w = world_with(no_rules());
+        let mut w = model_world(model, no_rules());
         scene(&mut w, &[(i, 0.0, 0.0, 0.0)], (3.0, -1.5));
         let mut cmds = stop();
         cmds[i] = Command {
@@ -130,7 +209,7 @@ fn jump_lifts_the_robot_and_it_lands_upright() {
         let rise = peak - z0;
         assert!(
             rise > JUMP_STROKE * 0.8 && rise < 3.0 * JUMP_STROKE,
-            "robot {i}: rose {rise}"
+            "{model:?} robot {i}: rose {rise}"
         );
         let b = w.robot_body(i);
         assert!(robot::upright(b.rotation()), "robot {i} landed upright");
@@ -143,8 +222,14 @@ fn jump_lifts_the_robot_and_it_lands_upright() {
 
 #[test]
 fn random_play_keeps_robots_upright() {
+    for model in RobotModel::ALL {
+        upright_in_random_play(model);
+    }
+}
+
+fn upright_in_random_play(model: RobotModel) {
     use rand::{Rng, SeedableRng};
-    let mut w = world_with(no_rules());
+    let mut w = model_world(model, no_rules());
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     let mut upright = 0;
     let mut total = 0;
@@ -162,6 +247,6 @@ fn random_play_keeps_robots_upright() {
     }
     assert!(
         upright as f64 / total as f64 > 0.9,
-        "{upright}/{total} upright"
+        "{model:?}: {upright}/{total} upright"
     );
 }

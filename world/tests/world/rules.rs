@@ -28,10 +28,9 @@ fn kickoff_only_f2_moves_until_three_seconds() {
     let cmds = [Command::from_action(1).expect("backward"); N_ROBOTS];
     let gk0 = w.robot_body(0).translation();
     run(&mut w, &cmds, 20);
-    assert!(
-        (w.robot_body(0).translation() - gk0).length() < 1e-3,
-        "the GK is frozen"
-    );
+    // (on the floor: a jointed robot settles on its wheels by a fraction of a millimetre)
+    let moved = w.robot_body(0).translation() - gk0;
+    assert!(moved.x.hypot(moved.y) < 1e-3, "the GK is frozen: {moved:?}");
     assert!(w.robot_body(4).linvel().length() > 0.5, "F2 drives");
     run(&mut w, &stop(), 41);
     assert_eq!(w.referee().phase, Phase::Playing);
@@ -107,61 +106,71 @@ fn shoot_into_away_goal(w: &mut World) -> Vec<Call> {
     run(w, &stop(), 5)
 }
 
-#[test]
-fn no_goal_straight_from_a_kickoff() {
+/// A kickoff world under `form` in which `toucher` (a world index) has touched the ball once
+/// after the kickoff (none: only the kicking F2 has).
+fn kickoff_touched_by(form: KickoffGoalRule, toucher: Option<usize>) -> World {
     let rules = only(|r| {
         r.kickoff = true;
-        r.no_goal_from_kickoff = true;
+        r.no_goal_from_kickoff = form;
     });
-    // the ball reaches the goal with no robot but the kicking team's F2 touching it
-    let mut w = world_with(rules.clone());
-    let calls = shoot_into_away_goal(&mut w);
-    assert!(
-        calls.contains(&Call::GoalKick { team: TeamId::Away }),
-        "{calls:?}"
-    );
-    assert_eq!(w.referee().score, [0, 0], "no goal");
-    // a defender's touch (here away F1's) does not end it: a kickoff shot deflected in is no goal
-    let mut w = world_with(rules.clone());
-    let away_f1 = w.robot_body(8).translation();
-    let mut s = w.field_state();
-    s.ball = body(away_f1.x - 0.3, away_f1.y, 0.05, 0.0);
-    s.ball.linvel = rapier3d::prelude::Vector::new(2.0, 0.0, 0.0);
-    w.set_field_state(&s);
-    run(&mut w, &stop(), 10);
-    assert_eq!(
-        w.referee().kickoff_untouched,
-        Some(TeamId::Home),
-        "a defender touched the ball"
-    );
-    let calls = shoot_into_away_goal(&mut w);
-    assert!(
-        calls.contains(&Call::GoalKick { team: TeamId::Away }),
-        "{calls:?}"
-    );
-    assert_eq!(w.referee().score, [0, 0], "no goal off a defender either");
-    // after a second robot of the kicking team (here home F1) has touched the ball, a goal is
-    // a goal
-    let mut w = world_with(rules.clone());
-    let f1 = w.robot_body(3).translation(); // home F1
-    let mut s = w.field_state();
-    s.ball = body(f1.x + 0.3, f1.y, 0.05, 0.0);
-    s.ball.linvel = rapier3d::prelude::Vector::new(-2.0, 0.0, 0.0);
-    w.set_field_state(&s);
-    run(&mut w, &stop(), 10);
-    assert_eq!(w.referee().kickoff_untouched, None, "F1 touched the ball");
-    let calls = shoot_into_away_goal(&mut w);
-    assert!(
-        calls.contains(&Call::Goal {
-            scorer: TeamId::Home
-        }),
-        "{calls:?}"
-    );
-    assert_eq!(w.referee().score, [1, 0]);
-    // and with the rule off, straight from the kickoff is a goal too
-    let mut w = world_with(only(|r| r.kickoff = true));
-    shoot_into_away_goal(&mut w);
-    assert_eq!(w.referee().score, [1, 0]);
+    let mut w = world_with(rules);
+    if let Some(i) = toucher {
+        // the ball rolled into the toucher from 0.3 m behind it (toward -x)
+        let p = w.robot_body(i).translation();
+        let mut s = w.field_state();
+        let dir = if p.x > 0.0 { -1.0 } else { 1.0 };
+        s.ball = body(p.x + dir * 0.3, p.y, 0.05, 0.0);
+        s.ball.linvel = rapier3d::prelude::Vector::new(-dir * 2.0, 0.0, 0.0);
+        w.set_field_state(&s);
+        run(&mut w, &stop(), 10);
+        assert!(
+            w.last_touch_frame(i).is_some(),
+            "robot {i} touched the ball"
+        );
+    }
+    w
+}
+
+#[test]
+fn no_goal_straight_from_a_kickoff_in_each_form() {
+    use KickoffGoalRule::*;
+    // home kicks off; away F1 (world index 8) is a defender, home F1 (index 3) a team-mate of
+    // the kicker; (form, toucher, a goal counts?)
+    let cases = [
+        (Off, None, true),
+        (Direct, None, false),
+        (Direct, Some(8), true),
+        (Direct, Some(3), true),
+        (Indirect, None, false),
+        (Indirect, Some(8), false),
+        (Indirect, Some(3), true),
+    ];
+    for (form, toucher, counts) in cases {
+        let mut w = kickoff_touched_by(form, toucher);
+        let calls = shoot_into_away_goal(&mut w);
+        let what = format!("{form:?}, touched by {toucher:?}: {calls:?}");
+        if counts {
+            assert!(
+                calls.contains(&Call::Goal {
+                    scorer: TeamId::Home
+                }),
+                "{what}"
+            );
+            assert_eq!(w.referee().score, [1, 0], "{what}");
+        } else {
+            assert!(
+                calls.contains(&Call::GoalKick { team: TeamId::Away }),
+                "{what}"
+            );
+            assert_eq!(w.referee().score, [0, 0], "{what}");
+        }
+    }
+    // with kickoffs switched off no form applies
+    for form in KickoffGoalRule::ALL {
+        let mut w = world_with(only(|r| r.no_goal_from_kickoff = form));
+        shoot_into_away_goal(&mut w);
+        assert_eq!(w.referee().score, [1, 0], "{form:?}");
+    }
 }
 
 #[test]

@@ -14,12 +14,20 @@ pub fn no_rules() -> RuleSwitches {
         foul_zone: false,
         no_kick_in_opponent_penalty_area: false,
         halves: false,
-        no_goal_from_kickoff: false,
+        no_goal_from_kickoff: KickoffGoalRule::Off,
     }
 }
 
 pub fn world_with(rules: RuleSwitches) -> World {
     let mut cfg = WorldConfig::default();
+    cfg.rules = rules;
+    World::new(cfg, 42).expect("valid config")
+}
+
+/// A world of the given robot model.
+pub fn model_world(model: RobotModel, rules: RuleSwitches) -> World {
+    let mut cfg = WorldConfig::default();
+    cfg.robot_model = model;
     cfg.rules = rules;
     World::new(cfg, 42).expect("valid config")
 }

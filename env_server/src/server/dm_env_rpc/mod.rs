@@ -17,7 +17,7 @@ use tonic::{Request, Response, Status};
 
 use dm::environment_request::Payload as Req;
 use dm::environment_response::Payload as Resp;
-use soccer_world::{RewardConfig, RuleSwitches, TeamId};
+use soccer_world::{KickoffGoalRule, RewardConfig, RuleSwitches, TeamId};
 
 use super::convert;
 use super::error::ServerError;
@@ -66,7 +66,7 @@ fn unknown_key(what: &str, key: &str, known: &str) -> ServerError {
 }
 
 const WORLD_SETTINGS: &str = "seed (required), frame_skip, half_frames, window_decisions, \
-    deadline_ms, join_timeout_ms, home, away, rules.<rule>, reward.<coefficient>";
+    deadline_ms, join_timeout_ms, home, away, robot_model, rules.<rule>, reward.<coefficient>";
 
 fn driver(key: &str, t: &dm::Tensor) -> Result<i32, ServerError> {
     let d = match tensor::setting_str(key, t)? {
@@ -112,6 +112,32 @@ fn create_request(
             "join_timeout_ms" => req.join_timeout_ms = tensor::setting_positive_u32(k, t)?,
             "home" => req.home = driver(k, t)?,
             "away" => req.away = driver(k, t)?,
+            "robot_model" => {
+                let name = tensor::setting_str(k, t)?;
+                let m = soccer_world::RobotModel::from_name(name).ok_or_else(|| {
+                    ServerError::InvalidArgument(format!(
+                        "setting {k:?}: {name:?}, one of \"jointed\", \"simple\" wanted"
+                    ))
+                })?;
+                req.robot_model = pb::RobotModel::from(m) as i32;
+            }
+            "rules.no_goal_from_kickoff" => {
+                // a form's name, or a bool (true: indirect, as the rule read before it had forms)
+                let form = match tensor::setting_bool(k, t) {
+                    Ok(true) => KickoffGoalRule::Indirect,
+                    Ok(false) => KickoffGoalRule::Off,
+                    Err(_) => {
+                        let name = tensor::setting_str(k, t)?;
+                        KickoffGoalRule::from_name(name).ok_or_else(|| {
+                            ServerError::InvalidArgument(format!(
+                                "setting {k:?}: {name:?}, one of \"off\", \"direct\", \"indirect\" wanted"
+                            ))
+                        })?
+                    }
+                };
+                any_rule = true;
+                rules.no_goal_from_kickoff = pb::KickoffGoalRule::from(form) as i32;
+            }
             _ => {
                 if let Some(rule) = k.strip_prefix("rules.") {
                     let v = tensor::setting_bool(k, t)?;
@@ -127,7 +153,6 @@ fn create_request(
                             &mut rules.no_kick_in_opponent_penalty_area
                         }
                         "halves" => &mut rules.halves,
-                        "no_goal_from_kickoff" => &mut rules.no_goal_from_kickoff,
                         _ => return Err(unknown_key("CreateWorld", k, WORLD_SETTINGS)),
                     };
                     *slot = v;

@@ -1,0 +1,234 @@
+//! The robot models' calibration (docs/world.md, calibration): per role top speed and the time
+//! to reach 90% of it, turning rate; kick speed against command and its direction spread with
+//! the ball at several offsets across the plate; lob height; jump height; the fraction of
+//! robot-frames upright in random play. Both models, one table each; the last line is JSON.
+//!
+//! `cargo run --release -p soccer-world --bin calibrate`
+
+use rand::{Rng, SeedableRng};
+use rapier3d::prelude::*;
+use serde_json::json;
+use soccer_world::robot::RoleParams;
+use soccer_world::*;
+
+fn world(model: RobotModel, seed: u64) -> World {
+    let mut cfg = WorldConfig::default();
+    cfg.robot_model = model;
+    if let Some(n) = std::env::var("CAL_ITERS").ok().and_then(|v| v.parse().ok()) {
+        cfg.timing.solver_iterations = n;
+    }
+    if let Some(n) = std::env::var("CAL_STEPS").ok().and_then(|v| v.parse().ok()) {
+        cfg.timing.physics_steps_per_frame = n;
+    }
+    cfg.rules = RuleSwitches {
+        kickoff: false,
+        deadlock: false,
+        out_of_play: false,
+        penalty_area_crowding: false,
+        reposition: false,
+        foul_zone: false,
+        no_kick_in_opponent_penalty_area: false,
+        halves: false,
+        no_goal_from_kickoff: KickoffGoalRule::Off,
+    };
+    World::new(cfg, seed).expect("valid config")
+}
+
+fn state(x: f32, y: f32, z: f32, heading: f32) -> BodyState {
+    BodyState {
+        pos: Vector::new(x, y, z),
+        rot: Rotation::from_rotation_z(heading),
+        linvel: Vector::ZERO,
+        angvel: Vector::ZERO,
+    }
+}
+
+/// Robot `i` at (x, y, heading), the others parked along the walls, the ball at `ball`.
+fn scene(w: &mut World, i: usize, at: (f32, f32, f32), ball: (f32, f32)) {
+    let mut s = w.field_state();
+    for k in 0..N_ROBOTS {
+        let x = -3.4 + 0.75 * (k % 5) as f32 + if k >= 5 { 0.3 } else { 0.0 };
+        let y = if k < 5 { 2.05 } else { -2.05 };
+        s.robots[k] = state(x, y, 0.045, 0.0);
+    }
+    s.robots[i] = state(at.0, at.1, 0.045, at.2);
+    s.ball = state(ball.0, ball.1, 0.05, 0.0);
+    w.set_field_state(&s);
+}
+
+fn only(i: usize, c: Command) -> [Command; N_ROBOTS] {
+    let mut cmds = [Command::STOP; N_ROBOTS];
+    cmds[i] = c;
+    cmds
+}
+
+fn role_figures(model: RobotModel, i: usize) -> (f32, f32, f32) {
+    let mut w = world(model, 1);
+    scene(&mut w, i, (-3.0, 0.0, 0.0), (3.0, -1.5));
+    let fwd = only(i, Command::from_action(0).expect("action 0"));
+    let max = RoleParams::of(RobotId::from_index(i).role()).max_speed;
+    let mut t90 = f32::NAN;
+    for f in 1..=60 {
+        w.step_frame(&fwd).expect("running");
+        let v = w.robot_body(i).linvel().length();
+        if t90.is_nan() && v >= 0.9 * max {
+            t90 = f as f32 * TimingConfig::FRAME_S;
+        }
+    }
+    let top = w.robot_body(i).linvel().length();
+    // turning on the spot: wheels at ±0.5
+    let mut w = world(model, 1);
+    scene(&mut w, i, (0.0, 0.0, 0.0), (3.0, -1.5));
+    let spin = only(
+        i,
+        Command {
+            left: -0.5,
+            right: 0.5,
+            ..Command::STOP
+        },
+    );
+    for _ in 0..20 {
+        w.step_frame(&spin).expect("running");
+    }
+    let omega = w.robot_body(i).angvel().z.abs();
+    (top, t90, omega)
+}
+
+/// The ball's launch after a kick of (speed, angle) units with the ball `offset` m across the
+/// plate, touching the robot's front: (speed, direction off the heading in degrees, lift in
+/// degrees, peak height in m).
+fn kick(model: RobotModel, speed: f32, angle: f32, offset: f32) -> (f32, f32, f32, f32) {
+    let i = 3;
+    let mut w = world(model, 2);
+    scene(&mut w, i, (0.0, 0.0, 0.0), (0.075 + 0.05 + 0.005, offset));
+    let c = only(
+        i,
+        Command {
+            kick_speed: speed,
+            kick_angle: angle,
+            ..Command::STOP
+        },
+    );
+    let mut best = Vector::ZERO;
+    let mut peak: f32 = 0.0;
+    for f in 0..20 {
+        let cmds = if f == 0 { c } else { [Command::STOP; N_ROBOTS] };
+        w.step_frame(&cmds).expect("running");
+        let v = w.ball_body().linvel();
+        if f < 4 && v.length() > best.length() {
+            best = v;
+        }
+        peak = peak.max(w.ball_body().translation().z - 0.05);
+    }
+    let flat = (best.x * best.x + best.y * best.y).sqrt();
+    (
+        best.length(),
+        best.y.atan2(best.x).to_degrees(),
+        best.z.atan2(flat).to_degrees(),
+        peak,
+    )
+}
+
+/// A kick's launch: speed, direction, lift, peak height.
+type Shot = (f32, f32, f32, f32);
+
+fn jump(model: RobotModel, i: usize) -> f32 {
+    let mut w = world(model, 3);
+    scene(&mut w, i, (0.0, 0.0, 0.0), (3.0, -1.5));
+    let c = only(
+        i,
+        Command {
+            jump: 10.0,
+            ..Command::STOP
+        },
+    );
+    let z0 = w.robot_body(i).translation().z;
+    let mut peak = z0;
+    for _ in 0..30 {
+        w.step_frame(&c).expect("running");
+        peak = peak.max(w.robot_body(i).translation().z);
+    }
+    peak - z0
+}
+
+fn upright_fraction(model: RobotModel) -> f64 {
+    let mut w = world(model, 5);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let (mut up, mut total) = (0u32, 0u32);
+    for _ in 0..1200 {
+        let cmds: [Command; N_ROBOTS] = std::array::from_fn(|_| {
+            let mut c = Command::from_action(rng.random_range(0..20)).expect("id < 20");
+            if rng.random::<f32>() < 0.05 {
+                c.jump = 10.0;
+            }
+            c
+        });
+        w.step_frame(&cmds).expect("running");
+        for i in 0..N_ROBOTS {
+            total += 1;
+            if robot::upright(w.robot_body(i).rotation()) {
+                up += 1;
+            }
+        }
+    }
+    up as f64 / total as f64
+}
+
+fn main() {
+    let mut out = serde_json::Map::new();
+    for model in RobotModel::ALL {
+        let name = model.name();
+        println!("## robot_model = \"{name}\"\n");
+        println!("| role | top speed m/s (spec) | time to 90% s | turn rate rad/s (wheels ±0.5) | jump height m |");
+        println!("|---|---|---|---|---|");
+        let mut roles = Vec::new();
+        for (i, role) in [(0, "GK"), (1, "D"), (3, "F")] {
+            let (top, t90, omega) = role_figures(model, i);
+            let spec = RoleParams::of(RobotId::from_index(i).role()).max_speed;
+            let h = jump(model, i);
+            println!("| {role} | {top:.2} ({spec:.2}) | {t90:.2} | {omega:.1} | {h:.3} |");
+            roles.push(json!({"role": role, "top_speed": top, "t90_s": t90, "turn_rad_s": omega, "jump_m": h}));
+        }
+        println!();
+        println!("| kick (speed, angle) units | commanded m/s, ° | ball speed m/s (offsets 0, ±0.03, ±0.06 m) | direction ° | lift ° | peak height m |");
+        println!("|---|---|---|---|---|---|");
+        let mut kicks = Vec::new();
+        for (s, a) in [
+            (2.0f32, 0.0f32),
+            (5.0, 0.0),
+            (8.0, 0.0),
+            (10.0, 0.0),
+            (8.0, 8.0),
+            (10.0, 8.0),
+        ] {
+            let shots: Vec<_> = [0.0f32, 0.03, -0.03, 0.06, -0.06]
+                .iter()
+                .map(|o| kick(model, s, a, *o))
+                .collect();
+            let fmt = |f: &dyn Fn(&Shot) -> f32| {
+                shots
+                    .iter()
+                    .map(|k| format!("{:.2}", f(k)))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            println!(
+                "| ({s}, {a}) | {:.2}, {:.0} | {} | {} | {} | {} |",
+                s * 0.75,
+                a * 5.0,
+                fmt(&|k| k.0),
+                fmt(&|k| k.1),
+                fmt(&|k| k.2),
+                fmt(&|k| k.3)
+            );
+            kicks.push(json!({"speed_units": s, "angle_units": a, "shots": shots.iter().map(|k| json!({"speed": k.0, "direction_deg": k.1, "lift_deg": k.2, "peak_m": k.3})).collect::<Vec<_>>()}));
+        }
+        let up = upright_fraction(model);
+        println!("\nupright in random play (60 s, 5% jumps): {:.3}\n", up);
+        out.insert(
+            name.into(),
+            json!({"roles": roles, "kicks": kicks, "upright_fraction": up}),
+        );
+    }
+    println!("{}", serde_json::Value::Object(out));
+}

@@ -1,0 +1,287 @@
+//! The jointed robot model (docs/world.md, robot model): a chassis with two wheels on revolute
+//! joints driven by torque-limited velocity motors (traction comes from wheel–floor friction),
+//! a kick plate on a prismatic joint in front of the chassis and a jump plate on a prismatic
+//! joint under it, both driven by 200 N motors over their strokes. The ball leaves a kick by
+//! contact with the plate, so its speed and direction follow from where and how fast the plate
+//! meets it and how the robot moves.
+//!
+//! The chassis body keeps the simple model's reference point (its origin is 0.045 m above the
+//! floor when the robot stands on its wheels), so poses, observations and the rules read both
+//! models alike.
+
+use rapier3d::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::action::Command;
+use super::robot::{self, ActuatorState, RoleParams};
+
+/// Collision groups: who touches whom.
+pub const FLOOR: Group = Group::GROUP_1;
+pub const WALLS: Group = Group::GROUP_2;
+pub const CHASSIS: Group = Group::GROUP_3;
+pub const BALL: Group = Group::GROUP_4;
+/// Wheels and jump plates touch the floor alone.
+pub const UNDERCARRIAGE: Group = Group::GROUP_5;
+/// Kick plates touch the ball alone.
+pub const KICKER: Group = Group::GROUP_6;
+
+/// Gap between the chassis' underside and the floor when standing: the chassis corners act as
+/// skids (frictionless) when the robot pitches.
+pub const CLEARANCE: f32 = 0.008;
+/// The axle's height above the chassis origin (the wheels touch the floor at rest).
+pub const AXLE_Z: f32 = robot::WHEEL_RADIUS - robot::HALF_HEIGHT;
+/// Kick plate: half extents (thickness, width, height); its face is flush with the chassis
+/// front when retracted.
+pub const KICK_PLATE_HALF: [f32; 3] = [0.01, 0.06, 0.03];
+/// Height of the kick plate's centre over the chassis origin: the ball's centre at rest.
+pub const KICK_PLATE_Z: f32 = 0.05 - robot::HALF_HEIGHT;
+/// Jump plate: half extents; its underside is flush with the chassis' underside retracted.
+pub const JUMP_PLATE_HALF: [f32; 3] = [0.05, 0.05, 0.005];
+/// Top speed of the jump plate's motor at jump = 10 (m/s, downward).
+pub const JUMP_PLATE_SPEED: f32 = 1.2;
+/// How long a jump plate pushes before it retracts (s).
+pub const JUMP_PUSH_S: f32 = 0.1;
+/// Gain of the wheels' velocity motors (N·m per rad/s of error, capped by the role's torque).
+const WHEEL_GAIN: f32 = 5.0;
+/// Stiffness and damping of the plates' return to rest (force-based, capped at 200 N).
+const RETURN_STIFFNESS: f32 = 400.0;
+const RETURN_DAMPING: f32 = 20.0;
+
+/// The handles of one robot's parts.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Parts {
+    pub wheels: [RigidBodyHandle; 2],
+    pub wheel_joints: [ImpulseJointHandle; 2],
+    pub kick: RigidBodyHandle,
+    pub kick_collider: ColliderHandle,
+    pub kick_joint: ImpulseJointHandle,
+    pub jump: RigidBodyHandle,
+    pub jump_joint: ImpulseJointHandle,
+}
+
+/// Where each part sits in the chassis frame at rest: left wheel, right wheel, kick plate,
+/// jump plate.
+pub fn rest_offsets() -> [Vector; 4] {
+    let chassis_bottom = -robot::HALF_HEIGHT + CLEARANCE;
+    [
+        Vector::new(0.0, robot::AXLE / 2.0, AXLE_Z),
+        Vector::new(0.0, -robot::AXLE / 2.0, AXLE_Z),
+        Vector::new(robot::HALF_SIZE - KICK_PLATE_HALF[0], 0.0, KICK_PLATE_Z),
+        Vector::new(0.0, 0.0, chassis_bottom + JUMP_PLATE_HALF[2]),
+    ]
+}
+
+/// The chassis collider of a jointed robot: shorter than the simple model's by the clearance,
+/// and balanced so that the whole robot's centre of mass lies under the axle's midpoint.
+pub fn chassis_collider(params: &RoleParams) -> ColliderBuilder {
+    let half_h = robot::HALF_HEIGHT - CLEARANCE / 2.0;
+    let offsets = rest_offsets();
+    // the chassis carries the role's body mass; its centre of mass is set back so the kick
+    // plate in front does not tip the robot forward
+    let m = params.body_mass;
+    let com_x = -robot::SLIDER_MASS * offsets[2].x / m;
+    let s = 2.0 * robot::HALF_SIZE;
+    let h = 2.0 * half_h;
+    let ixx = m * (s * s + h * h) / 12.0;
+    let izz = m * (s * s + s * s) / 12.0;
+    ColliderBuilder::cuboid(robot::HALF_SIZE, robot::HALF_SIZE, half_h)
+        .translation(Vector::new(0.0, 0.0, CLEARANCE / 2.0))
+        .mass_properties(MassProperties::new(
+            Vector::new(com_x, 0.0, -0.025),
+            m,
+            Vector::new(ixx, ixx, izz),
+        ))
+        .friction(0.0)
+        .friction_combine_rule(CoefficientCombineRule::Min)
+        .restitution(0.1)
+        .collision_groups(InteractionGroups::new(
+            CHASSIS,
+            FLOOR | WALLS | CHASSIS | BALL,
+            InteractionTestMode::And,
+        ))
+}
+
+/// Builds the wheels, the plates and their joints on the chassis `chassis` (already in
+/// `physics`, at its pose).
+pub fn build(physics: &mut PhysicsWorld, chassis: RigidBodyHandle) -> Parts {
+    let pose = *physics.bodies[chassis].position();
+    let offsets = rest_offsets();
+    let part = |physics: &mut PhysicsWorld, offset: Vector, ccd: bool| {
+        physics.insert_body(
+            RigidBodyBuilder::dynamic()
+                .pose(pose * Pose::from_translation(offset))
+                .ccd_enabled(ccd)
+                .can_sleep(false),
+        )
+    };
+    let under = InteractionGroups::new(UNDERCARRIAGE, FLOOR, InteractionTestMode::And);
+    let mut wheels = [RigidBodyHandle::invalid(); 2];
+    let mut wheel_joints = [ImpulseJointHandle::invalid(); 2];
+    for k in 0..2 {
+        let w = part(physics, offsets[k], false);
+        physics.insert_collider(
+            ColliderBuilder::ball(robot::WHEEL_RADIUS)
+                .mass(robot::WHEEL_MASS)
+                .friction(robot::WHEEL_FRICTION)
+                .friction_combine_rule(CoefficientCombineRule::Max)
+                .restitution(0.0)
+                .collision_groups(under),
+            Some(w),
+        );
+        let joint = RevoluteJointBuilder::new(Vector::Y)
+            .local_anchor1(offsets[k])
+            .local_anchor2(Vector::ZERO)
+            .contacts_enabled(false)
+            .motor_model(MotorModel::ForceBased)
+            .motor_velocity(0.0, 1.0)
+            .motor_max_force(0.0);
+        wheel_joints[k] = physics.insert_impulse_joint(chassis, w, joint);
+        wheels[k] = w;
+    }
+    let kick = part(physics, offsets[2], true);
+    let [hx, hy, hz] = KICK_PLATE_HALF;
+    let kick_collider = physics.insert_collider(
+        ColliderBuilder::cuboid(hx, hy, hz)
+            .mass(robot::SLIDER_MASS)
+            .friction(0.3)
+            .restitution(0.3)
+            .collision_groups(InteractionGroups::new(
+                KICKER,
+                BALL,
+                InteractionTestMode::And,
+            )),
+        Some(kick),
+    );
+    let kick_joint = physics.insert_impulse_joint(
+        chassis,
+        kick,
+        PrismaticJointBuilder::new(Vector::X)
+            .local_anchor1(offsets[2])
+            .local_anchor2(Vector::ZERO)
+            .limits([0.0, robot::KICK_STROKE])
+            .contacts_enabled(false)
+            .motor_model(MotorModel::ForceBased)
+            .motor_max_force(robot::SLIDER_MAX_FORCE),
+    );
+    let jump = part(physics, offsets[3], false);
+    let [hx, hy, hz] = JUMP_PLATE_HALF;
+    physics.insert_collider(
+        ColliderBuilder::cuboid(hx, hy, hz)
+            .mass(robot::SLIDER_MASS)
+            .friction(0.5)
+            .restitution(0.0)
+            .collision_groups(under),
+        Some(jump),
+    );
+    // the plate slides down (-z); the joint's coordinate grows as it extends
+    let jump_joint = physics.insert_impulse_joint(
+        chassis,
+        jump,
+        PrismaticJointBuilder::new(-Vector::Z)
+            .local_anchor1(offsets[3])
+            .local_anchor2(Vector::ZERO)
+            .limits([0.0, robot::JUMP_STROKE])
+            .contacts_enabled(false)
+            .motor_model(MotorModel::ForceBased)
+            .motor_max_force(robot::SLIDER_MAX_FORCE),
+    );
+    Parts {
+        wheels,
+        wheel_joints,
+        kick,
+        kick_collider,
+        kick_joint,
+        jump,
+        jump_joint,
+    }
+}
+
+/// The poses of a robot's parts at rest around a chassis at `pose` moving with (`linvel`,
+/// `angvel`), wheels rolling with it: left wheel, right wheel, kick plate, jump plate.
+pub fn place(
+    physics: &mut PhysicsWorld,
+    parts: &Parts,
+    pose: Pose,
+    linvel: Vector,
+    angvel: Vector,
+) {
+    let offsets = rest_offsets();
+    let bodies = [parts.wheels[0], parts.wheels[1], parts.kick, parts.jump];
+    let axle = pose.rotation * Vector::Y;
+    for (k, (h, offset)) in bodies.iter().zip(offsets).enumerate() {
+        let r = pose.rotation * offset;
+        let v = linvel + angvel.cross(r);
+        let spin = if k < 2 {
+            // rolling: the wheel's spin about its axle carries the contact point at rest
+            let fwd = pose.rotation * Vector::X;
+            axle * (v.dot(fwd) / robot::WHEEL_RADIUS)
+        } else {
+            Vector::ZERO
+        };
+        let b = &mut physics.bodies[*h];
+        b.set_position(pose * Pose::from_translation(offset), true);
+        b.set_linvel(v, true);
+        b.set_angvel(angvel + spin, true);
+        b.reset_forces(true);
+        b.reset_torques(true);
+    }
+    // the kick plate's face back to upright
+    if let Some(c) = physics.colliders.get_mut(parts.kick_collider) {
+        c.set_position_wrt_parent(Pose::IDENTITY);
+    }
+}
+
+/// Enables or disables every part with its chassis (the foul zone).
+pub fn set_enabled(physics: &mut PhysicsWorld, parts: &Parts, enabled: bool) {
+    for h in [parts.wheels[0], parts.wheels[1], parts.kick, parts.jump] {
+        physics.bodies[h].set_enabled(enabled);
+    }
+}
+
+/// Drives the motors for one physics step: wheel speeds from the command, the kick plate out
+/// at the kick's speed while the kick lasts (back to rest otherwise), the jump plate down while
+/// the jump pushes.
+pub fn drive(
+    physics: &mut PhysicsWorld,
+    parts: &Parts,
+    cmd: &Command,
+    params: &RoleParams,
+    act: &mut ActuatorState,
+) {
+    for (k, wheel_cmd) in [cmd.left, cmd.right].into_iter().enumerate() {
+        if let Some(j) = physics.impulse_joints.get_mut(parts.wheel_joints[k], true) {
+            let omega = wheel_cmd * params.max_speed / robot::WHEEL_RADIUS;
+            j.data
+                .set_motor_velocity(JointAxis::AngX, omega, WHEEL_GAIN)
+                .set_motor_max_force(JointAxis::AngX, params.max_torque);
+        }
+    }
+    let kicking = act.kick_extending > 0;
+    if let Some(j) = physics.impulse_joints.get_mut(parts.kick_joint, true) {
+        if kicking {
+            j.data
+                .set_motor(JointAxis::LinX, 0.0, act.kick_speed, 0.0, 1.0e4);
+        } else {
+            j.data
+                .set_motor(JointAxis::LinX, 0.0, 0.0, RETURN_STIFFNESS, RETURN_DAMPING);
+        }
+    }
+    let pushing = act.jump_steps > 0;
+    if let Some(j) = physics.impulse_joints.get_mut(parts.jump_joint, true) {
+        if pushing {
+            j.data
+                .set_motor(JointAxis::LinX, 0.0, act.jump_speed, 0.0, 1.0e4);
+        } else {
+            j.data
+                .set_motor(JointAxis::LinX, 0.0, 0.0, RETURN_STIFFNESS, RETURN_DAMPING);
+        }
+    }
+    // the plate's face tilts by the kick's lift while the kick lasts (a chip kicker's wedge)
+    if let Some(c) = physics.colliders.get_mut(parts.kick_collider) {
+        let tilt = if kicking { act.kick_lift } else { 0.0 };
+        let want = Pose::from_rotation(Rotation::from_rotation_y(-tilt));
+        if c.position_wrt_parent().map(|p| p.rotation) != Some(want.rotation) {
+            c.set_position_wrt_parent(want);
+        }
+    }
+}
