@@ -49,10 +49,12 @@ stage "cargo fmt --check" cargo fmt --all -- --check
 # One compilation for clippy, the tests and the binaries: clippy-driver is the workspace's
 # compiler (what `cargo clippy` runs, here with code generation), so every crate of the
 # workspace is linted with `-D warnings` in the build the tests use (dependencies are compiled
-# once, not checked apart). The test build (`--all-targets`: libraries, binaries, tests and
-# examples, with and without cfg(test)) and `cargo build --bins` (env_server, eval and trainer
-# for the Python tests and the replication smoke) share the dev profile, so the second only
-# links the binaries the first did not need.
+# once, not checked apart). One `cargo build --all-targets` builds the libraries, the binaries
+# (env_server, eval and trainer for the Python tests and the replication smoke), the tests
+# (with and without cfg(test)) and the examples in one profile and one feature resolution:
+# built apart, `cargo build --bins` resolves features without the dev-dependencies and compiled
+# candle, the trainer and a few more again (9.6 min on the 2-core AMD EPYC); nextest then
+# finds every test binary built.
 CLIPPY_DRIVER="$(command -v clippy-driver || true)"
 if [ -z "$CLIPPY_DRIVER" ]; then
     echo "clippy-driver not found: rustup component add clippy" >&2
@@ -60,8 +62,7 @@ if [ -z "$CLIPPY_DRIVER" ]; then
 fi
 export RUSTC_WORKSPACE_WRAPPER="$CLIPPY_DRIVER"
 export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"  # cargo clippy -- -D warnings
-stage "clippy + build: tests (--all-targets)" cargo nextest run --workspace --all-targets --no-run
-stage "clippy + build: binaries" cargo build --workspace --bins
+stage "clippy + build (--all-targets, one profile)" cargo build --workspace --all-targets
 
 # every test in its own process, two at a time (.config/nextest.toml); no doctests exist
 stage "Rust tests (cargo nextest, 2 at a time)" \
