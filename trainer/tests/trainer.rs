@@ -469,7 +469,8 @@ fn short_training_improves(algo: Algo, windows: u64, margin: f64) {
 
 // The sizes and margins, measured with `learn_check` (docs/trainer.md) on the 2-core AMD EPYC
 // (AVX2; the gemm crate's kernels) with a goal ending the window as a truncation, held robots
-// stopping and the indirect kickoff; each run is the smallest of the sizes tried whose gain
+// stopping and the indirect kickoff (TSHCT's, VDN's and COMA's before the world's symmetric
+// home/away rules, which they pass too); each run is the smallest of the sizes tried whose gain
 // stays well above its margin, which is below the gain and above what a network that did not
 // learn would show (the untrained mean is 306.2 a seed).
 
@@ -480,11 +481,12 @@ fn short_training_improves_on_the_untrained_policy_tshct() {
     short_training_improves(Algo::Tshct, 750, 0.10);
 }
 
-/// QMIX, 500 windows: +29.8% measured (margin +15% kept: 14.8 points); was 1000 windows
-/// (+35.0%).
+/// QMIX, 1000 windows: +20.9% measured with the world of the symmetric home/away rules
+/// (margin +15% kept: 5.9 points; before them +35.0%); 500 windows fell to +7.0% with them
+/// (+29.8% before), so it stays at 1000.
 #[test]
 fn short_training_improves_on_the_untrained_policy_qmix() {
-    short_training_improves(Algo::Qmix, 500, 0.15);
+    short_training_improves(Algo::Qmix, 1000, 0.15);
 }
 
 /// VDN, 1500 windows: +35.7% measured (margin +2% kept: 34 points); was 2000 windows
