@@ -12,8 +12,11 @@ use trainer::running::evaluate::{play_games, play_games_recorded, Policy};
 
 use crate::support::{stopping_client, TestServer};
 
+/// The remote-match tests' games: (games, minutes, seed).
+const REMOTE_GAMES: (usize, f32, u64) = (2, 1.0, 2);
+
 fn remote_vs_in_process(home: Spec, home_policy: Policy, addr: String) {
-    let (games, minutes, seed) = (2, 0.5, 2);
+    let (games, minutes, seed) = REMOTE_GAMES;
     let world = WorldConfig::default();
     let mut client = None;
     let remote = play_remote(
@@ -50,13 +53,14 @@ fn remote_vs_in_process(home: Spec, home_policy: Policy, addr: String) {
 #[test]
 fn the_built_in_team_scores_against_idle_with_the_remote_test_seed() {
     // keeps the remote-match tests meaningful: their games are not all 0-0
+    let (games, minutes, seed) = REMOTE_GAMES;
     let r = play_games(
         &Policy::BuiltIn(BuiltIn::Scripted),
         &Policy::BuiltIn(BuiltIn::Idle),
-        2,
-        0.5,
+        games,
+        minutes,
         &WorldConfig::default(),
-        2,
+        seed,
     )
     .expect("games");
     assert!(r.iter().map(|g| g[0]).sum::<u32>() > 0, "{r:?}");
@@ -123,7 +127,8 @@ fn scripted_outrates_random_in_a_seeded_tournament() {
         Policy::BuiltIn(BuiltIn::Random),
     ];
     let world = WorldConfig::default();
-    let play = || tournament::play(&policies, 3, 1.0, &world, 5, || {}).expect("tournament");
+    // 4 two-minute games each way: the scripted team scores ~0.4 goals a minute against random
+    let play = || tournament::play(&policies, 4, 2.0, &world, 5, || {}).expect("tournament");
     let pairings = play();
     assert_eq!(pairings.len(), 2, "both ways round");
     assert_eq!(pairings, play(), "the same seed gives the same games");

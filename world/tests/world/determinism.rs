@@ -33,31 +33,44 @@ fn play(w: &mut World, seed: u64, frames: u32) {
     }
 }
 
+fn config_of(model: RobotModel) -> WorldConfig {
+    let mut cfg = WorldConfig::default();
+    cfg.robot_model = model;
+    cfg
+}
+
 #[test]
 fn same_seed_and_actions_give_bit_identical_states() {
-    let mut a = World::new(WorldConfig::default(), 9).expect("valid");
-    let mut b = World::new(WorldConfig::default(), 9).expect("valid");
-    play(&mut a, 1, 400);
-    play(&mut b, 1, 400);
-    assert_eq!(state_bits(&a), state_bits(&b));
-    assert_eq!(a.referee(), b.referee());
-    // another seed places robots differently
-    let c = World::new(WorldConfig::default(), 10).expect("valid");
-    let d = World::new(WorldConfig::default(), 9).expect("valid");
-    assert_ne!(state_bits(&c), state_bits(&d));
+    for model in RobotModel::ALL {
+        let cfg = config_of(model);
+        let mut a = World::new(cfg.clone(), 9).expect("valid");
+        let mut b = World::new(cfg.clone(), 9).expect("valid");
+        play(&mut a, 1, 400);
+        play(&mut b, 1, 400);
+        assert_eq!(state_bits(&a), state_bits(&b), "{model:?}");
+        assert_eq!(a.referee(), b.referee());
+        // another seed places robots differently
+        let c = World::new(cfg.clone(), 10).expect("valid");
+        let d = World::new(cfg, 9).expect("valid");
+        assert_ne!(state_bits(&c), state_bits(&d));
+    }
 }
 
 #[test]
 fn snapshot_restore_continues_bit_identically() {
-    let mut a = World::new(WorldConfig::default(), 3).expect("valid");
-    play(&mut a, 2, 150);
-    let bytes = a.snapshot();
-    let mut b = World::restore(&bytes).expect("restores");
-    assert_eq!(state_bits(&a), state_bits(&b));
-    play(&mut a, 4, 300);
-    play(&mut b, 4, 300);
-    assert_eq!(state_bits(&a), state_bits(&b));
-    assert_eq!(a.referee(), b.referee());
+    // the jointed model's wheels, plates and joints (motor targets, warm-start impulses) are in
+    // the snapshot too
+    for model in RobotModel::ALL {
+        let mut a = World::new(config_of(model), 3).expect("valid");
+        play(&mut a, 2, 150);
+        let bytes = a.snapshot();
+        let mut b = World::restore(&bytes).expect("restores");
+        assert_eq!(state_bits(&a), state_bits(&b), "{model:?}");
+        play(&mut a, 4, 300);
+        play(&mut b, 4, 300);
+        assert_eq!(state_bits(&a), state_bits(&b), "{model:?}");
+        assert_eq!(a.referee(), b.referee());
+    }
 }
 
 #[test]
