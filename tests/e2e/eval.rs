@@ -318,3 +318,33 @@ async fn a_remote_client_that_stops_playing_is_given_up() {
     .expect("join");
     server.stop().await;
 }
+
+/// Home and away alike (docs/world.md, home and away): the committed TSHCT policy against
+/// itself, 40 five-minute games. The score-concede rate pools ~500 goals (standard error
+/// ~0.02), so 0.50 ± 0.05 tells a real side's edge from noise; the decided games' win share
+/// over 40 games has a standard error of 0.08, so the 60% bound catches only a gross edge
+/// (telling a 10-point edge at two standard errors takes ~100 decided games).
+#[test]
+fn a_trained_policy_against_itself_wins_as_often_away_as_at_home() {
+    let policy = PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../results/replication/tshct/policy"
+    ));
+    let agents = eval::load_agents(&policy).expect("the committed policy loads");
+    let p = Policy::Agents(Box::new(agents));
+    let games = play_games(&p, &p, 40, 5.0, &WorldConfig::default(), 777).expect("games");
+    let (home, away): (u32, u32) = games.iter().fold((0, 0), |(h, a), g| (h + g[0], a + g[1]));
+    let rate = home as f64 / (home + away).max(1) as f64;
+    let home_wins = games.iter().filter(|g| g[0] > g[1]).count();
+    let decided = games.iter().filter(|g| g[0] != g[1]).count();
+    let share = home_wins as f64 / decided.max(1) as f64;
+    assert!(home + away > 200, "games with goals: {home}-{away}");
+    assert!(
+        (rate - 0.5).abs() <= 0.05,
+        "home {home} - away {away} goals: rate {rate:.3}"
+    );
+    assert!(
+        (0.4..=0.6).contains(&share),
+        "home won {home_wins} of {decided} decided games"
+    );
+}
