@@ -184,6 +184,23 @@ impl<'de> Deserialize<'de> for KickoffGoalRule {
     }
 }
 
+impl RuleSwitches {
+    /// Every rule off: pure physics (tests, calibration).
+    pub fn none() -> RuleSwitches {
+        RuleSwitches {
+            kickoff: false,
+            deadlock: false,
+            out_of_play: false,
+            penalty_area_crowding: false,
+            reposition: false,
+            foul_zone: false,
+            no_kick_in_opponent_penalty_area: false,
+            halves: false,
+            no_goal_from_kickoff: KickoffGoalRule::Off,
+        }
+    }
+}
+
 impl Default for RuleSwitches {
     fn default() -> Self {
         RuleSwitches {

@@ -57,6 +57,17 @@ pub struct BodyState {
 }
 
 impl BodyState {
+    /// The state of `b` now, its quaternion with w ≥ 0.
+    pub fn of(b: &RigidBody) -> BodyState {
+        let q = *b.rotation();
+        BodyState {
+            pos: b.translation(),
+            rot: if q.w < 0.0 { -q } else { q },
+            linvel: b.linvel(),
+            angvel: b.angvel(),
+        }
+    }
+
     /// The same body seen after turning the field by π about the centre spot. Exact in
     /// floating point, so mirroring twice gives back the same bits.
     pub fn mirrored(&self) -> BodyState {
@@ -568,16 +579,7 @@ impl World {
 
     /// The pose and velocity of every body.
     pub fn field_state(&self) -> FieldState {
-        let body_state = |h: RigidBodyHandle| {
-            let b = &self.physics.bodies[h];
-            let q = *b.rotation();
-            BodyState {
-                pos: b.translation(),
-                rot: if q.w < 0.0 { -q } else { q },
-                linvel: b.linvel(),
-                angvel: b.angvel(),
-            }
-        };
+        let body_state = |h: RigidBodyHandle| BodyState::of(&self.physics.bodies[h]);
         let mut robots = [body_state(self.robot_bodies[0]); N_ROBOTS];
         for (i, r) in robots.iter_mut().enumerate() {
             *r = body_state(self.robot_bodies[i]);
@@ -607,16 +609,7 @@ impl World {
     pub fn mirrored(&self) -> Result<World, WorldError> {
         let mut m = World::restore(&self.snapshot())?;
         let swap = |i: usize| (i + ROBOTS_PER_TEAM) % N_ROBOTS;
-        let mirror = |b: &RigidBody| {
-            let q = *b.rotation();
-            BodyState {
-                pos: b.translation(),
-                rot: if q.w < 0.0 { -q } else { q },
-                linvel: b.linvel(),
-                angvel: b.angvel(),
-            }
-            .mirrored()
-        };
+        let mirror = |b: &RigidBody| BodyState::of(b).mirrored();
         let mut moves = Vec::new();
         for i in 0..N_ROBOTS {
             let j = swap(i);

@@ -3,7 +3,7 @@
 //! the ball at several offsets across the plate; lob height; jump height; the fraction of
 //! robot-frames upright in random play. Both models, one table each; the last line is JSON.
 //!
-//! `cargo run --release -p soccer-world --bin calibrate`
+//! `cargo run --release -p soccer-world --bin calibrate [-- --solver-iterations N --steps-per-frame N]`
 
 use rand::{Rng, SeedableRng};
 use rapier3d::prelude::*;
@@ -14,23 +14,19 @@ use soccer_world::*;
 fn world(model: RobotModel, seed: u64) -> World {
     let mut cfg = WorldConfig::default();
     cfg.robot_model = model;
-    if let Some(n) = std::env::var("CAL_ITERS").ok().and_then(|v| v.parse().ok()) {
-        cfg.timing.solver_iterations = n;
+    let args: Vec<String> = std::env::args().collect();
+    for w in args.windows(2) {
+        match w[0].as_str() {
+            "--solver-iterations" => {
+                cfg.timing.solver_iterations = w[1].parse().expect("a whole number")
+            }
+            "--steps-per-frame" => {
+                cfg.timing.physics_steps_per_frame = w[1].parse().expect("a whole number")
+            }
+            _ => {}
+        }
     }
-    if let Some(n) = std::env::var("CAL_STEPS").ok().and_then(|v| v.parse().ok()) {
-        cfg.timing.physics_steps_per_frame = n;
-    }
-    cfg.rules = RuleSwitches {
-        kickoff: false,
-        deadlock: false,
-        out_of_play: false,
-        penalty_area_crowding: false,
-        reposition: false,
-        foul_zone: false,
-        no_kick_in_opponent_penalty_area: false,
-        halves: false,
-        no_goal_from_kickoff: KickoffGoalRule::Off,
-    };
+    cfg.rules = RuleSwitches::none();
     World::new(cfg, seed).expect("valid config")
 }
 

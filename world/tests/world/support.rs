@@ -5,17 +5,7 @@ use soccer_world::*;
 
 /// Every rule off: pure physics.
 pub fn no_rules() -> RuleSwitches {
-    RuleSwitches {
-        kickoff: false,
-        deadlock: false,
-        out_of_play: false,
-        penalty_area_crowding: false,
-        reposition: false,
-        foul_zone: false,
-        no_kick_in_opponent_penalty_area: false,
-        halves: false,
-        no_goal_from_kickoff: KickoffGoalRule::Off,
-    }
+    RuleSwitches::none()
 }
 
 pub fn world_with(rules: RuleSwitches) -> World {
