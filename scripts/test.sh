@@ -2,7 +2,7 @@
 # The whole test suite: every Rust crate's unit, crate and end-to-end tests, then the Python
 # client's tests against the real server and evaluator, and the replication pipeline at smoke size.
 # Formatting and clippy warnings fail it first (ruff's for the Python client before its tests).
-# Installs what the tests need by itself; nothing but Rust (with cargo-nextest) and Python is
+# Installs what the tests need by itself (cargo-nextest too, when missing); nothing but Rust and Python is
 # assumed:
 # - Debian's chromium (the replay page is tested in a headless browser), when missing;
 # - a virtual environment in target/pyenv with the Python client and its test dependencies.
@@ -63,6 +63,12 @@ fi
 export RUSTC_WORKSPACE_WRAPPER="$CLIPPY_DRIVER"
 export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"  # cargo clippy -- -D warnings
 stage "clippy + build (--all-targets, one profile)" cargo build --workspace --all-targets
+
+# cargo-nextest from crates.io where the machine lacks it (a few minutes, once)
+if ! cargo nextest --version >/dev/null 2>&1; then
+    stage "cargo-nextest (installed when missing)" \
+        env -u RUSTC_WORKSPACE_WRAPPER -u CLIPPY_ARGS cargo install --locked cargo-nextest
+fi
 
 # every test in its own process, two at a time (.config/nextest.toml); no doctests exist
 stage "Rust tests (cargo nextest, 2 at a time)" \
