@@ -51,6 +51,10 @@ enum Cmd {
         /// {addr}, {match}, {team} and {token} are replaced by its seat.
         #[arg(long)]
         join_cmd: Option<String>,
+        /// A world config (TOML: `robot_model`, `[rules]`, `[reward]`, `[timing]`; unknown keys
+        /// are named) instead of the default world; match.json records the one played.
+        #[arg(long)]
+        world: Option<PathBuf>,
     },
     /// A round robin, every pairing both ways round: Elo ratings with their uncertainty and
     /// the score-concede matrix (Markdown, CSV, JSON and a heat-map PNG).
@@ -120,6 +124,7 @@ fn main() {
             out,
             record,
             join_cmd,
+            world,
         } => run_match(
             &MatchArgs {
                 home,
@@ -129,6 +134,7 @@ fn main() {
                 seed,
                 record,
                 join_cmd,
+                world,
             },
             &out,
         ),
@@ -164,13 +170,22 @@ struct MatchArgs {
     seed: u64,
     record: Option<PathBuf>,
     join_cmd: Option<String>,
+    world: Option<PathBuf>,
 }
 
 fn run_match(a: &MatchArgs, out: &Path) -> anyhow::Result<()> {
     anyhow::ensure!(a.games > 0, "--games must be at least 1");
     let (h, w) = (Spec::parse(&a.home)?, Spec::parse(&a.away)?);
     let remote = matches!(h, Spec::Remote(_)) || matches!(w, Spec::Remote(_));
-    let world = WorldConfig::default();
+    let world = match &a.world {
+        None => WorldConfig::default(),
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| anyhow::anyhow!("--world {}: {e}", p.display()))?;
+            WorldConfig::from_toml(&text)
+                .map_err(|e| anyhow::anyhow!("--world {}: {e}", p.display()))?
+        }
+    };
     let results = if remote {
         anyhow::ensure!(
             a.record.is_none(),
@@ -228,7 +243,7 @@ fn run_match(a: &MatchArgs, out: &Path) -> anyhow::Result<()> {
         &out.join("match.csv"),
         table_csv(&h.name(), &w.name(), &s).as_bytes(),
     )?;
-    let json = serde_json::json!({ "home": h.name(), "away": w.name(), "seed": a.seed, "minutes": a.minutes, "results": results, "summary": s });
+    let json = serde_json::json!({ "home": h.name(), "away": w.name(), "seed": a.seed, "minutes": a.minutes, "world": world, "results": results, "summary": s });
     write_atomic(
         &out.join("match.json"),
         serde_json::to_string_pretty(&json)?.as_bytes(),
