@@ -1,9 +1,20 @@
 //! The `eval` binary's `--world`: a world config from a file, its bad key named.
 
-use std::process::Command;
+use std::path::Path;
+use std::process::{Command, Output};
 
-fn eval() -> Command {
+/// `eval match` of the scripted team against idle, one short game, in `world`, writing to `out`.
+fn short_match(world: &Path, out: &Path) -> Output {
     Command::new(env!("CARGO_BIN_EXE_eval"))
+        .args([
+            "match", "--home", "scripted", "--away", "idle", "--games", "1",
+        ])
+        .args(["--minutes", "0.2", "--world"])
+        .arg(world)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .expect("runs")
 }
 
 #[test]
@@ -12,16 +23,7 @@ fn match_plays_the_world_a_file_names_and_refuses_a_bad_key() {
     std::fs::create_dir_all(&dir).expect("dir");
     let bad = dir.join("bad.toml");
     std::fs::write(&bad, "robot_modle = \"jointed\"\n").expect("write");
-    let out = eval()
-        .args([
-            "match", "--home", "scripted", "--away", "idle", "--games", "1",
-        ])
-        .args(["--minutes", "0.2", "--world"])
-        .arg(&bad)
-        .arg("--out")
-        .arg(dir.join("bad"))
-        .output()
-        .expect("runs");
+    let out = short_match(&bad, &dir.join("bad"));
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
@@ -39,16 +41,7 @@ fn match_plays_the_world_a_file_names_and_refuses_a_bad_key() {
         "robot_model = \"jointed\"\n[rules]\nno_goal_from_kickoff = \"direct\"\n",
     )
     .expect("write");
-    let out = eval()
-        .args([
-            "match", "--home", "scripted", "--away", "idle", "--games", "1",
-        ])
-        .args(["--minutes", "0.2", "--world"])
-        .arg(&good)
-        .arg("--out")
-        .arg(dir.join("good"))
-        .output()
-        .expect("runs");
+    let out = short_match(&good, &dir.join("good"));
     assert!(
         out.status.success(),
         "{}",

@@ -257,25 +257,13 @@ pub fn drive(
         }
     }
     let kicking = act.kick_extending > 0;
-    if let Some(j) = physics.impulse_joints.get_mut(parts.kick_joint, true) {
-        if kicking {
-            j.data
-                .set_motor(JointAxis::LinX, 0.0, act.kick_speed, 0.0, 1.0e4);
-        } else {
-            j.data
-                .set_motor(JointAxis::LinX, 0.0, 0.0, RETURN_STIFFNESS, RETURN_DAMPING);
-        }
-    }
-    let pushing = act.jump_steps > 0;
-    if let Some(j) = physics.impulse_joints.get_mut(parts.jump_joint, true) {
-        if pushing {
-            j.data
-                .set_motor(JointAxis::LinX, 0.0, act.jump_speed, 0.0, 1.0e4);
-        } else {
-            j.data
-                .set_motor(JointAxis::LinX, 0.0, 0.0, RETURN_STIFFNESS, RETURN_DAMPING);
-        }
-    }
+    let kick_speed = kicking.then_some(act.kick_speed);
+    drive_plate(physics, parts.kick_joint, kick_speed);
+    drive_plate(
+        physics,
+        parts.jump_joint,
+        (act.jump_steps > 0).then_some(act.jump_speed),
+    );
     // the plate's face tilts by the kick's lift while the kick lasts (a chip kicker's wedge)
     if let Some(c) = physics.colliders.get_mut(parts.kick_collider) {
         let tilt = if kicking { act.kick_lift } else { 0.0 };
@@ -283,5 +271,18 @@ pub fn drive(
         if c.position_wrt_parent().map(|p| p.rotation) != Some(want.rotation) {
             c.set_position_wrt_parent(want);
         }
+    }
+}
+
+/// A plate's motor for one physics step: out at `speed` (200 N at most) while it pushes, back to
+/// rest by a spring-damper otherwise.
+fn drive_plate(physics: &mut PhysicsWorld, joint: ImpulseJointHandle, speed: Option<f32>) {
+    if let Some(j) = physics.impulse_joints.get_mut(joint, true) {
+        match speed {
+            Some(v) => j.data.set_motor(JointAxis::LinX, 0.0, v, 0.0, 1.0e4),
+            None => j
+                .data
+                .set_motor(JointAxis::LinX, 0.0, 0.0, RETURN_STIFFNESS, RETURN_DAMPING),
+        };
     }
 }
