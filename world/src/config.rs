@@ -21,12 +21,11 @@ pub struct WorldConfig {
 #[serde(rename_all = "lowercase")]
 pub enum RobotModel {
     /// Chassis, two wheels on revolute joints with torque-limited velocity motors, kick and
-    /// jump plates on prismatic joints with 200 N motors; kicks by contact.
+    /// jump plates on prismatic joints with 200 N motors; kicks by contact. The default.
+    #[default]
     Jointed,
     /// One rigid chassis; wheel traction and the jump as forces, the kick as an impulse on a
-    /// ball in the plate's reach. The default until the trained results are retrained on the
-    /// jointed model (docs/world.md, robot model).
-    #[default]
+    /// ball in the plate's reach (docs/world.md, robot model).
     Simple,
 }
 
@@ -116,12 +115,11 @@ pub enum KickoffGoalRule {
     Off,
     /// Football's form before 2016 and the robot leagues': the kicker's own shot cannot score
     /// (the ball in the goal is a goal kick); a touch by any other robot, of either team, ends
-    /// the spell.
+    /// the spell. The default.
+    #[default]
     Direct,
     /// No goal until a second robot of the kicking team (one other than its F2) has touched the
-    /// ball: a deflection off a defender does not count. The default while every committed
-    /// result ran under it (docs/world.md, rules).
-    #[default]
+    /// ball: a deflection off a defender does not count (docs/world.md, rules).
     Indirect,
 }
 
@@ -363,9 +361,10 @@ mod tests {
         assert!(err.to_string().contains("sideways"), "{err}");
         assert_eq!(
             RuleSwitches::default().no_goal_from_kickoff,
-            KickoffGoalRule::Indirect,
-            "the form every committed result ran under"
+            KickoffGoalRule::Direct,
+            "the standard form is the default"
         );
+        assert_eq!(WorldConfig::default().robot_model, RobotModel::Jointed);
     }
 
     #[test]

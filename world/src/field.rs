@@ -117,11 +117,10 @@ pub fn build_static(world: &mut PhysicsWorld) {
             Some(ground),
         );
     };
-    // Floor: a thick slab, its top at z = 0, wide enough for the foul zone.
+    // Floor: the half-space z <= 0 (contacts with a plane are far cheaper than with a slab).
     add(
         world,
-        ColliderBuilder::cuboid(HALF_LENGTH + 2.0, HALF_WIDTH + 2.0, 0.5)
-            .translation(Vector::new(0.0, 0.0, -0.5)),
+        ColliderBuilder::halfspace(rapier3d::na::Unit::new_unchecked(Vector::Z)),
     );
     // Side walls (along x), the inner face at |y| = HALF_WIDTH.
     for s in [-1.0f32, 1.0] {

@@ -1,8 +1,9 @@
 //! Greedy window return against the scripted team before and after a short training run of
 //! each algorithm on the quick preset, per seed and summed over the seeds.
 //! `cargo run --release -p trainer --bin learn_check -- [windows] [tshct|qmix|vdn|coma]`
-//! (`SEEDS=0,1,2` picks the seeds, the default; `LR`, `BATCH` override the preset's, and
-//! `STAGE2=reuse` TSHCT's `learn.stage2`)
+//! (`SEEDS=0,1,2` picks the seeds, the default; `LR`, `BATCH` override the preset's,
+//! `STAGE2=reuse` TSHCT's `learn.stage2`, and `ROBOT_MODEL=jointed` the robot model: simple by
+//! default, as in the learning tests)
 use candle_core::Device;
 use soccer_world::BuiltIn;
 use trainer::config::{Algo, OpponentSpec, Stage2, TrainConfig};
@@ -33,7 +34,10 @@ fn main() -> anyhow::Result<()> {
         .split(',')
         .map(|s| s.trim().parse())
         .collect::<Result<_, _>>()?;
-    let preset = TrainConfig::from_file(std::path::Path::new("configs/quick.toml"))?;
+    let mut preset = TrainConfig::from_file(std::path::Path::new("configs/quick.toml"))?;
+    let model = std::env::var("ROBOT_MODEL").unwrap_or_else(|_| "simple".into());
+    preset.world.robot_model = soccer_world::RobotModel::from_name(&model)
+        .ok_or_else(|| anyhow::anyhow!("ROBOT_MODEL is jointed or simple, not {model}"))?;
     let opp = Policy::BuiltIn(BuiltIn::Scripted);
     let random = Policy::BuiltIn(BuiltIn::Random);
     println!(

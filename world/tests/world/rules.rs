@@ -1,4 +1,5 @@
-//! One scripted scenario per rule of docs/world.md, rules, each showing its restart.
+//! One scripted scenario per rule of docs/world.md, rules, each showing its restart, on both
+//! robot models.
 
 use soccer_world::field::{self, HALF_LENGTH};
 use soccer_world::referee::Phase;
@@ -22,7 +23,14 @@ fn active_ids(w: &World) -> Vec<String> {
 
 #[test]
 fn kickoff_only_f2_moves_until_three_seconds() {
-    let mut w = world_with(RuleSwitches::default());
+    for model in RobotModel::ALL {
+        kickoff_only_f2_moves_until_three_seconds_on(model);
+    }
+}
+
+fn kickoff_only_f2_moves_until_three_seconds_on(model: RobotModel) {
+    eprintln!("robot model {model:?}");
+    let mut w = model_world(model, RuleSwitches::default());
     assert_eq!(active_ids(&w), vec!["home.F2"]);
     // everybody is told to drive; only F2 may
     let cmds = [Command::from_action(1).expect("backward"); N_ROBOTS];
@@ -39,7 +47,14 @@ fn kickoff_only_f2_moves_until_three_seconds() {
 
 #[test]
 fn kickoff_ends_when_f2_touches_the_ball() {
-    let mut w = world_with(RuleSwitches::default());
+    for model in RobotModel::ALL {
+        kickoff_ends_when_f2_touches_the_ball_on(model);
+    }
+}
+
+fn kickoff_ends_when_f2_touches_the_ball_on(model: RobotModel) {
+    eprintln!("robot model {model:?}");
+    let mut w = model_world(model, RuleSwitches::default());
     let mut cmds = stop();
     cmds[4] = Command::from_action(0).expect("forward");
     let calls = run(&mut w, &cmds, 10);
@@ -53,7 +68,14 @@ fn kickoff_ends_when_f2_touches_the_ball() {
 
 #[test]
 fn goal_scores_pauses_and_gives_kickoff_to_the_conceding_team() {
-    let mut w = world_with(only(|r| r.kickoff = true));
+    for model in RobotModel::ALL {
+        goal_scores_pauses_and_gives_kickoff_to_the_conceding_team_on(model);
+    }
+}
+
+fn goal_scores_pauses_and_gives_kickoff_to_the_conceding_team_on(model: RobotModel) {
+    eprintln!("robot model {model:?}");
+    let mut w = model_world(model, only(|r| r.kickoff = true));
     run(&mut w, &stop(), 61); // past the first kickoff
     let mut s = w.field_state();
     s.ball = body(HALF_LENGTH - 0.1, 0.0, 0.05, 0.0);
@@ -108,12 +130,12 @@ fn shoot_into_away_goal(w: &mut World) -> Vec<Call> {
 
 /// A kickoff world under `form` in which `toucher` (a world index) has touched the ball once
 /// after the kickoff (none: only the kicking F2 has).
-fn kickoff_touched_by(form: KickoffGoalRule, toucher: Option<usize>) -> World {
+fn kickoff_touched_by(model: RobotModel, form: KickoffGoalRule, toucher: Option<usize>) -> World {
     let rules = only(|r| {
         r.kickoff = true;
         r.no_goal_from_kickoff = form;
     });
-    let mut w = world_with(rules);
+    let mut w = model_world(model, rules);
     if let Some(i) = toucher {
         // the ball rolled into the toucher from 0.3 m behind it (toward -x)
         let p = w.robot_body(i).translation();
@@ -133,6 +155,13 @@ fn kickoff_touched_by(form: KickoffGoalRule, toucher: Option<usize>) -> World {
 
 #[test]
 fn no_goal_straight_from_a_kickoff_in_each_form() {
+    for model in RobotModel::ALL {
+        no_goal_straight_from_a_kickoff_in_each_form_on(model);
+    }
+}
+
+fn no_goal_straight_from_a_kickoff_in_each_form_on(model: RobotModel) {
+    eprintln!("robot model {model:?}");
     use KickoffGoalRule::*;
     // home kicks off; away F1 (world index 8) is a defender, home F1 (index 3) a team-mate of
     // the kicker; (form, toucher, a goal counts?)
@@ -146,7 +175,7 @@ fn no_goal_straight_from_a_kickoff_in_each_form() {
         (Indirect, Some(3), true),
     ];
     for (form, toucher, counts) in cases {
-        let mut w = kickoff_touched_by(form, toucher);
+        let mut w = kickoff_touched_by(model, form, toucher);
         let calls = shoot_into_away_goal(&mut w);
         let what = format!("{form:?}, touched by {toucher:?}: {calls:?}");
         if counts {
@@ -167,7 +196,7 @@ fn no_goal_straight_from_a_kickoff_in_each_form() {
     }
     // with kickoffs switched off no form applies
     for form in KickoffGoalRule::ALL {
-        let mut w = world_with(only(|r| r.no_goal_from_kickoff = form));
+        let mut w = model_world(model, only(|r| r.no_goal_from_kickoff = form));
         shoot_into_away_goal(&mut w);
         assert_eq!(w.referee().score, [1, 0], "{form:?}");
     }
@@ -175,6 +204,13 @@ fn no_goal_straight_from_a_kickoff_in_each_form() {
 
 #[test]
 fn halves_swap_sides_and_the_game_ends() {
+    for model in RobotModel::ALL {
+        halves_swap_sides_and_the_game_ends_on(model);
+    }
+}
+
+fn halves_swap_sides_and_the_game_ends_on(model: RobotModel) {
+    eprintln!("robot model {model:?}");
     let mut cfg = WorldConfig::default();
     cfg.rules = only(|r| r.halves = true);
     cfg.timing.half_frames = 100;
@@ -195,7 +231,14 @@ fn halves_swap_sides_and_the_game_ends() {
 
 #[test]
 fn deadlock_relocates_the_ball_by_quadrant() {
-    let mut w = world_with(only(|r| r.deadlock = true));
+    for model in RobotModel::ALL {
+        deadlock_relocates_the_ball_by_quadrant_on(model);
+    }
+}
+
+fn deadlock_relocates_the_ball_by_quadrant_on(model: RobotModel) {
+    eprintln!("robot model {model:?}");
+    let mut w = model_world(model, only(|r| r.deadlock = true));
     scene(&mut w, &[], (-0.5, -0.3));
     let calls = run(&mut w, &stop(), 80);
     assert_eq!(calls[79], Call::Deadlock);
@@ -209,7 +252,16 @@ fn deadlock_relocates_the_ball_by_quadrant() {
 
 #[test]
 fn deadlock_in_a_penalty_area_gives_a_goal_kick_and_in_a_corner_a_corner_kick() {
-    let mut w = world_with(only(|r| r.deadlock = true));
+    for model in RobotModel::ALL {
+        deadlock_in_a_penalty_area_gives_a_goal_kick_and_in_a_corner_a_corner_kick_on(model);
+    }
+}
+
+fn deadlock_in_a_penalty_area_gives_a_goal_kick_and_in_a_corner_a_corner_kick_on(
+    model: RobotModel,
+) {
+    eprintln!("robot model {model:?}");
+    let mut w = model_world(model, only(|r| r.deadlock = true));
     // the away goal is at +x in the first half
     scene(
         &mut w,
@@ -220,7 +272,7 @@ fn deadlock_in_a_penalty_area_gives_a_goal_kick_and_in_a_corner_a_corner_kick() 
     assert_eq!(calls[79], Call::GoalKick { team: TeamId::Away });
     assert_eq!(active_ids(&w), vec!["away.GK"]);
 
-    let mut w = world_with(only(|r| r.deadlock = true));
+    let mut w = model_world(model, only(|r| r.deadlock = true));
     scene(&mut w, &[], (HALF_LENGTH - 0.3, 1.6));
     let calls = run(&mut w, &stop(), 80);
     assert_eq!(calls[79], Call::CornerKick { team: TeamId::Home });
@@ -229,8 +281,15 @@ fn deadlock_in_a_penalty_area_gives_a_goal_kick_and_in_a_corner_a_corner_kick() 
 
 #[test]
 fn ball_out_of_play_gives_a_goal_kick_or_a_corner_kick() {
+    for model in RobotModel::ALL {
+        ball_out_of_play_gives_a_goal_kick_or_a_corner_kick_on(model);
+    }
+}
+
+fn ball_out_of_play_gives_a_goal_kick_or_a_corner_kick_on(model: RobotModel) {
+    eprintln!("robot model {model:?}");
     // nobody touched it, out beyond the away end: goal kick to the away team
-    let mut w = world_with(only(|r| r.out_of_play = true));
+    let mut w = model_world(model, only(|r| r.out_of_play = true));
     scene(&mut w, &[], (HALF_LENGTH + 0.3, 1.5));
     let calls = run(&mut w, &stop(), 1);
     assert_eq!(calls[0], Call::GoalKick { team: TeamId::Away });
@@ -241,7 +300,7 @@ fn ball_out_of_play_gives_a_goal_kick_or_a_corner_kick() {
     );
 
     // an away robot lifts it over its own end wall: corner kick to the home team
-    let mut w = world_with(only(|r| r.out_of_play = true));
+    let mut w = model_world(model, only(|r| r.out_of_play = true));
     scene(
         &mut w,
         &[(8, HALF_LENGTH - 0.6, 1.2, 0.0)],
@@ -263,8 +322,15 @@ fn ball_out_of_play_gives_a_goal_kick_or_a_corner_kick() {
 
 #[test]
 fn penalty_area_crowding() {
+    for model in RobotModel::ALL {
+        penalty_area_crowding_on(model);
+    }
+}
+
+fn penalty_area_crowding_on(model: RobotModel) {
+    eprintln!("robot model {model:?}");
     // four away robots defend their area (at +x) with the ball in it: penalty kick for home
-    let mut w = world_with(only(|r| r.penalty_area_crowding = true));
+    let mut w = model_world(model, only(|r| r.penalty_area_crowding = true));
     let x = HALF_LENGTH - 0.5;
     scene(
         &mut w,
@@ -286,7 +352,7 @@ fn penalty_area_crowding() {
     assert_eq!(active_ids(&w), vec!["home.F2", "away.GK"]);
 
     // three home attackers in the away area: goal kick for away
-    let mut w = world_with(only(|r| r.penalty_area_crowding = true));
+    let mut w = model_world(model, only(|r| r.penalty_area_crowding = true));
     scene(
         &mut w,
         &[(2, x, -0.6, 0.0), (3, x, 0.0, 0.0), (4, x, 0.6, 0.0)],
@@ -298,7 +364,14 @@ fn penalty_area_crowding() {
 
 #[test]
 fn attacker_in_opponent_area_and_goalkeeper_outside_return_to_formation() {
-    let mut w = world_with(only(|r| r.reposition = true));
+    for model in RobotModel::ALL {
+        attacker_in_opponent_area_and_goalkeeper_outside_return_to_formation_on(model);
+    }
+}
+
+fn attacker_in_opponent_area_and_goalkeeper_outside_return_to_formation_on(model: RobotModel) {
+    eprintln!("robot model {model:?}");
+    let mut w = model_world(model, only(|r| r.reposition = true));
     scene(
         &mut w,
         &[(3, HALF_LENGTH - 0.4, 0.0, 0.0), (0, -1.0, 0.0, 0.0)],
@@ -325,7 +398,14 @@ fn attacker_in_opponent_area_and_goalkeeper_outside_return_to_formation() {
 
 #[test]
 fn fallen_robot_waits_in_the_foul_zone_then_returns() {
-    let mut w = world_with(only(|r| r.foul_zone = true));
+    for model in RobotModel::ALL {
+        fallen_robot_waits_in_the_foul_zone_then_returns_on(model);
+    }
+}
+
+fn fallen_robot_waits_in_the_foul_zone_then_returns_on(model: RobotModel) {
+    eprintln!("robot model {model:?}");
+    let mut w = model_world(model, only(|r| r.foul_zone = true));
     scene(&mut w, &[], (0.0, 1.0));
     let mut s = w.field_state();
     // D1 on its back
@@ -348,8 +428,18 @@ fn fallen_robot_waits_in_the_foul_zone_then_returns() {
 
 #[test]
 fn no_kicking_inside_the_opponent_penalty_area() {
+    for model in RobotModel::ALL {
+        no_kicking_inside_the_opponent_penalty_area_on(model);
+    }
+}
+
+fn no_kicking_inside_the_opponent_penalty_area_on(model: RobotModel) {
+    eprintln!("robot model {model:?}");
     for (rule_on, expect_kick) in [(true, false), (false, true)] {
-        let mut w = world_with(only(|r| r.no_kick_in_opponent_penalty_area = rule_on));
+        let mut w = model_world(
+            model,
+            only(|r| r.no_kick_in_opponent_penalty_area = rule_on),
+        );
         let x = HALF_LENGTH - 0.6;
         scene(&mut w, &[(3, x, 0.0, 0.0)], (x + 0.13, 0.0));
         let mut cmds = stop();
