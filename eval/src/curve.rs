@@ -9,7 +9,9 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use soccer_world::{derive_seed, WorldConfig};
 use trainer::error::IoContext;
-use trainer::running::evaluate::{max_consecutive_rate, play_games_rewards, Policy, Summary};
+use trainer::running::evaluate::{
+    max_consecutive_rate, play_games_rewards, Policy, RateForm, Summary,
+};
 use trainer::running::plot::{plot_panels, Series};
 use trainer::store::checkpoint::write_atomic;
 
@@ -29,8 +31,11 @@ pub struct Cell {
 pub struct RunCurve {
     pub run: String,
     pub cells: Vec<Cell>,
-    /// The best score-concede rate of 10 consecutive games over the snapshots in order.
+    /// The paper's figure: the best mean of the games' score-concede rates over 10 consecutive
+    /// games of one snapshot (docs/metrics.md).
     pub max_score_concede_rate_10: Option<f64>,
+    /// The same with the goals of the 10 games pooled.
+    pub max_pooled_score_concede_rate_10: Option<f64>,
 }
 
 /// What to play: labelled runs, each with its snapshots (windows, directory).
@@ -101,10 +106,19 @@ pub fn play(
                     })
                 })
                 .collect::<crate::Result<Vec<_>>>()?;
-            let all: Vec<[u32; 2]> = cells.iter().flat_map(|c| c.results.clone()).collect();
+            let rounds = || cells.iter().map(|c| &c.results[..]);
             Ok(RunCurve {
                 run: name.clone(),
-                max_score_concede_rate_10: max_consecutive_rate(&all, 10),
+                max_score_concede_rate_10: max_consecutive_rate(
+                    rounds(),
+                    10,
+                    RateForm::MeanOfGames,
+                ),
+                max_pooled_score_concede_rate_10: max_consecutive_rate(
+                    rounds(),
+                    10,
+                    RateForm::Pooled,
+                ),
                 cells,
             })
         })
@@ -146,16 +160,16 @@ pub fn write(curves: &[RunCurve], opponent: &str, out: &Path) -> crate::Result<(
         serde_json::to_string_pretty(&json)?.as_bytes(),
     )?;
     let mut md = format!(
-        "Against {opponent}: the best score-concede rate of 10 consecutive games over each run's snapshots.\n\n| run | snapshots | max score-concede rate (10 games) |\n|---|---|---|\n"
+        "Against {opponent}: over each run's snapshots, the best mean of the games' score-concede rates over 10 consecutive games of one snapshot (the paper's figure), and the same with the 10 games' goals pooled.\n\n| run | snapshots | max score-concede rate (10 games) | pooled |\n|---|---|---|---|\n"
     );
     for c in curves {
+        let f = |r: Option<f64>| r.map(|r| format!("{r:.3}")).unwrap_or_else(|| "—".into());
         md += &format!(
-            "| {} | {} | {} |\n",
+            "| {} | {} | {} | {} |\n",
             c.run,
             c.cells.len(),
-            c.max_score_concede_rate_10
-                .map(|r| format!("{r:.3}"))
-                .unwrap_or_else(|| "—".into())
+            f(c.max_score_concede_rate_10),
+            f(c.max_pooled_score_concede_rate_10)
         );
     }
     write_atomic(&out.join("curve.md"), md.as_bytes())?;
@@ -266,8 +280,13 @@ mod tests {
             .cells
             .iter()
             .all(|x| x.results.len() == 5 && x.reward_per_decision.len() == 5));
-        let all: Vec<[u32; 2]> = c.cells.iter().flat_map(|x| x.results.clone()).collect();
-        assert_eq!(c.max_score_concede_rate_10, max_consecutive_rate(&all, 10));
+        // 5 games a snapshot: no run of 10 lies inside one
+        assert_eq!(c.max_score_concede_rate_10, None);
+        let rounds = c.cells.iter().map(|x| &x.results[..]);
+        assert_eq!(
+            c.max_pooled_score_concede_rate_10,
+            max_consecutive_rate(rounds, 10, RateForm::Pooled)
+        );
         let cell = cell_path(&out, "a", 200);
         let before = std::fs::read(&cell).expect("cell");
         std::fs::remove_file(&cell).expect("removed");

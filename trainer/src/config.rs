@@ -99,7 +99,8 @@ pub struct LearnConfig {
     pub stage2: Stage2,
     /// One training update after every this many collected windows.
     pub update_every: u64,
-    /// Windows shorter than this are dropped.
+    /// Windows shorter than this are dropped (default 1: every window with a decision is kept,
+    /// so a goal just after a window boundary reaches the replay with its reward).
     pub min_window: usize,
     /// Rewards are multiplied by this before learning (1 = as the world pays them).
     pub reward_scale: f32,
@@ -130,7 +131,7 @@ impl Default for LearnConfig {
             team_coef: 0.33,
             stage2: Stage2::Fresh,
             update_every: 1,
-            min_window: 8,
+            min_window: 1,
             reward_scale: 1.0,
             td_lambda: 0.8,
             critic_lr: 5e-4,

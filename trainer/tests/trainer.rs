@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use candle_core::Device;
 use rand::SeedableRng;
-use soccer_world::{BuiltIn, ROBOTS_PER_TEAM};
+use soccer_world::{BuiltIn, RobotModel, ROBOTS_PER_TEAM};
 use trainer::config::{Algo, OpponentSpec, Stage2, TargetUpdate, TrainConfig};
 use trainer::learners::batch::TrainBatch;
 use trainer::learners::replay::{Replay, Window};
@@ -278,12 +278,76 @@ fn paper_presets_are_the_papers() {
         (4e-5, 64, 5000)
     );
     assert_eq!(p.windows, 200_000);
+    // "episodes of 40 sequential frames": a decision each frame in the paper presets
+    for a in [
+        "tshct",
+        "tshct_dueling",
+        "tshct_authors",
+        "qmix",
+        "vdn",
+        "coma",
+    ] {
+        let t = &preset(&format!("paper/{a}")).world.timing;
+        assert_eq!((t.frame_skip, t.window_decisions), (1, 40), "paper/{a}");
+    }
     for dir in ["paper", "replication"] {
         let d = preset(&format!("{dir}/tshct_dueling"));
         assert_eq!((d.algo, d.agent), (Algo::Tshct, AgentKind::Dueling));
         assert_eq!(d.learn.team_coef, 0.0);
     }
     assert_eq!(preset("paper/tshct_authors").learn.team_coef, 0.33);
+}
+
+/// The paper's figures need snapshots through the run (Figures 5-10: curves against the final
+/// teams) and the policy at half the budget (Table 1, 100k of 200k windows): every paper preset
+/// keeps them, and a paper preset shortened by a factor (windows and snapshot period alike)
+/// leaves its half-budget and final policies on disk.
+#[test]
+fn paper_presets_keep_the_snapshots_the_papers_figures_need() {
+    for a in [
+        "tshct",
+        "tshct_dueling",
+        "tshct_authors",
+        "qmix",
+        "vdn",
+        "coma",
+    ] {
+        let p = preset(&format!("paper/{a}"));
+        assert!(p.policy_every > 0, "{a}: snapshots kept");
+        assert_eq!(
+            (p.windows / 2) % p.policy_every,
+            0,
+            "{a}: the half-budget snapshot"
+        );
+        assert!(
+            p.windows / p.policy_every >= 10,
+            "{a}: ten snapshots for a curve"
+        );
+    }
+    let mut p = preset("paper/tshct");
+    let factor = 5000;
+    p.windows /= factor;
+    p.policy_every /= factor;
+    p.checkpoint_every = p.windows;
+    p.log_every = p.windows;
+    p.envs = 2;
+    p.eval.every = 0;
+    // the schedule is under test, not the learning or the final games: the quick preset's
+    // small nets, one short final game
+    p.net = quick().net;
+    p.learn.batch = 8;
+    (p.eval.games, p.eval.minutes) = (1, 0.1);
+    let dir = tmp("paper-short");
+    Run::new(p.clone(), &dir, &Device::Cpu)
+        .expect("run")
+        .quiet()
+        .run()
+        .expect("trains");
+    for w in [p.windows / 2, p.windows] {
+        let snap = dir.join("policies").join(format!("{w:08}"));
+        assert!(snap.is_dir(), "{} kept", snap.display());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// The target period counts windows for every learner: COMA updates once a batch of 64
@@ -365,13 +429,19 @@ fn resumed_run_continues_bit_identically() {
             .quiet();
         straight.run().expect("trains");
         // "killed" after 80 windows: the last checkpoint is at 48, metrics went on to 80
+        // (windows finish a batch of envs at a time: the checkpoint is at the first count ≥ 48)
+        let envs = cfg.envs as u64;
         let mut killed = Run::new(cfg, &b, &Device::Cpu).expect("run").quiet();
         killed.run_until(80).expect("trains");
         drop(killed);
         let mut resumed = Run::resume(&b, None, &Device::Cpu)
             .expect("resumes")
             .quiet();
-        assert_eq!(resumed.windows(), 48);
+        assert!(
+            (48..48 + envs).contains(&resumed.windows()),
+            "resumed at {}",
+            resumed.windows()
+        );
         resumed.run().expect("trains");
         assert_eq!(
             core_metrics(&a),
@@ -436,11 +506,14 @@ fn corrupt_checkpoint_is_refused_with_its_path() {
 /// 0, 1 and 2, must rise by more than `margin`: one seed's untrained network can be a lucky one
 /// (seed 1's scores 494 where seeds 0 and 2 score ~210, and short training takes some
 /// algorithms below it), so a single seed says little either way. One test an algorithm, so
-/// that they run side by side with the others.
+/// that they run side by side with the others. They test the learners, so they play on the
+/// simple robot model, four times faster than the default jointed one (`learn_check`'s default
+/// too); the replication's runs show learning on the default world (docs/replication.md).
 fn short_training_improves(algo: Algo, windows: u64, margin: f64) {
     let (mut before, mut after) = (0.0, 0.0);
     for seed in 0..3 {
         let mut cfg = quick();
+        cfg.world.robot_model = RobotModel::Simple;
         cfg.algo = algo;
         cfg.seed = seed;
         cfg.windows = windows;
@@ -468,36 +541,35 @@ fn short_training_improves(algo: Algo, windows: u64, margin: f64) {
 }
 
 // The sizes and margins, measured with `learn_check` (docs/trainer.md) on the 2-core AMD EPYC
-// (AVX2; the gemm crate's kernels) with a goal ending the window as a truncation, held robots
-// stopping and the indirect kickoff (TSHCT's, VDN's and COMA's before the world's symmetric
-// home/away rules, which they pass too); each run is the smallest of the sizes tried whose gain
-// stays well above its margin, which is below the gain and above what a network that did not
-// learn would show (the untrained mean is 306.2 a seed).
+// (AVX2; the gemm crate's kernels) on the simple robot model with the world's default rules
+// (the standard kickoff form), every window kept and COMA's bootstrap drawn from its policy;
+// each run is the smallest of the sizes tried whose gain stays well above its margin, which is
+// below the gain and above what a network that did not learn would show (the untrained mean is
+// 296.3 a seed).
 
-/// TSHCT, 750 windows: +40.4% measured (margin +10% kept: 30 points); was 1000 windows
-/// (+37.0%); at 500 windows +13.5%, too close to the margin.
+/// TSHCT, 750 windows: +30.7% measured (margin +10% kept); at 500 windows +13.5% on an earlier
+/// world, too close to the margin.
 #[test]
 fn short_training_improves_on_the_untrained_policy_tshct() {
     short_training_improves(Algo::Tshct, 750, 0.10);
 }
 
-/// QMIX, 1000 windows: +20.9% measured with the world of the symmetric home/away rules
-/// (margin +15% kept: 5.9 points; before them +35.0%); 500 windows fell to +7.0% with them
-/// (+29.8% before), so it stays at 1000.
+/// QMIX, 1000 windows: +35.7% measured (margin +15% kept); 500 windows gave +7.0% on an
+/// earlier world.
 #[test]
 fn short_training_improves_on_the_untrained_policy_qmix() {
     short_training_improves(Algo::Qmix, 1000, 0.15);
 }
 
-/// VDN, 1500 windows: +35.7% measured (margin +2% kept: 34 points); was 2000 windows
-/// (+47.4%); at 1000 windows -1.0% (seed 1 falls to 178).
+/// VDN, 1500 windows: +41.8% measured (margin +2% kept); at 1000 windows -1.0% on an earlier
+/// world (seed 1 falls).
 #[test]
 fn short_training_improves_on_the_untrained_policy_vdn() {
     short_training_improves(Algo::Vdn, 1500, 0.02);
 }
 
-/// COMA, 600 windows: +18.0% measured, all of it seed 2's (margin +5% kept: 13 points); at 300
-/// windows -1.8%.
+/// COMA, 600 windows: +17.8% measured (margin +5% kept); at 300 windows -1.8% on an earlier
+/// world.
 #[test]
 fn short_training_improves_on_the_untrained_policy_coma() {
     short_training_improves(Algo::Coma, 600, 0.05);

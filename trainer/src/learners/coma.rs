@@ -4,9 +4,10 @@
 
 use candle_core::{DType, Device, Module, Tensor, Var};
 use candle_nn::{Linear, VarBuilder, VarMap};
-use rand::Rng;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
-use soccer_world::{N_ACTIONS, N_ROLES, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM};
+use soccer_world::{N_ACTIONS, N_ROLES, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM, STOP_ACTION};
 
 use crate::config::{LearnConfig, NetConfig};
 use crate::learners::batch::{TrainBatch, Unroll};
@@ -44,6 +45,18 @@ pub fn mixed_policy(pi: &[f32], eps: f32, out: &mut [f32]) {
     for (o, p) in out.iter_mut().zip(pi) {
         *o = (1.0 - eps) * p + u;
     }
+}
+
+/// The action of probabilities `p` at the uniform draw `x` ∈ [0, 1).
+pub fn sample(p: &[f32], x: f32) -> u8 {
+    let mut acc = 0.0;
+    for (u, &pu) in p.iter().enumerate() {
+        acc += pu;
+        if x < acc {
+            return u as u8;
+        }
+    }
+    (p.len() - 1) as u8
 }
 
 /// ∂(−adv · log p(u))/∂logits into `out`, where `p` is the ε-mixed policy over `π =
@@ -120,6 +133,8 @@ pub struct ComaLearner {
     pub critic_opt: TensorAdam,
     pub updates: u64,
     pub chunks: usize,
+    /// Seeds the actions drawn at a truncated window's bootstrap step (with `updates`).
+    seed: u64,
     device: Device,
     on: Unroll,
 }
@@ -158,6 +173,7 @@ impl ComaLearner {
             target_critic,
             updates: 0,
             chunks: rayon::current_num_threads().max(1),
+            seed: rng.random(),
             device: device.clone(),
             on: Unroll::default(),
         })
@@ -169,7 +185,7 @@ impl ComaLearner {
     }
 
     /// Critic inputs for every (b, step ≤ t, agent), with the agents' actions at each step
-    /// (`acts[b][step][slot]`; the last step uses the actors' greedy actions).
+    /// (`acts[b][step][slot]`; the bootstrap step takes actions drawn from the policy).
     fn critic_inputs(&self, batch: &TrainBatch, acts: &[u8]) -> Vec<f32> {
         let (b, t) = (batch.b, batch.t);
         let steps = t + 1;
@@ -234,23 +250,36 @@ impl ComaLearner {
     }
 
     /// Each agent's policy at every step of the batch (from the actors' forward pass) and the
-    /// action it took; the final step, which stores no action, takes the greedy one.
+    /// action it took. The step after a window's last decision stores no action: there each
+    /// agent's action is drawn from the ε-mixed policy that acts (the critic's bootstrap is the
+    /// value of the policy, not of the greedy action), and a robot the rules hold takes "stop",
+    /// the only action it can play (docs/trainer.md, COMA).
     fn policies_and_actions(&self, batch: &TrainBatch) -> (Vec<u8>, Vec<f32>) {
         let (b, t) = (batch.b, batch.t);
         let steps = t + 1;
         let mut acts = vec![0u8; b * steps * ROBOTS_PER_TEAM];
         let mut pis = vec![0.0; b * steps * ROBOTS_PER_TEAM * N_ACTIONS];
+        let mut rng =
+            ChaCha8Rng::seed_from_u64(self.seed ^ self.updates.wrapping_mul(0x9E37_79B9_7F4A_7C15));
         for e in 0..b {
             let len = (0..t).filter(|s| batch.mask[e * t + s] > 0.0).count();
             for s in 0..steps {
                 for a in 0..ROBOTS_PER_TEAM {
                     let i = (e * steps + s) * ROBOTS_PER_TEAM + a;
                     let logits = self.on.q_at(batch, e, a, s);
-                    softmax(logits, &mut pis[i * N_ACTIONS..(i + 1) * N_ACTIONS]);
+                    let pi = &mut pis[i * N_ACTIONS..(i + 1) * N_ACTIONS];
+                    softmax(logits, pi);
                     acts[i] = if s < len {
                         batch.actions[(e * t + s) * ROBOTS_PER_TEAM + a]
+                    } else if s > len {
+                        // padding: never read
+                        STOP_ACTION as u8
+                    } else if batch.is_frozen(e, s, a) {
+                        STOP_ACTION as u8
                     } else {
-                        crate::nets::agents::argmax(logits) as u8
+                        let mut mixed = [0.0; N_ACTIONS];
+                        mixed_policy(pi, batch.eps[e], &mut mixed);
+                        sample(&mixed, rng.random())
                     };
                 }
             }
@@ -431,6 +460,46 @@ mod tests {
             assert!((g0[k] - plain).abs() < 1e-6);
         }
         assert!((g[u] - g0[u]).abs() > 0.1);
+    }
+
+    /// At a truncated window's bootstrap step a held robot takes "stop" and the others draw
+    /// from the ε-mixed policy (with ε = 1, uniform: not always the greedy action).
+    #[test]
+    fn the_bootstrap_step_draws_from_the_policy_and_held_robots_stop() {
+        use crate::learners::replay::Window;
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut l = ComaLearner::new(
+            AgentKind::Drqn,
+            &NetConfig::default(),
+            &LearnConfig::default(),
+            &Device::Cpu,
+            &mut rng,
+        )
+        .expect("learner");
+        let mut w = Window::random(&mut rng, 6);
+        w.terminated = false;
+        w.eps = 1.0;
+        w.active.fill(true);
+        w.active[6 * ROBOTS_PER_TEAM] = false; // robot 0 held at the bootstrap observation
+        let batch = TrainBatch::new(&[&w], 1, 1.0);
+        l.on.forward(&l.actor, &batch);
+        let mut drawn = std::collections::BTreeSet::new();
+        for u in 0..20 {
+            l.updates = u;
+            let (acts, _) = l.policies_and_actions(&batch);
+            let boot = &acts[6 * ROBOTS_PER_TEAM..7 * ROBOTS_PER_TEAM];
+            assert_eq!(boot[0], STOP_ACTION as u8, "a held robot stops");
+            assert_eq!(
+                &acts[..6 * ROBOTS_PER_TEAM],
+                &w.actions[..],
+                "stored actions kept"
+            );
+            drawn.insert(boot[1]);
+        }
+        assert!(
+            drawn.len() > 3,
+            "drawn from the policy, not greedy: {drawn:?}"
+        );
     }
 
     #[test]

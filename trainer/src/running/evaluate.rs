@@ -36,22 +36,47 @@ pub struct Summary {
     pub draw_rate: f64,
 }
 
-/// The paper's headline figure (docs/metrics.md): over games played in order against one
-/// opponent, the best score-concede rate of `n` consecutive games (goals summed over the `n`;
-/// 0.5 where none fell). `None` with fewer than `n` games.
-pub fn max_consecutive_rate(games: &[[u32; 2]], n: usize) -> Option<f64> {
-    if n == 0 || games.len() < n {
+/// How `n` consecutive games make one score-concede rate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RateForm {
+    /// The paper's: the mean of the games' own rates (a game's rate is score / (score +
+    /// concede), 0.5 for a goalless game).
+    MeanOfGames,
+    /// Goals summed over the `n` games, then score / (score + concede) (0.5 where none fell).
+    Pooled,
+}
+
+/// The rate of one game, `[ours, theirs]` (0.5 when no goal fell).
+pub fn game_rate(g: [u32; 2]) -> f64 {
+    if g[0] + g[1] > 0 {
+        g[0] as f64 / (g[0] + g[1]) as f64
+    } else {
+        0.5
+    }
+}
+
+/// The paper's headline figure (docs/metrics.md): "the maximum value of the averages of
+/// score-concede rates obtained over 10 sequential games". `rounds` are the games of one
+/// policy each, in the order played (an evaluation round, a curve's snapshot); every run of `n`
+/// consecutive games lies inside one round, so no window mixes two policies. `None` when no
+/// round has `n` games.
+pub fn max_consecutive_rate<'a>(
+    rounds: impl IntoIterator<Item = &'a [[u32; 2]]>,
+    n: usize,
+    form: RateForm,
+) -> Option<f64> {
+    if n == 0 {
         return None;
     }
-    games
-        .windows(n)
-        .map(|w| {
-            let s: u32 = w.iter().map(|g| g[0]).sum();
-            let c: u32 = w.iter().map(|g| g[1]).sum();
-            if s + c > 0 {
-                s as f64 / (s + c) as f64
-            } else {
-                0.5
+    rounds
+        .into_iter()
+        .flat_map(|games| games.windows(n))
+        .map(|w| match form {
+            RateForm::MeanOfGames => w.iter().map(|g| game_rate(*g)).sum::<f64>() / n as f64,
+            RateForm::Pooled => {
+                let s: u32 = w.iter().map(|g| g[0]).sum();
+                let c: u32 = w.iter().map(|g| g[1]).sum();
+                game_rate([s, c])
             }
         })
         .reduce(f64::max)
@@ -345,13 +370,40 @@ mod tests {
 
     #[test]
     fn best_run_of_consecutive_games_by_hand() {
-        // runs of 2: (1-1, 3-0) = 4/5, (3-0, 0-2) = 3/5, (0-2, 0-0) = 0/2
+        use RateForm::*;
         let g = [[1, 1], [3, 0], [0, 2], [0, 0]];
-        assert_eq!(max_consecutive_rate(&g, 2), Some(0.8));
-        // all four: 4/7; one at a time, the 3-0 game
-        assert_eq!(max_consecutive_rate(&g, 4), Some(4.0 / 7.0));
-        assert_eq!(max_consecutive_rate(&g, 1), Some(1.0));
-        assert_eq!(max_consecutive_rate(&g, 5), None);
-        assert_eq!(max_consecutive_rate(&[[0, 0]], 1), Some(0.5));
+        let one = |n, f| max_consecutive_rate([&g[..]], n, f);
+        // runs of 2, pooled: (1-1, 3-0) = 4/5, (3-0, 0-2) = 3/5, (0-2, 0-0) = 0/2 → 0.5
+        assert_eq!(one(2, Pooled), Some(0.8));
+        // the paper's: game rates 0.5, 1, 0, 0.5; means of two 0.75, 0.5, 0.25
+        assert_eq!(one(2, MeanOfGames), Some(0.75));
+        // all four: pooled 4/7, mean of games 0.5; one at a time, the 3-0 game
+        assert_eq!(one(4, Pooled), Some(4.0 / 7.0));
+        assert_eq!(one(4, MeanOfGames), Some(0.5));
+        assert_eq!(one(1, MeanOfGames), Some(1.0));
+        assert_eq!(one(5, MeanOfGames), None);
+        assert_eq!(max_consecutive_rate([&[[0, 0]][..]], 1, Pooled), Some(0.5));
+        // a 10-goal win and nine 0-1 losses: pooled 10/19, the paper's 0.1
+        let mut lopsided = vec![[0, 1]; 9];
+        lopsided.push([10, 0]);
+        assert!(
+            (max_consecutive_rate([&lopsided[..]], 10, Pooled).unwrap() - 10.0 / 19.0).abs()
+                < 1e-12
+        );
+        assert!(
+            (max_consecutive_rate([&lopsided[..]], 10, MeanOfGames).unwrap() - 0.1).abs() < 1e-12
+        );
+        // two rounds of two games: no window spans them
+        let a = [[0, 1], [2, 0]];
+        let b = [[3, 0], [0, 1]];
+        assert_eq!(
+            max_consecutive_rate([&a[..], &b[..]], 2, MeanOfGames),
+            Some(0.5)
+        );
+        let joined = [a, b].concat();
+        assert_eq!(
+            max_consecutive_rate([&joined[..]], 2, MeanOfGames),
+            Some(1.0)
+        );
     }
 }

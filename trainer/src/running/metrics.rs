@@ -83,11 +83,18 @@ impl Run {
             put("charts/concede", s.concede_mean.into());
             put("charts/score_concede_rate", s.score_concede_rate.into());
             put("charts/eval_games", (s.games as u64).into());
-            // the paper's figure: the best 10 consecutive evaluation games so far
-            if let Some(best) =
-                crate::running::evaluate::max_consecutive_rate(&self.st.eval_games, 10)
-            {
-                put("charts/max_score_concede_rate_10", best.into());
+            // the paper's figure: the best 10 consecutive evaluation games so far, each run of
+            // 10 inside one evaluation round (one policy), and the pooled form beside it
+            use crate::running::evaluate::{max_consecutive_rate, RateForm};
+            let round = self.st.config.eval.games.max(1);
+            for (key, form) in [
+                ("charts/max_score_concede_rate_10", RateForm::MeanOfGames),
+                ("charts/max_pooled_score_concede_rate_10", RateForm::Pooled),
+            ] {
+                if let Some(best) = max_consecutive_rate(self.st.eval_games.chunks(round), 10, form)
+                {
+                    put(key, best.into());
+                }
             }
         }
         self.st.eval_logged = true;

@@ -616,6 +616,24 @@ mod tests {
 
     /// A robot the rules hold plays "stop" whatever it is told: that is the action stored for
     /// it, and the window records who was held (kickoffs hold all but one robot).
+    /// A window cut short by a goal just after a window boundary keeps its decisions (and the
+    /// goal's reward) for the replay, however short it is.
+    #[test]
+    fn a_short_window_reaches_the_replay() {
+        let mut cfg = TrainConfig::quick();
+        cfg.envs = 1;
+        cfg.eval.every = 0;
+        let dir = std::env::temp_dir().join(format!("runner-short-{}", std::process::id()));
+        let mut run = Run::new(cfg, &dir, &Device::Cpu).expect("run").quiet();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut w = Window::random(&mut rng, 2);
+        w.team_reward[1] = 100.0;
+        run.finish_windows(vec![w.clone(), Window::random(&mut rng, 1)]);
+        assert_eq!(run.st.replay.len(), 2, "both short windows kept");
+        assert!(run.st.replay.windows().iter().any(|(_, ep)| **ep == w));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     #[test]
     fn a_frozen_robots_stored_action_is_the_stop_it_played() {
         let mut cfg = TrainConfig::quick();
