@@ -16,10 +16,13 @@
 #   STAGES="train" bash scripts/replicate.sh   # only some stages (train curves tables scripted summary)
 #   SEED=1 RUNS="tshct vdn" STAGES="train scripted" OUT=results/replication/seed1 \
 #       RUNS_DIR=runs/replication_seed1 bash scripts/replicate.sh   # another seed of two runs
+#   SEEDS="0 1 2" bash scripts/replicate.sh   # every seed in turn, each into OUT/seed<k>/
 #
 # Environment: OUT (results directory), RUNS_DIR (run directories with checkpoints and
-# replay; not committed), SEED (default 0), STAGES, RUNS (default all five), PROFILE (release;
+# replay; not committed), SEED (default 0) or SEEDS (a list: each seed's results go to
+# OUT/seed<k>, its runs to RUNS_DIR/seed<k>), STAGES, RUNS (default all five), PROFILE (release;
 # debug for --smoke), TRAINER and EVAL (prebuilt binaries: then nothing is built).
+# Every match is played both ways (each side at home in half the games).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -31,6 +34,16 @@ for a in "$@"; do
     esac
 done
 
+if [ -n "${SEEDS:-}" ]; then
+    # one pass of this script a seed, each resumable on its own
+    base_out="${OUT:-$([ "$SMOKE" = 1 ] && echo target/replication_smoke || echo results/replication)}"
+    base_runs="${RUNS_DIR:-$([ "$SMOKE" = 1 ] && echo "$base_out/runs" || echo runs/replication)}"
+    for s in $SEEDS; do
+        echo "==== seed $s"
+        SEEDS="" SEED="$s" OUT="$base_out/seed$s" RUNS_DIR="$base_runs/seed$s" bash "$0" "$@"
+    done
+    exit 0
+fi
 SEED="${SEED:-0}"
 ALL_STAGES="train curves tables scripted summary"
 STAGES="${STAGES:-$ALL_STAGES}"
@@ -134,7 +147,7 @@ match() {  # match OUTDIR HOME AWAY GAMES
     local out="$1" home="$2" away="$3" games="$4"
     if [ -f "$out/match.json" ]; then return; fi
     "$EVAL" match --home "$home" --away "$away" --games "$games" --minutes "$MATCH_MIN" \
-        --seed "$SEED" --out "$out" >/dev/null
+        --seed "$SEED" --both-ways --out "$out" >/dev/null
 }
 
 tables() {

@@ -55,6 +55,10 @@ enum Cmd {
         /// are named) instead of the default world; match.json records the one played.
         #[arg(long)]
         world: Option<PathBuf>,
+        /// Each side at home in half the games (the first half as named, then swapped, on the
+        /// same seeds); the table reads from `--home`'s side all the same.
+        #[arg(long)]
+        both_ways: bool,
     },
     /// A round robin, every pairing both ways round: Elo ratings with their uncertainty and
     /// the score-concede matrix (Markdown, CSV, JSON and a heat-map PNG).
@@ -125,6 +129,7 @@ fn main() {
             record,
             join_cmd,
             world,
+            both_ways,
         } => run_match(
             &MatchArgs {
                 home,
@@ -135,6 +140,7 @@ fn main() {
                 record,
                 join_cmd,
                 world,
+                both_ways,
             },
             &out,
         ),
@@ -171,6 +177,7 @@ struct MatchArgs {
     record: Option<PathBuf>,
     join_cmd: Option<String>,
     world: Option<PathBuf>,
+    both_ways: bool,
 }
 
 fn run_match(a: &MatchArgs, out: &Path) -> anyhow::Result<()> {
@@ -186,7 +193,23 @@ fn run_match(a: &MatchArgs, out: &Path) -> anyhow::Result<()> {
                 .map_err(|e| anyhow::anyhow!("--world {}: {e}", p.display()))?
         }
     };
-    let results = if remote {
+    // which games `--home`'s side plays at home
+    let at_home: Vec<bool> = (0..a.games)
+        .map(|g| !a.both_ways || g < a.games.div_ceil(2))
+        .collect();
+    let results = if a.both_ways {
+        anyhow::ensure!(
+            !remote && a.record.is_none(),
+            "--both-ways plays both sides in this process, without --record"
+        );
+        let first = a.games.div_ceil(2);
+        let (h, w) = (h.policy()?, w.policy()?);
+        let mut r = play_games_recorded(&h, &w, first, a.minutes, &world, a.seed, false)?.0;
+        let swapped =
+            play_games_recorded(&w, &h, a.games - first, a.minutes, &world, a.seed, false)?.0;
+        r.extend(swapped.into_iter().map(|[x, y]| [y, x]));
+        r
+    } else if remote {
         anyhow::ensure!(
             a.record.is_none(),
             "--record needs both sides in this process (a remote match is played on its server)"
@@ -243,7 +266,8 @@ fn run_match(a: &MatchArgs, out: &Path) -> anyhow::Result<()> {
         &out.join("match.csv"),
         table_csv(&h.name(), &w.name(), &s).as_bytes(),
     )?;
-    let json = serde_json::json!({ "home": h.name(), "away": w.name(), "seed": a.seed, "minutes": a.minutes, "world": world, "results": results, "summary": s });
+    // results read from `--home`'s side; `home_at_home` says where each game was played
+    let json = serde_json::json!({ "home": h.name(), "away": w.name(), "seed": a.seed, "minutes": a.minutes, "world": world, "both_ways": a.both_ways, "home_at_home": at_home, "results": results, "summary": s });
     write_atomic(
         &out.join("match.json"),
         serde_json::to_string_pretty(&json)?.as_bytes(),
