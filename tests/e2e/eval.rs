@@ -319,16 +319,17 @@ async fn a_remote_client_that_stops_playing_is_given_up() {
     server.stop().await;
 }
 
-/// Home and away alike (docs/world.md, home and away): the committed TSHCT policy against
-/// itself, 40 five-minute games. The score-concede rate pools ~500 goals (standard error
-/// ~0.02), so 0.50 ± 0.05 tells a real side's edge from noise; the decided games' win share
-/// over 40 games has a standard error of 0.08, so the 60% bound catches only a gross edge
-/// (telling a 10-point edge at two standard errors takes ~100 decided games).
+/// Home and away alike (docs/world.md, home and away): a TSHCT policy trained on the default
+/// world (`results/replication/world_check/`) against itself, 40 five-minute games. The
+/// score-concede rate pools ~700 goals (standard error ~0.02), so 0.50 ± 0.05 tells a real
+/// side's edge from noise; the decided games' win share over 40 games has a standard error of
+/// 0.08, so the 60% bound catches only a gross edge (telling a 10-point edge at two standard
+/// errors takes ~100 decided games).
 #[test]
 fn a_trained_policy_against_itself_wins_as_often_away_as_at_home() {
     let policy = PathBuf::from(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../results/replication/tshct/policy"
+        "/../results/replication/world_check/tshct/policy"
     ));
     let agents = eval::load_agents(&policy).expect("the committed policy loads");
     let p = Policy::Agents(Box::new(agents));
