@@ -38,10 +38,20 @@ if [ -n "${SEEDS:-}" ]; then
     # one pass of this script a seed, each resumable on its own
     base_out="${OUT:-$([ "$SMOKE" = 1 ] && echo target/replication_smoke || echo results/replication)}"
     base_runs="${RUNS_DIR:-$([ "$SMOKE" = 1 ] && echo "$base_out/runs" || echo runs/replication)}"
+    dirs=()
     for s in $SEEDS; do
         echo "==== seed $s"
         SEEDS="" SEED="$s" OUT="$base_out/seed$s" RUNS_DIR="$base_runs/seed$s" bash "$0" "$@"
+        dirs+=("$base_out/seed$s")
     done
+    # every seed's figures with their spread (docs/replication.md, seeds and spread)
+    prof="${PROFILE:-$([ "$SMOKE" = 1 ] && echo debug || echo release)}"
+    "${EVAL:-target/$prof/eval}" aggregate "${dirs[@]}" --out "$base_out/aggregate"
+    if [ "$SMOKE" = 1 ]; then
+        rows=$(grep -c '^| table1/' "$base_out/aggregate/aggregate.md" || true)
+        if [ "$rows" -lt 24 ]; then echo "smoke: aggregate.md has $rows Table 1 rows, want 24" >&2; exit 1; fi
+        echo "smoke: the seeds aggregate"
+    fi
     exit 0
 fi
 SEED="${SEED:-0}"

@@ -78,7 +78,7 @@ stage "Rust tests (cargo nextest, 2 at a time)" \
 # pairing), from scratch: every stage of scripts/replicate.sh must leave its files; with the
 # binaries just built (nothing is built again)
 rm -rf target/replication_smoke
-stage "replication smoke" env TRAINER=target/debug/trainer EVAL=target/debug/eval \
+stage "replication smoke" env TRAINER=target/debug/trainer EVAL=target/debug/eval SEEDS="0 1" \
     bash scripts/replicate.sh --smoke
 
 VENV=target/pyenv

@@ -1,6 +1,7 @@
 //! Evaluation: who plays (a checkpoint, a built-in team or a remote client, from a SPEC string),
 //! matches, tournaments with Elo ratings, the paper's tables and plots, and replays.
 
+pub mod aggregate;
 pub mod curve;
 pub mod error;
 pub mod remote;

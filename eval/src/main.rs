@@ -60,6 +60,16 @@ enum Cmd {
         #[arg(long)]
         both_ways: bool,
     },
+    /// Every seed's results (folders as `scripts/replicate.sh` writes them) as one table: each
+    /// headline figure's mean over the seeds, its 95% bootstrap interval and the IQM.
+    Aggregate {
+        /// The seeds' results folders (e.g. results/replication/seed0 seed1 seed2).
+        #[arg(required = true)]
+        seeds: Vec<PathBuf>,
+        /// Where aggregate.md and aggregate.json go.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// A round robin, every pairing both ways round: Elo ratings with their uncertainty and
     /// the score-concede matrix (Markdown, CSV, JSON and a heat-map PNG).
     Tournament {
@@ -152,6 +162,7 @@ fn main() {
             out,
         } => run_tournament(&entrants, games, minutes, seed, &out),
         Cmd::Plot { runs, out } => run_plot(&runs, &out),
+        Cmd::Aggregate { seeds, out } => run_aggregate(&seeds, &out),
         Cmd::Curve {
             runs,
             opponent,
@@ -385,6 +396,30 @@ fn run_tournament(
     )?;
     tournament::heatmap(&out.join("matrix.png"), &names, &pairings)?;
     eprintln!("written to {}", out.display());
+    Ok(())
+}
+
+fn run_aggregate(seeds: &[PathBuf], out: &Path) -> anyhow::Result<()> {
+    for d in seeds {
+        anyhow::ensure!(d.is_dir(), "{}: no such results folder", d.display());
+    }
+    let figs = eval::aggregate::collect(seeds)?;
+    anyhow::ensure!(
+        !figs.is_empty(),
+        "no curve.json or match.json under {}",
+        seeds
+            .iter()
+            .map(|d| d.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    eval::aggregate::write(&figs, seeds, out)?;
+    eprintln!(
+        "{} figures over {} seeds: {}",
+        figs.len(),
+        seeds.len(),
+        out.join("aggregate.md").display()
+    );
     Ok(())
 }
 
