@@ -258,6 +258,16 @@ fn preset(name: &str) -> TrainConfig {
     .unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
+/// Every file of `configs/paper/`.
+const PAPER_PRESETS: [&str; 6] = [
+    "tshct",
+    "tshct_dueling",
+    "tshct_authors",
+    "qmix",
+    "vdn",
+    "coma",
+];
+
 /// The paper compares the four algorithms with DRQN agents and stage 1 without a team term;
 /// TSHCT with Dueling DRQN is its ablation; the authors' code's 0.33 is a named variant. The
 /// scaled presets follow the same split.
@@ -279,14 +289,7 @@ fn paper_presets_are_the_papers() {
     );
     assert_eq!(p.windows, 200_000);
     // "episodes of 40 sequential frames": a decision each frame in the paper presets
-    for a in [
-        "tshct",
-        "tshct_dueling",
-        "tshct_authors",
-        "qmix",
-        "vdn",
-        "coma",
-    ] {
+    for a in PAPER_PRESETS {
         let t = &preset(&format!("paper/{a}")).world.timing;
         assert_eq!((t.frame_skip, t.window_decisions), (1, 40), "paper/{a}");
     }
@@ -304,14 +307,7 @@ fn paper_presets_are_the_papers() {
 /// leaves its half-budget and final policies on disk.
 #[test]
 fn paper_presets_keep_the_snapshots_the_papers_figures_need() {
-    for a in [
-        "tshct",
-        "tshct_dueling",
-        "tshct_authors",
-        "qmix",
-        "vdn",
-        "coma",
-    ] {
+    for a in PAPER_PRESETS {
         let p = preset(&format!("paper/{a}"));
         assert!(p.policy_every > 0, "{a}: snapshots kept");
         assert_eq!(
