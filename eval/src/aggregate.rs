@@ -10,6 +10,9 @@ use std::path::{Path, PathBuf};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
+use trainer::running::evaluate::Summary;
+use trainer::running::metrics::read_metrics;
+use trainer::running::plot::{plot_panels, Series};
 use trainer::store::checkpoint::write_atomic;
 
 /// Bootstrap resamples of the seeds' values.
@@ -178,7 +181,13 @@ pub fn collect(seed_dirs: &[PathBuf]) -> crate::Result<Vec<Figure>> {
 
 /// `aggregate.md` (a row a figure: the seeds' values, mean [95% interval], IQM) and
 /// `aggregate.json` into `out`.
-pub fn write(figs: &[Figure], seed_dirs: &[PathBuf], out: &Path) -> crate::Result<()> {
+/// `plots` (from [`write_bands`]) are shown at the end of the page.
+pub fn write(
+    figs: &[Figure],
+    seed_dirs: &[PathBuf],
+    plots: &[PathBuf],
+    out: &Path,
+) -> crate::Result<()> {
     std::fs::create_dir_all(out).map_err(|e| crate::Error::Corrupt {
         what: out.display().to_string(),
         reason: e.to_string(),
@@ -204,6 +213,17 @@ pub fn write(figs: &[Figure], seed_dirs: &[PathBuf], out: &Path) -> crate::Resul
             f.name, vals, f.mean, f.lo, f.hi, f.iqm
         );
     }
+    let pngs: Vec<String> = plots
+        .iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "png"))
+        .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().to_string()))
+        .collect();
+    if !pngs.is_empty() {
+        md += "\nCurves over the seeds: each line the seeds' mean, its band the 95% bootstrap interval of the mean at that point.\n\n";
+        for n in pngs {
+            md += &format!("![{n}]({n})\n");
+        }
+    }
     write_atomic(&out.join("aggregate.md"), md.as_bytes())?;
     let json = serde_json::json!({ "seeds": seed_dirs, "resamples": RESAMPLES, "figures": figs });
     write_atomic(
@@ -216,6 +236,158 @@ pub fn write(figs: &[Figure], seed_dirs: &[PathBuf], out: &Path) -> crate::Resul
             .as_bytes(),
     )?;
     Ok(())
+}
+
+/// Resamples for the bands of the curves (each point's interval over the seeds).
+pub const BAND_RESAMPLES: usize = 2_000;
+
+/// One run's curve over the seeds: at each x where any seed has a value, the seeds' mean and
+/// its 95% bootstrap interval as the band. `by_seed` holds one (x, y) list per seed.
+pub fn band_series(label: &str, by_seed: &[Vec<(f64, f64)>]) -> Series {
+    let mut at: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
+    for pts in by_seed {
+        for &(x, y) in pts {
+            if y.is_finite() {
+                at.entry(x.to_bits()).or_default().push(y);
+            }
+        }
+    }
+    let mut xs: Vec<(f64, Vec<f64>)> = at
+        .into_iter()
+        .map(|(b, v)| (f64::from_bits(b), v))
+        .collect();
+    xs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut s = Series {
+        label: format!("{label} ({} seeds)", by_seed.len()),
+        ..Series::default()
+    };
+    for (x, v) in xs {
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        let (lo, hi) = bootstrap_ci(&v, BAND_RESAMPLES, 0);
+        s.points.push((x, mean));
+        s.band.push((x, lo, hi));
+    }
+    s
+}
+
+/// Folder names under `dir` (sorted), or none.
+fn subdirs(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .map(|r| {
+            r.flatten()
+                .filter(|e| e.path().is_dir())
+                .map(|e| e.file_name().to_string_lossy().to_string())
+                .collect()
+        })
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+/// The curves with their bands over the seeds: for each opponent of `curves/`, every run's
+/// score-concede rate and reward per decision at each snapshot (`curves_vs_<opp>.png/.svg`),
+/// and every run's training curve of total reward per window from its `metrics.jsonl`
+/// (`training.png/.svg`). Returns the files written.
+pub fn write_bands(seed_dirs: &[PathBuf], out: &Path) -> crate::Result<Vec<PathBuf>> {
+    let mut written = Vec::new();
+    let mut opps: Vec<String> = seed_dirs
+        .iter()
+        .flat_map(|d| subdirs(&d.join("curves")))
+        .collect();
+    opps.sort();
+    opps.dedup();
+    for o in opps {
+        let opp = o.trim_start_matches("vs_").to_string();
+        // run -> per seed: (windows, rate) and (windows, reward per decision)
+        let mut rate: BTreeMap<String, Vec<Vec<(f64, f64)>>> = BTreeMap::new();
+        let mut reward: BTreeMap<String, Vec<Vec<(f64, f64)>>> = BTreeMap::new();
+        for d in seed_dirs {
+            let f = d.join("curves").join(&o).join("curve.json");
+            if !f.exists() {
+                continue;
+            }
+            let j = read_json(&f)?;
+            for r in j["runs"].as_array().into_iter().flatten() {
+                let run = r["run"].as_str().unwrap_or("?").to_string();
+                let (mut rs, mut ws) = (Vec::new(), Vec::new());
+                for c in r["cells"].as_array().into_iter().flatten() {
+                    let x = c["windows"].as_f64().unwrap_or(f64::NAN);
+                    let results: Vec<[u32; 2]> =
+                        serde_json::from_value(c["results"].clone()).unwrap_or_default();
+                    if !results.is_empty() {
+                        rs.push((x, Summary::of(&results).score_concede_rate));
+                    }
+                    let rpd: Vec<f64> = serde_json::from_value(c["reward_per_decision"].clone())
+                        .unwrap_or_default();
+                    if !rpd.is_empty() {
+                        ws.push((x, rpd.iter().sum::<f64>() / rpd.len() as f64));
+                    }
+                }
+                rate.entry(run.clone()).or_default().push(rs);
+                reward.entry(run).or_default().push(ws);
+            }
+        }
+        let bands = |m: &BTreeMap<String, Vec<Vec<(f64, f64)>>>| -> Vec<Series> {
+            m.iter()
+                .map(|(run, seeds)| band_series(run, seeds))
+                .collect()
+        };
+        let panels = vec![
+            (
+                format!("score-concede rate vs {opp}"),
+                "rate (mean, 95% interval)".to_string(),
+                bands(&rate),
+            ),
+            (
+                format!("reward per decision vs {opp}"),
+                "reward (mean, 95% interval)".to_string(),
+                bands(&reward),
+            ),
+        ];
+        for ext in ["png", "svg"] {
+            let p = out.join(format!("curves_vs_{opp}.{ext}"));
+            plot_panels(&p, &panels, "training windows")?;
+            written.push(p);
+        }
+    }
+    // training curves: every run folder of the seeds that holds metrics.jsonl
+    let mut runs: BTreeMap<String, Vec<Vec<(f64, f64)>>> = BTreeMap::new();
+    for d in seed_dirs {
+        for run in subdirs(d) {
+            let m = d.join(&run).join("metrics.jsonl");
+            if !m.exists() {
+                continue;
+            }
+            let rows = read_metrics(&m)?;
+            let pts = rows
+                .iter()
+                .filter_map(|r| {
+                    Some((
+                        r.get("episode")?.as_f64()?,
+                        r.get("charts/total_reward")?.as_f64()?,
+                    ))
+                })
+                .collect();
+            runs.entry(run).or_default().push(pts);
+        }
+    }
+    if !runs.is_empty() {
+        let series = runs
+            .iter()
+            .map(|(run, seeds)| band_series(run, seeds))
+            .collect();
+        let panels = vec![(
+            "total reward per window (training)".to_string(),
+            "reward (mean, 95% interval)".to_string(),
+            series,
+        )];
+        for ext in ["png", "svg"] {
+            let p = out.join(format!("training.{ext}"));
+            plot_panels(&p, &panels, "training windows")?;
+            written.push(p);
+        }
+    }
+    Ok(written)
 }
 
 #[cfg(test)]
@@ -240,6 +412,26 @@ mod tests {
         // within the data's range, and reproducible
         assert!(c >= 0.4 && d <= 1.0);
         assert_eq!(bootstrap_ci(&wide, RESAMPLES, 0), (c, d));
+    }
+
+    #[test]
+    fn a_band_is_the_seeds_mean_and_its_interval_at_each_point() {
+        let s = band_series(
+            "tshct",
+            &[
+                vec![(100.0, 0.4), (200.0, 0.6)],
+                vec![(100.0, 0.6), (200.0, 0.8)],
+                vec![(100.0, 0.5)],
+            ],
+        );
+        assert_eq!(s.label, "tshct (3 seeds)");
+        assert_eq!(s.points.len(), 2);
+        assert!((s.points[0].1 - 0.5).abs() < 1e-12 && (s.points[1].1 - 0.7).abs() < 1e-12);
+        for (&(x, m), &(bx, lo, hi)) in s.points.iter().zip(&s.band) {
+            assert_eq!(x, bx);
+            assert!(lo <= m && m <= hi && lo < hi, "{lo} {m} {hi}");
+        }
+        assert!(s.band[0].1 >= 0.4 && s.band[0].2 <= 0.6);
     }
 
     #[test]
@@ -279,9 +471,19 @@ mod tests {
             .find(|f| f.name == "table1/tshct_full_vs_qmix: rate")
             .expect("match figure");
         assert_eq!(rate.values.len(), 2);
-        write(&figs, &dirs, &root.join("agg")).expect("writes");
+        std::fs::create_dir_all(root.join("agg")).unwrap();
+        let plots = write_bands(&dirs, &root.join("agg")).expect("draws");
+        write(&figs, &dirs, &plots, &root.join("agg")).expect("writes");
+        assert!(plots.iter().any(|p| p.ends_with("curves_vs_qmix.png")));
+        assert!(
+            std::fs::metadata(root.join("agg/curves_vs_qmix.png"))
+                .unwrap()
+                .len()
+                > 1000
+        );
         let md = std::fs::read_to_string(root.join("agg/aggregate.md")).unwrap();
         assert!(md.contains("| table1/tshct_full_vs_qmix: rate | seed0 0.600, seed1 0.800 | 0.700"));
+        assert!(md.contains("![curves_vs_qmix.png](curves_vs_qmix.png)"));
         let _ = std::fs::remove_dir_all(&root);
     }
 }

@@ -179,6 +179,7 @@ pub fn write(curves: &[RunCurve], opponent: &str, out: &Path) -> crate::Result<(
             .map(|c| Series {
                 label: c.run.clone(),
                 points: c.cells.iter().map(|x| (x.windows as f64, f(x))).collect(),
+                band: Vec::new(),
             })
             .collect()
     };

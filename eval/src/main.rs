@@ -66,7 +66,7 @@ enum Cmd {
         /// The seeds' results folders (e.g. results/replication/seed0 seed1 seed2).
         #[arg(required = true)]
         seeds: Vec<PathBuf>,
-        /// Where aggregate.md and aggregate.json go.
+        /// Where aggregate.md, aggregate.json and the curves with their bands go.
         #[arg(long)]
         out: PathBuf,
     },
@@ -413,10 +413,13 @@ fn run_aggregate(seeds: &[PathBuf], out: &Path) -> anyhow::Result<()> {
             .collect::<Vec<_>>()
             .join(", ")
     );
-    eval::aggregate::write(&figs, seeds, out)?;
+    std::fs::create_dir_all(out)?;
+    let plots = eval::aggregate::write_bands(seeds, out)?;
+    eval::aggregate::write(&figs, seeds, &plots, out)?;
     eprintln!(
-        "{} figures over {} seeds: {}",
+        "{} figures and {} curve plots over {} seeds: {}",
         figs.len(),
+        plots.len(),
         seeds.len(),
         out.join("aggregate.md").display()
     );

@@ -152,6 +152,7 @@ pub fn metric_panels(
                     .iter()
                     .filter_map(|r| Some((r.get("episode")?.as_f64()?, r.get(key)?.as_f64()?)))
                     .collect(),
+                band: Vec::new(),
             })
             .collect()
     };

@@ -7,11 +7,13 @@ use plotters::prelude::*;
 
 use crate::error::IoContext;
 
-/// One curve: a label and its (x, y) points.
-#[derive(Debug, Clone, PartialEq)]
+/// One curve: a label and its (x, y) points, and optionally a band around it: (x, low, high)
+/// drawn shaded in the curve's colour (e.g. an interval over seeds); empty for none.
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct Series {
     pub label: String,
     pub points: Vec<(f64, f64)>,
+    pub band: Vec<(f64, f64, f64)>,
 }
 
 /// Makes the embedded font the one plotters draws text with (once).
@@ -88,13 +90,18 @@ where
             root.fill(&WHITE).map_err(|e| e.to_string())?;
             let areas = root.split_evenly((1, panels.len().max(1)));
             for (area, (title, y_label, series)) in areas.iter().zip(panels) {
-                let pts = series.iter().flat_map(|s| s.points.iter());
+                let pts = series.iter().flat_map(|s| {
+                    s.points
+                        .iter()
+                        .copied()
+                        .chain(s.band.iter().flat_map(|&(x, lo, hi)| [(x, lo), (x, hi)]))
+                });
                 let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
                 for (x, y) in pts {
-                    x0 = x0.min(*x);
-                    x1 = x1.max(*x);
-                    y0 = y0.min(*y);
-                    y1 = y1.max(*y);
+                    x0 = x0.min(x);
+                    x1 = x1.max(x);
+                    y0 = y0.min(y);
+                    y1 = y1.max(y);
                 }
                 if x0 > x1 {
                     (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
@@ -122,6 +129,20 @@ where
                     .map_err(|e| e.to_string())?;
                 for (i, s) in series.iter().enumerate() {
                     let color = COLORS[i % COLORS.len()];
+                    if s.band.len() >= 2 {
+                        let outline: Vec<(f64, f64)> = s
+                            .band
+                            .iter()
+                            .map(|&(x, _, hi)| (x, hi))
+                            .chain(s.band.iter().rev().map(|&(x, lo, _)| (x, lo)))
+                            .collect();
+                        chart
+                            .draw_series(std::iter::once(Polygon::new(
+                                outline,
+                                color.mix(0.2).filled(),
+                            )))
+                            .map_err(|e| e.to_string())?;
+                    }
                     chart
                         .draw_series(LineSeries::new(
                             s.points.iter().cloned(),
