@@ -144,20 +144,11 @@ pub fn world_config(req: &pb::CreateMatchRequest) -> Result<WorldConfig, ServerE
             no_kick_in_opponent_penalty_area: r.no_kick_in_opponent_penalty_area,
             halves: r.halves,
             no_goal_from_kickoff: soccer_proto::convert::kickoff_goal_rule(r.no_goal_from_kickoff)
-                .ok_or_else(|| {
-                    ServerError::InvalidArgument(format!(
-                        "CreateMatch: rules.no_goal_from_kickoff = {}: no such form",
-                        r.no_goal_from_kickoff
-                    ))
-                })?,
+                .map_err(|e| ServerError::InvalidArgument(format!("CreateMatch: {e}")))?,
         };
     }
-    cfg.robot_model = soccer_proto::convert::robot_model(req.robot_model).ok_or_else(|| {
-        ServerError::InvalidArgument(format!(
-            "CreateMatch: robot_model = {}: no such model",
-            req.robot_model
-        ))
-    })?;
+    cfg.robot_model = soccer_proto::convert::robot_model(req.robot_model)
+        .map_err(|e| ServerError::InvalidArgument(format!("CreateMatch: {e}")))?;
     if let Some(r) = &req.reward {
         cfg.reward = RewardConfig {
             target: r.target,
