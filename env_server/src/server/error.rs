@@ -1,5 +1,6 @@
 //! The server's error type and its one conversion into a gRPC status.
 
+use soccer_proto::convert::ConvertError;
 use soccer_world::{ActionError, WorldError};
 
 /// What went wrong with a request; each maps to the gRPC code a client can act on.
@@ -51,6 +52,13 @@ impl From<ServerError> for tonic::Status {
             ServerError::Internal(m) => Status::internal(m),
             ServerError::Unimplemented(m) => Status::unimplemented(m),
         }
+    }
+}
+
+/// A message the world cannot take (a number no enum value has, an empty order).
+impl From<ConvertError> for ServerError {
+    fn from(e: ConvertError) -> ServerError {
+        ServerError::InvalidArgument(e.to_string())
     }
 }
 

@@ -11,12 +11,13 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use tokio::sync::{watch, Mutex};
 
+use soccer_proto::convert::{self, Driver};
+use soccer_proto::v1 as pb;
 use soccer_world::scripted::builtin_commands;
 use soccer_world::{
     derive_seed, Command, EnvStep, SoccerEnv, TeamId, WorldConfig, N_ROBOTS, ROBOTS_PER_TEAM,
 };
 
-use super::convert::Driver;
 use super::error::ServerError;
 use super::seal::{SnapshotKey, TAG_BYTES};
 
@@ -92,6 +93,19 @@ pub struct MatchOptions {
     pub join_timeout: Option<Duration>,
     /// Created over dm_env_rpc (`Match::open`).
     pub open: bool,
+}
+
+/// The world configuration a CreateMatch (or a dm_env_rpc CreateWorld) asks for, validated.
+pub fn world_config(req: &pb::CreateMatchRequest) -> Result<WorldConfig, ServerError> {
+    let bad = |e: &dyn std::fmt::Display| ServerError::InvalidArgument(format!("CreateMatch: {e}"));
+    let cfg = convert::world_config(req).map_err(|e| bad(&e))?;
+    cfg.validate().map_err(|e| bad(&e))?;
+    Ok(cfg)
+}
+
+/// The home and away drivers a CreateMatch (or a CreateWorld) names.
+pub fn drivers(req: &pb::CreateMatchRequest) -> Result<[Driver; 2], ServerError> {
+    Ok([Driver::try_from(req.home)?, Driver::try_from(req.away)?])
 }
 
 /// What a Snapshot holds besides the worlds.

@@ -1,12 +1,12 @@
 //! The gRPC server around the world: soccer.v1 and dm_env_rpc.v1 over one match registry, its
 //! limits, authentication, health checking, reflection and graceful shutdown.
 
-pub mod convert;
 pub mod dm_env_rpc;
 pub mod error;
 pub mod matches;
 pub mod seal;
 pub mod service;
+pub mod spec;
 
 use std::future::Future;
 use std::sync::Arc;

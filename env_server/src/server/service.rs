@@ -3,15 +3,16 @@
 use std::sync::Arc;
 use std::time::Duration;
 
+use soccer_proto::convert::world_step;
 use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_server::Soccer;
 use tonic::{Request, Response, Status};
 
 use soccer_world::{panic_text, EnvStep, TeamAction, TeamId};
 
-use super::convert;
 use super::error::ServerError;
-use super::matches::{Match, MatchOptions, Registry};
+use super::matches::{drivers, world_config, Match, MatchOptions, Registry};
+use super::spec::spec;
 
 /// Runs `f` on match `arc` under its lock. A match of one world runs it in place: its work is
 /// one world's (a decision ~0.1 ms), and a hand-off to a blocking thread and back cost more than
@@ -60,14 +61,14 @@ fn view(m: &Match, team: TeamId, steps: Option<&[Option<EnvStep>]>) -> Vec<pb::W
         .map(|(i, e)| {
             let frame = e.world().referee().frame;
             match steps.and_then(|s| s.get(i)).and_then(Option::as_ref) {
-                Some(s) => convert::world_step(
+                Some(s) => world_step(
                     &s.teams[team.index()],
                     Some(s),
                     frame,
                     e.game_over(),
                     m.global_state,
                 ),
-                None => convert::world_step(
+                None => world_step(
                     &e.observe()[team.index()],
                     None,
                     frame,
@@ -93,7 +94,7 @@ fn orders(worlds: &[pb::TeamActions]) -> Result<Vec<TeamAction>, ServerError> {
         .iter()
         .enumerate()
         .map(|(i, w)| {
-            convert::team_action(w)
+            TeamAction::try_from(w)
                 .map_err(|e| ServerError::InvalidArgument(format!("world {i}: {e}")))
         })
         .collect()
@@ -102,9 +103,7 @@ fn orders(worlds: &[pb::TeamActions]) -> Result<Vec<TeamAction>, ServerError> {
 #[tonic::async_trait]
 impl Soccer for SoccerService {
     async fn get_spec(&self, _: Request<pb::GetSpecRequest>) -> Result<Response<pb::Spec>, Status> {
-        Ok(Response::new(convert::spec(
-            self.registry.limits.max_worlds as u32,
-        )))
+        Ok(Response::new(spec(self.registry.limits.max_worlds as u32)))
     }
 
     async fn create_match(
@@ -112,8 +111,8 @@ impl Soccer for SoccerService {
         req: Request<pb::CreateMatchRequest>,
     ) -> Result<Response<pb::CreateMatchResponse>, Status> {
         let r = req.into_inner();
-        let cfg = convert::world_config(&r)?;
-        let drivers = [convert::driver(r.home)?, convert::driver(r.away)?];
+        let cfg = world_config(&r)?;
+        let drivers = drivers(&r)?;
         let worlds = r.worlds.max(1) as usize;
         let ms = |v: u32| (v > 0).then(|| Duration::from_millis(v as u64));
         let opts = MatchOptions {

@@ -19,9 +19,8 @@ use dm::environment_request::Payload as Req;
 use dm::environment_response::Payload as Resp;
 use soccer_world::{KickoffGoalRule, RewardConfig, RuleSwitches, TeamId};
 
-use super::convert;
 use super::error::ServerError;
-use super::matches::{team_name, Match, MatchOptions, Registry};
+use super::matches::{drivers, team_name, world_config, Match, MatchOptions, Registry};
 use super::service::{decide, on_match};
 use specs::{ActionForm, View};
 
@@ -94,8 +93,8 @@ fn create_request(
         away: pb::Driver::Scripted as i32,
         ..Default::default()
     };
-    let mut rules = convert::rules_message(&RuleSwitches::default());
-    let mut reward = convert::reward_message(&RewardConfig::default());
+    let mut rules = pb::Rules::from(&RuleSwitches::default());
+    let mut reward = pb::RewardCoefficients::from(&RewardConfig::default());
     let (mut any_rule, mut any_reward, mut seed) = (false, false, None);
     // sorted: the first bad key named is the same every time
     let mut keys: Vec<&String> = settings.keys().collect();
@@ -257,8 +256,8 @@ impl Connection {
         r: dm::CreateWorldRequest,
     ) -> Result<dm::CreateWorldResponse, ServerError> {
         let req = create_request(&r.settings)?;
-        let cfg = convert::world_config(&req)?;
-        let drivers = [convert::driver(req.home)?, convert::driver(req.away)?];
+        let cfg = world_config(&req)?;
+        let drivers = drivers(&req)?;
         let ms = |v: u32| (v > 0).then(|| Duration::from_millis(v as u64));
         let opts = MatchOptions {
             seed: req.seed,

@@ -5,6 +5,7 @@
 use std::collections::HashMap;
 
 use soccer_proto::dm_env_rpc::v1 as dm;
+use soccer_proto::v1 as pb;
 use soccer_world::{
     Command, TeamAction, TeamStep, N_ACTIONS, N_ROLES, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM,
     STOP_ACTION,
@@ -39,7 +40,7 @@ pub const ACTION_UID: u64 = 1;
 pub const COMMAND_UID: u64 = 2;
 
 // the raw command's fields, in order, with their bounds
-use crate::server::convert::RAW_COMMAND_FIELDS as COMMAND_FIELDS;
+use crate::server::spec::RAW_COMMAND_FIELDS as COMMAND_FIELDS;
 
 /// The observations, by UID.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -238,7 +239,9 @@ pub fn observations(uids: &[u64], v: &View) -> HashMap<u64, dm::Tensor> {
                 Obs::RewardRole => tensor::floats(t.rewards.role.to_vec(), &[N_ROLES]),
                 Obs::RewardTeam => tensor::floats(vec![t.rewards.team], &[]),
                 Obs::Active => tensor::bools(t.active.to_vec(), &[r]),
-                Obs::ResetReason => tensor::int32s(vec![t.reason as i32], &[]),
+                Obs::ResetReason => {
+                    tensor::int32s(vec![pb::ResetReason::from(t.reason) as i32], &[])
+                }
                 Obs::Score => tensor::int64s(t.score.map(i64::from).to_vec(), &[2]),
                 Obs::Frame => tensor::int64s(vec![v.frame as i64], &[]),
                 Obs::GameOver => tensor::bools(vec![v.game_over], &[]),
