@@ -86,12 +86,16 @@ python_env() {
     if [ ! -x "$VENV/bin/python" ]; then
         "$PY" -m venv "$VENV" || return
     fi
-    "$VENV/bin/python" -m pip install -q --disable-pip-version-check setuptools wheel "grpcio-tools>=1.60" "grpcio-reflection>=1.60" "supersuit>=3.9" "pytest>=7" "ruff>=0.5" "dm-env-rpc>=1.1" "dm-env>=1.6" "dm-tree" "absl-py"
+    "$VENV/bin/python" -m pip install -q --disable-pip-version-check setuptools wheel "grpcio-tools>=1.60" "grpcio-reflection>=1.60" "supersuit>=3.9" "pytest>=7" "ruff>=0.5" "dm-env-rpc>=1.1" "dm-env>=1.6" "dm-tree" "absl-py" "pyyaml>=6" "psutil>=5"
 }
 stage "Python venv (pip)" python_env
 # the Python client's lints (its pyproject.toml says which)
-stage "ruff" "$VENV/bin/ruff" check clients/python
+stage "ruff" "$VENV/bin/ruff" check clients/python cluster
 # the stubs are generated from proto/ by the package's build (grpcio-tools, above)
 stage "Python client install" "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-build-isolation ./clients/python
+# the cluster package without Ray (its command line, and deploy/kubernetes/ checked against the
+# binaries); the multi-node Ray checks are scripts/test_cluster.sh's
+stage "cluster package install (no Ray)" "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e ./cluster
 stage "Python tests (pytest)" env SOCCER_BIN_DIR="$PWD/target/debug" \
-    "$VENV/bin/python" -m pytest -q clients/python/tests --junitxml="$TIMES/pytest.xml"
+    "$VENV/bin/python" -m pytest -q clients/python/tests cluster/tests/test_cli.py cluster/tests/test_manifests.py \
+    --junitxml="$TIMES/pytest.xml"

@@ -1,0 +1,203 @@
+"""deploy/kubernetes/ against the real thing: every command, flag, path and port the manifests
+and the Dockerfile name is checked against the binaries' `--help`, the package's command line
+and the repository, and every flag the package passes to the binaries against their `--help`,
+so that none can drift. Needs no Ray and no cluster (the main suite runs it)."""
+
+from __future__ import annotations
+
+import glob
+import os
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+REPO = Path(__file__).resolve().parents[2]
+DEPLOY = REPO / "deploy" / "kubernetes"
+BIN_DIR = Path(os.environ.get("SOCCER_BIN_DIR", REPO / "target" / "debug"))
+IMAGE_ROOT = "/opt/soccer"
+BINARIES = ("trainer", "env_server", "eval")
+
+
+def docs(name: str):
+    return [d for d in yaml.safe_load_all((DEPLOY / name).read_text()) if d]
+
+
+def help_text(*cmd: str) -> str:
+    r = subprocess.run(list(cmd) + ["--help"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, f"{' '.join(cmd)} --help failed: {r.stderr}"
+    return r.stdout
+
+
+def cli_help(sub: str) -> str:
+    return help_text(sys.executable, "-m", "soccer_cluster", sub)
+
+
+def binary(name: str) -> str:
+    p = BIN_DIR / name
+    if not p.is_file():
+        pytest.skip(f"{p} not built (SOCCER_BIN_DIR)")
+    return str(p)
+
+
+def flags_of(help_out: str) -> set:
+    return set(re.findall(r"(--[a-z][a-z0-9-]*)", help_out))
+
+
+def entrypoints():
+    for name in ("rayjob-sweep.yaml", "rayjob-fleet.yaml"):
+        for d in docs(name):
+            assert d["apiVersion"] == "ray.io/v1" and d["kind"] == "RayJob", name
+            yield name, d, shlex.split(d["spec"]["entrypoint"])
+
+
+def options(argv):
+    """--flag value pairs of an argv (a flag followed by another flag, or last, is a switch)."""
+    out, i = {}, 0
+    while i < len(argv):
+        a = argv[i]
+        if a.startswith("--"):
+            vals = []
+            while i + 1 < len(argv) and not argv[i + 1].startswith("--"):
+                vals.append(argv[i + 1])
+                i += 1
+            out[a] = vals
+        i += 1
+    return out
+
+
+def in_repo(path: str) -> str:
+    assert path.startswith(IMAGE_ROOT + "/"), f"{path} is not under {IMAGE_ROOT}"
+    return str(REPO / path[len(IMAGE_ROOT) + 1:])
+
+
+def test_every_rayjob_command_and_flag_is_the_packages():
+    seen = set()
+    for name, _, argv in entrypoints():
+        assert argv[0] == "soccer-cluster", f"{name}: {argv[0]}"
+        sub = argv[1]
+        assert sub in ("sweep", "fleet"), f"{name}: no command {sub}"
+        known = flags_of(cli_help(sub))
+        for flag in options(argv[2:]):
+            assert flag in known, f"{name}: soccer-cluster {sub} has no {flag}"
+        seen.add(sub)
+    assert seen == {"sweep", "fleet"}
+
+
+def test_every_path_a_rayjob_names_is_in_the_image():
+    copied = dockerfile_copies()
+    for name, _, argv in entrypoints():
+        opts = options(argv[2:])
+        for flag in ("--configs", "--config"):
+            for v in opts.get(flag, []):
+                assert glob.glob(in_repo(v)), f"{name}: {flag} {v} matches no file of the repo"
+                assert any(v.startswith(dst) for dst in copied), f"{name}: {v} is not copied in"
+        for v in opts.get("--repo", []):
+            assert (Path(in_repo(v + "/scripts/replicate.sh"))).is_file()
+        for v in opts.get("--bin-dir", []):
+            for b in BINARIES:
+                assert f"{v}/{b}" in copied.get(f"{v}/", []), f"{name}: the image has no {v}/{b}"
+
+
+def dockerfile_copies():
+    """Destination folder -> what the Dockerfile copies there (binaries by full path)."""
+    text = (DEPLOY / "Dockerfile").read_text()
+    out = {}
+    for line in text.splitlines():
+        parts = line.split()
+        if not parts or parts[0] != "COPY":
+            continue
+        srcs = [p for p in parts[1:-1] if not p.startswith("--")]
+        dst = parts[-1]
+        if dst.endswith("/"):
+            out[dst] = [dst + Path(s).name for s in srcs]
+        else:
+            out[dst + "/"] = [dst]
+            assert (REPO / srcs[0]).exists(), f"Dockerfile copies {srcs[0]}, not in the repo"
+    return out
+
+
+def test_the_dockerfile_builds_and_copies_the_three_binaries():
+    text = (DEPLOY / "Dockerfile").read_text()
+    built = set(re.findall(r"--bin (\w+)", text))
+    assert built == set(BINARIES)
+    copied = dockerfile_copies()["/opt/soccer/bin/"]
+    assert sorted(Path(c).name for c in copied) == sorted(BINARIES)
+    for b in BINARIES:
+        assert "Usage" in help_text(binary(b))
+    ray_version = re.search(r"FROM rayproject/ray:([0-9.]+)-py", text).group(1)
+    (cluster,) = docs("raycluster.yaml")
+    assert cluster["spec"]["rayVersion"] == ray_version
+    want = re.search(r'"ray>=([0-9.]+)"', (REPO / "cluster" / "pyproject.toml").read_text())
+    assert tuple(map(int, ray_version.split("."))) >= tuple(map(int, want.group(1).split(".")))
+
+
+def worker_groups():
+    (cluster,) = docs("raycluster.yaml")
+    assert cluster["kind"] == "RayCluster"
+    return {g["groupName"]: g for g in cluster["spec"]["workerGroupSpecs"]}
+
+
+def group_resources(group) -> dict:
+    import json
+
+    raw = group["rayStartParams"].get("resources", "{}")
+    return json.loads(json.loads(raw) if raw.startswith('"') else raw)
+
+
+def test_the_fleets_resources_and_port_are_the_clusters():
+    groups = worker_groups()
+    fleet = [argv for _, _, argv in entrypoints() if argv[1] == "fleet"]
+    assert fleet
+    for argv in fleet:
+        opts = options(argv[2:])
+        for flag in ("--server-resource", "--trainer-resource"):
+            (res,) = opts[flag]
+            assert any(res in group_resources(g) for g in groups.values()), f"no group has {res}"
+        (port,) = opts["--port"]
+        server_groups = [g for g in groups.values()
+                         if opts["--server-resource"][0] in group_resources(g)]
+        for g in server_groups:
+            ports = [p["containerPort"] for c in g["template"]["spec"]["containers"]
+                     for p in c.get("ports", []) if p.get("name") == "env-server"]
+            assert ports == [int(port)], f"{g['groupName']}: env-server port {ports} vs --port {port}"
+    # env_server's own default port is the one the manifests declare
+    default = re.search(r"\[default: [0-9.]+:(\d+)\]", help_text(binary("env_server"))).group(1)
+    assert int(default) == 50051
+
+
+def test_every_pod_mounts_the_shared_storage():
+    (pvc,) = docs("storage.yaml")
+    assert "ReadWriteMany" in pvc["spec"]["accessModes"]
+    (cluster,) = docs("raycluster.yaml")
+    templates = [cluster["spec"]["headGroupSpec"]["template"]] + [
+        g["template"] for g in cluster["spec"]["workerGroupSpecs"]]
+    for t in templates:
+        vols = {v["name"]: v for v in t["spec"]["volumes"]}
+        assert vols["storage"]["persistentVolumeClaim"]["claimName"] == pvc["metadata"]["name"]
+        for c in t["spec"]["containers"]:
+            assert {"name": "storage", "mountPath": "/storage"} in c["volumeMounts"]
+    for name, _, argv in entrypoints():
+        for flag in ("--storage", "--out"):
+            for v in options(argv[2:]).get(flag, []):
+                assert v.startswith("/storage/"), f"{name}: {flag} {v} is not on the shared storage"
+
+
+def test_the_flags_the_package_passes_are_the_binaries():
+    """What soccer_cluster runs (runs.train_command, fleet.EnvServer, sweep's aggregate)."""
+    from soccer_cluster import fleet, runs
+
+    train = flags_of(help_text(binary("trainer"), "train"))
+    spec = runs.RunSpec("r", "c.toml", 0, "/nonexistent/out", windows=10)
+    for flag in [a for a in runs.train_command("trainer", spec, ["h:1"]) if a.startswith("--")]:
+        assert flag in train, f"trainer train has no {flag}"
+    assert "--resume" in train
+    server = flags_of(help_text(binary("env_server")))
+    src = Path(fleet.__file__).read_text()
+    for flag in set(re.findall(r'"(--[a-z-]+)"', src.split("def _start")[1].split("def address")[0])):
+        assert flag in server, f"env_server has no {flag}"
+    assert "--out" in flags_of(help_text(binary("eval"), "aggregate"))
