@@ -15,6 +15,9 @@ pub enum Error {
     /// Remote sides that cannot make one match.
     #[error("{0}")]
     Remote(String),
+    /// A server answer this evaluator cannot use.
+    #[error("server answered: {0}")]
+    Protocol(#[from] soccer_proto::convert::ConvertError),
     /// A named soccer.v1 call was refused, or the server went away.
     #[error("{call}: {}", .status.message())]
     Refused {

@@ -5,15 +5,16 @@
 
 use std::time::{Duration, Instant};
 
+use soccer_proto::convert::{create_request, team_obs, Driver};
 use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_client::SoccerClient;
-use soccer_world::{TeamId, WorldConfig, ROBOTS_PER_TEAM, STOP_ACTION};
+use soccer_world::{TeamAction, TeamId, WorldConfig, ROBOTS_PER_TEAM, STOP_ACTION};
 use tonic::transport::Channel;
 use trainer::error::IoContext;
 use trainer::nets::agents::{argmax, Actor, AgentSet};
 use trainer::running::evaluate::game_config;
+use trainer::running::remote::connect_client;
 pub use trainer::running::remote::Seat;
-use trainer::running::remote::{connect_client, create_request, driver, team_obs};
 
 use crate::Error;
 use crate::Spec;
@@ -54,11 +55,11 @@ pub fn play_remote(
 }
 
 /// A side's server driver, and the agents when this process plays it.
-fn side(spec: &Spec) -> crate::Result<(pb::Driver, Option<AgentSet>)> {
+fn side(spec: &Spec) -> crate::Result<(Driver, Option<AgentSet>)> {
     Ok(match spec {
-        Spec::BuiltIn(b) => (driver(*b), None),
-        Spec::Checkpoint(p) => (pb::Driver::Client, Some(crate::load_agents(p)?)),
-        Spec::Remote(_) => (pb::Driver::Client, None),
+        Spec::BuiltIn(b) => (Driver::BuiltIn(*b), None),
+        Spec::Checkpoint(p) => (Driver::Client, Some(crate::load_agents(p)?)),
+        Spec::Remote(_) => (Driver::Client, None),
     })
 }
 
@@ -76,7 +77,7 @@ async fn play(
     let (ad, a_agents) = side(away)?;
     let (url, mut client) = connect_client(addr).await?;
     let m = client
-        .create_match(create_request(cfg, seed, games, hd, ad))
+        .create_match(create_request(cfg, seed, games, [hd, ad]))
         .await
         .map_err(Error::refused(format!("CreateMatch on {url}")))?
         .into_inner();
@@ -160,7 +161,7 @@ impl Game {
                 .worlds
                 .iter()
                 .map(team_obs)
-                .collect::<trainer::Result<Vec<_>>>()?;
+                .collect::<Result<Vec<_>, _>>()?;
             let refs: Vec<_> = obs.iter().map(|o| &o.0).collect();
             let q = actor.q_values(agents, &refs);
             let worlds = q
@@ -176,10 +177,9 @@ impl Game {
                         }
                     });
                     actor.record(i, &acts);
-                    pb::TeamActions {
-                        discrete: acts.iter().map(|a| *a as u32).collect(),
-                        raw: Vec::new(),
-                    }
+                    pb::TeamActions::from(&TeamAction::Discrete(
+                        acts.iter().map(|a| *a as u32).collect(),
+                    ))
                 })
                 .collect();
             view = self

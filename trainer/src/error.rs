@@ -53,7 +53,7 @@ pub enum Error {
     },
     /// A server answer this trainer cannot use.
     #[error("server answered: {0}")]
-    Protocol(String),
+    Protocol(#[from] soccer_proto::convert::ConvertError),
     /// The in-process world refused a step or a reset.
     #[error(transparent)]
     World(#[from] soccer_world::WorldError),

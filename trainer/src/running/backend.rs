@@ -6,15 +6,12 @@ use rand_chacha::ChaCha8Rng;
 use soccer_world::scripted::builtin_commands;
 use soccer_world::{
     BuiltIn, Command, EnvBatch, EnvStep, SoccerEnv, TeamId, TeamStep, WorldConfig, N_ROBOTS,
-    OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM,
+    ROBOTS_PER_TEAM,
 };
 
-/// Observations, global state and who may move, of one team in one game.
-pub type TeamObs = (
-    [[f32; OBS_DIM]; ROBOTS_PER_TEAM],
-    [f32; STATE_DIM],
-    [bool; ROBOTS_PER_TEAM],
-);
+/// Observations, global state and who may move, of one team in one game (the type a soccer.v1
+/// world step is read into).
+pub use soccer_proto::convert::TeamObs;
 
 /// Who plays the away team in a step.
 #[derive(Debug, Clone, Copy)]

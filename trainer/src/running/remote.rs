@@ -4,12 +4,10 @@
 //! learner; the away team is the server's built-in team or driven by this client.
 
 use rand_chacha::ChaCha8Rng;
+use soccer_proto::convert::{create_request, team_obs, Driver};
 use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_client::SoccerClient;
-use soccer_world::{
-    BuiltIn, Command, ResetReason, Rewards, TeamId, TeamStep, WorldConfig, N_ROLES, OBS_DIM,
-    ROBOTS_PER_TEAM, STATE_DIM,
-};
+use soccer_world::{BuiltIn, Command, TeamAction, TeamId, TeamStep, WorldConfig, ROBOTS_PER_TEAM};
 use tonic::transport::Channel;
 
 use crate::error::IoContext;
@@ -126,94 +124,9 @@ impl std::fmt::Debug for Remote {
     }
 }
 
-/// The server-side driver of a built-in team.
-pub fn driver(b: BuiltIn) -> pb::Driver {
-    match b {
-        BuiltIn::Idle => pb::Driver::Idle,
-        BuiltIn::Random => pb::Driver::Random,
-        BuiltIn::Scripted => pb::Driver::Scripted,
-    }
-}
-
-/// One team's observations and the global state of a world step.
-pub fn team_obs(w: &pb::WorldStep) -> crate::Result<TeamObs> {
-    if w.obs.len() != ROBOTS_PER_TEAM * OBS_DIM || w.state.len() != STATE_DIM {
-        return Err(crate::Error::Protocol(format!(
-            "the server sent {} observation and {} state values; this trainer needs {} and {}",
-            w.obs.len(),
-            w.state.len(),
-            ROBOTS_PER_TEAM * OBS_DIM,
-            STATE_DIM
-        )));
-    }
-    let mut obs = [[0.0; OBS_DIM]; ROBOTS_PER_TEAM];
-    for (s, o) in obs.iter_mut().enumerate() {
-        o.copy_from_slice(&w.obs[s * OBS_DIM..(s + 1) * OBS_DIM]);
-    }
-    let mut state = [0.0; STATE_DIM];
-    state.copy_from_slice(&w.state);
-    let mut active = [true; ROBOTS_PER_TEAM];
-    for (a, v) in active.iter_mut().zip(&w.active) {
-        *a = *v;
-    }
-    Ok((obs, state, active))
-}
-
-fn team_step(w: &pb::WorldStep) -> crate::Result<TeamStep> {
-    let (obs, state, active) = team_obs(w)?;
-    let mut rewards = Rewards {
-        team: w.team_reward,
-        total: w.total_reward,
-        ..Rewards::default()
-    };
-    rewards.robot.copy_from_slice(
-        w.robot_reward
-            .get(..ROBOTS_PER_TEAM)
-            .ok_or_else(|| crate::Error::Protocol("too few robot rewards".into()))?,
-    );
-    rewards.role.copy_from_slice(
-        w.role_reward
-            .get(..N_ROLES)
-            .ok_or_else(|| crate::Error::Protocol("too few role rewards".into()))?,
-    );
-    let reason = match pb::ResetReason::try_from(w.reason).unwrap_or(pb::ResetReason::None) {
-        pb::ResetReason::None => ResetReason::None,
-        pb::ResetReason::GameStart => ResetReason::GameStart,
-        pb::ResetReason::ScoreMyteam => ResetReason::ScoreMyTeam,
-        pb::ResetReason::ScoreOpponent => ResetReason::ScoreOpponent,
-        pb::ResetReason::GameEnd => ResetReason::GameEnd,
-        pb::ResetReason::Deadlock => ResetReason::Deadlock,
-        pb::ResetReason::Goalkick => ResetReason::GoalKick,
-        pb::ResetReason::Cornerkick => ResetReason::CornerKick,
-        pb::ResetReason::Penaltykick => ResetReason::PenaltyKick,
-        pb::ResetReason::Halftime => ResetReason::HalfTime,
-        pb::ResetReason::EpisodeEnd => ResetReason::EpisodeEnd,
-    };
-    Ok(TeamStep {
-        obs,
-        state,
-        rewards,
-        reason,
-        score: [w.score_mine, w.score_theirs],
-        active,
-    })
-}
-
-fn discrete_or_raw(c: &[Command; ROBOTS_PER_TEAM]) -> pb::TeamActions {
-    pb::TeamActions {
-        discrete: Vec::new(),
-        raw: c
-            .iter()
-            .map(|c| pb::RawCommand {
-                left: c.left,
-                right: c.right,
-                kick_speed: c.kick_speed,
-                kick_angle: c.kick_angle,
-                jump: c.jump,
-                dribble: c.dribble,
-            })
-            .collect(),
-    }
+/// One team's commands in one world as soccer.v1 raw commands.
+fn raw_actions(c: &[Command; ROBOTS_PER_TEAM]) -> pb::TeamActions {
+    pb::TeamActions::from(&TeamAction::Raw(c.to_vec()))
 }
 
 impl Conn {
@@ -276,10 +189,10 @@ impl Remote {
                 soccer_world::derive_seed(seed, 10_000 + offset as u64)
             };
             let away_driver = match away {
-                RemoteAway::Server(b) => driver(b),
-                RemoteAway::Client | RemoteAway::Joined => pb::Driver::Client,
+                RemoteAway::Server(b) => Driver::BuiltIn(b),
+                RemoteAway::Client | RemoteAway::Joined => Driver::Client,
             };
-            let mut req = create_request(cfg, seed, worlds, pb::Driver::Client, away_driver);
+            let mut req = create_request(cfg, seed, worlds, [Driver::Client, away_driver]);
             if away == RemoteAway::Joined {
                 req.deadline_ms = JOINED_DEADLINE_MS;
             }
@@ -477,13 +390,13 @@ impl Backend for Remote {
         let mut offset = 0;
         for c in &self.conns {
             let worlds = (offset..offset + c.worlds)
-                .map(|i| discrete_or_raw(&home[i]))
+                .map(|i| raw_actions(&home[i]))
                 .collect();
             let (other_token, other_worlds) = match away {
                 Away::Commands(a) => (
                     c.away.clone(),
                     (offset..offset + c.worlds)
-                        .map(|i| discrete_or_raw(&a[i]))
+                        .map(|i| raw_actions(&a[i]))
                         .collect(),
                 ),
                 Away::BuiltIn(_) | Away::Joined => (String::new(), Vec::new()),
@@ -510,7 +423,7 @@ impl Backend for Remote {
         for r in responses {
             let r = r?;
             for (k, w) in r.worlds.iter().enumerate() {
-                let home = team_step(w)?;
+                let home = TeamStep::try_from(w)?;
                 let away_obs = match r.other_worlds.get(k) {
                     Some(a) => team_obs(a)?,
                     None => (home.obs, home.state, home.active),
@@ -627,48 +540,4 @@ pub async fn connect_client(addr: &str) -> crate::Result<(String, SoccerClient<C
         .max_decoding_message_size(256 << 20)
         .max_encoding_message_size(256 << 20);
     Ok((url, client))
-}
-
-/// The CreateMatch request that plays `worlds` games of `cfg` on a server, as in process.
-pub fn create_request(
-    cfg: &WorldConfig,
-    seed: u64,
-    worlds: usize,
-    home: pb::Driver,
-    away: pb::Driver,
-) -> pb::CreateMatchRequest {
-    pb::CreateMatchRequest {
-        seed,
-        worlds: worlds as u32,
-        frame_skip: cfg.timing.frame_skip,
-        home: home as i32,
-        away: away as i32,
-        global_state: true,
-        half_frames: cfg.timing.half_frames,
-        window_decisions: cfg.timing.window_decisions,
-        rules: Some(pb::Rules {
-            kickoff: cfg.rules.kickoff,
-            deadlock: cfg.rules.deadlock,
-            out_of_play: cfg.rules.out_of_play,
-            penalty_area_crowding: cfg.rules.penalty_area_crowding,
-            reposition: cfg.rules.reposition,
-            foul_zone: cfg.rules.foul_zone,
-            no_kick_in_opponent_penalty_area: cfg.rules.no_kick_in_opponent_penalty_area,
-            halves: cfg.rules.halves,
-            no_goal_from_kickoff: pb::KickoffGoalRule::from(cfg.rules.no_goal_from_kickoff) as i32,
-        }),
-        reward: Some(pb::RewardCoefficients {
-            target: cfg.reward.target,
-            bearing: cfg.reward.bearing,
-            approach: cfg.reward.approach,
-            bonus: cfg.reward.bonus,
-            team_ball_goal: cfg.reward.team_ball_goal,
-            team_ball_speed: cfg.reward.team_ball_speed,
-            score: cfg.reward.score,
-            concede: cfg.reward.concede,
-        }),
-        deadline_ms: 0,
-        join_timeout_ms: 0,
-        robot_model: pb::RobotModel::from(cfg.robot_model) as i32,
-    }
 }
