@@ -531,7 +531,7 @@ async fn a_client_that_disconnects_mid_match_leaves_other_matches_alone() {
 #[test]
 fn scripted_team_beats_random_over_seeded_games() {
     use soccer_world::scripted::builtin_commands;
-    use soccer_world::{BuiltIn, TeamId, World};
+    use soccer_world::{world_commands, BuiltIn, TeamId, World};
     let mut cfg = WorldConfig::default();
     cfg.timing.half_frames = 2400; // two 2-minute halves
     let (mut scripted, mut random) = (0, 0);
@@ -542,18 +542,9 @@ fn scripted_team_beats_random_over_seeded_games() {
         let mut frame = 0u64;
         while !w.referee().ended() {
             if frame.is_multiple_of(2) {
-                cmds[..5].copy_from_slice(&builtin_commands(
-                    BuiltIn::Scripted,
-                    &w,
-                    TeamId::Home,
-                    &mut rng,
-                ));
-                cmds[5..].copy_from_slice(&builtin_commands(
-                    BuiltIn::Random,
-                    &w,
-                    TeamId::Away,
-                    &mut rng,
-                ));
+                let h = builtin_commands(BuiltIn::Scripted, &w, TeamId::Home, &mut rng);
+                let a = builtin_commands(BuiltIn::Random, &w, TeamId::Away, &mut rng);
+                cmds = world_commands(&h, &a);
             }
             w.step_frame(&cmds).expect("running");
             frame += 1;

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::ids::{RobotId, ROBOTS_PER_TEAM};
+use super::ids::{RobotId, N_ROBOTS, ROBOTS_PER_TEAM};
 
 /// Number of discrete actions.
 pub const N_ACTIONS: usize = 20;
@@ -118,6 +118,18 @@ pub const ACTION_NAMES: [&str; N_ACTIONS] = [
     "stop",
 ];
 
+/// The ten commands of one world in robot order (`RobotId::index`: home's five, then away's),
+/// from each team's five.
+pub fn world_commands(
+    home: &[Command; ROBOTS_PER_TEAM],
+    away: &[Command; ROBOTS_PER_TEAM],
+) -> [Command; N_ROBOTS] {
+    let mut cmds = [Command::STOP; N_ROBOTS];
+    cmds[..ROBOTS_PER_TEAM].copy_from_slice(home);
+    cmds[ROBOTS_PER_TEAM..].copy_from_slice(away);
+    cmds
+}
+
 /// One team's order for one frame: either discrete ids or raw commands, one per robot.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum TeamAction {
@@ -219,6 +231,23 @@ mod tests {
             .to_commands(TeamId::Home)
             .unwrap_err();
         assert_eq!(err, ActionError::WrongRobotCount { got: 4 });
+    }
+
+    #[test]
+    fn world_commands_put_each_robot_at_its_index() {
+        let team = |t: TeamId| {
+            std::array::from_fn(|slot| Command {
+                left: (t.index() * 10 + slot) as f32,
+                ..Command::STOP
+            })
+        };
+        let cmds = world_commands(&team(TeamId::Home), &team(TeamId::Away));
+        for t in TeamId::BOTH {
+            for slot in 0..ROBOTS_PER_TEAM {
+                let i = RobotId { team: t, slot }.index();
+                assert_eq!(cmds[i].left, (t.index() * 10 + slot) as f32);
+            }
+        }
     }
 
     #[test]

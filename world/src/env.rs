@@ -5,7 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::action::{ActionError, Command, TeamAction};
+use super::action::{world_commands, ActionError, Command, TeamAction};
 use super::config::WorldConfig;
 use super::ids::{RobotId, TeamId, N_ROBOTS, ROBOTS_PER_TEAM};
 use super::observation::{global_state, observe, OBS_DIM, STATE_DIM};
@@ -147,10 +147,7 @@ impl SoccerEnv {
     ) -> Result<[Command; N_ROBOTS], ActionError> {
         let h = home.to_commands(TeamId::Home)?;
         let a = away.to_commands(TeamId::Away)?;
-        let mut cmds = [Command::STOP; N_ROBOTS];
-        cmds[..ROBOTS_PER_TEAM].copy_from_slice(&h);
-        cmds[ROBOTS_PER_TEAM..].copy_from_slice(&a);
-        Ok(cmds)
+        Ok(world_commands(&h, &a))
     }
 
     /// Plays one decision with validated commands. After a window ends the next call starts a

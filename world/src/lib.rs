@@ -18,7 +18,7 @@ pub mod scripted;
 #[allow(clippy::module_inception)]
 pub mod world;
 
-pub use action::{ActionError, Command, TeamAction, N_ACTIONS, STOP_ACTION};
+pub use action::{world_commands, ActionError, Command, TeamAction, N_ACTIONS, STOP_ACTION};
 pub use batch::EnvBatch;
 pub use config::{
     ConfigError, KickoffGoalRule, RewardConfig, RobotModel, RuleSwitches, TimingConfig, WorldConfig,

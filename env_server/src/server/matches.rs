@@ -15,7 +15,8 @@ use soccer_proto::convert::{self, Driver};
 use soccer_proto::v1 as pb;
 use soccer_world::scripted::builtin_commands;
 use soccer_world::{
-    derive_seed, Command, EnvStep, SoccerEnv, TeamId, WorldConfig, N_ROBOTS, ROBOTS_PER_TEAM,
+    derive_seed, world_commands, Command, EnvStep, SoccerEnv, TeamId, WorldConfig, N_ROBOTS,
+    ROBOTS_PER_TEAM,
 };
 
 use super::error::ServerError;
@@ -303,12 +304,7 @@ impl Match {
             };
         }
         let cmds: Vec<[Command; N_ROBOTS]> = (0..n)
-            .map(|i| {
-                let mut c = [Command::STOP; N_ROBOTS];
-                c[..ROBOTS_PER_TEAM].copy_from_slice(&team_cmds[0][i]);
-                c[ROBOTS_PER_TEAM..].copy_from_slice(&team_cmds[1][i]);
-                c
-            })
+            .map(|i| world_commands(&team_cmds[0][i], &team_cmds[1][i]))
             .collect();
         // a world whose game is over stays as it is until Reset (its orders are ignored); the
         // commands are validated, so stepping a live world cannot fail

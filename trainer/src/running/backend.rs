@@ -5,8 +5,8 @@
 use rand_chacha::ChaCha8Rng;
 use soccer_world::scripted::builtin_commands;
 use soccer_world::{
-    BuiltIn, Command, EnvBatch, EnvStep, SoccerEnv, TeamId, TeamStep, WorldConfig, N_ROBOTS,
-    ROBOTS_PER_TEAM,
+    world_commands, BuiltIn, Command, EnvBatch, EnvStep, SoccerEnv, TeamId, TeamStep, WorldConfig,
+    N_ROBOTS, ROBOTS_PER_TEAM,
 };
 
 /// Observations, global state and who may move, of one team in one game (the type a soccer.v1
@@ -149,10 +149,7 @@ impl Backend for InProcess {
                     }
                     Away::Joined => [Command::STOP; ROBOTS_PER_TEAM],
                 };
-                let mut c = [Command::STOP; N_ROBOTS];
-                c[..ROBOTS_PER_TEAM].copy_from_slice(&home[i]);
-                c[ROBOTS_PER_TEAM..].copy_from_slice(&a);
-                c
+                world_commands(&home[i], &a)
             })
             .collect();
         Ok(self.batch.step(&cmds)?.into_iter().map(outcome).collect())

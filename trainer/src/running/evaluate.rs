@@ -7,8 +7,8 @@ use serde::{Deserialize, Serialize};
 
 use soccer_world::scripted::builtin_commands;
 use soccer_world::{
-    BuiltIn, Command, EnvBatch, EnvStep, RecordedFrame, TeamId, WorldConfig, N_ROBOTS,
-    ROBOTS_PER_TEAM, STOP_ACTION,
+    world_commands, BuiltIn, Command, EnvBatch, EnvStep, RecordedFrame, TeamId, WorldConfig,
+    N_ROBOTS, ROBOTS_PER_TEAM, STOP_ACTION,
 };
 
 use crate::nets::agents::{argmax, Actor, AgentSet};
@@ -195,14 +195,7 @@ fn drive(
     while done.iter().any(|d| !d) {
         let h = sides[0].0.commands(batch, TeamId::Home, &mut rng);
         let a = sides[1].0.commands(batch, TeamId::Away, &mut rng);
-        let cmds: Vec<[Command; N_ROBOTS]> = (0..n)
-            .map(|i| {
-                let mut c = [Command::STOP; N_ROBOTS];
-                c[..5].copy_from_slice(&h[i]);
-                c[5..].copy_from_slice(&a[i]);
-                c
-            })
-            .collect();
+        let cmds: Vec<[Command; N_ROBOTS]> = (0..n).map(|i| world_commands(&h[i], &a[i])).collect();
         for (i, s) in step_unfinished(batch, &cmds, &done)?
             .into_iter()
             .enumerate()

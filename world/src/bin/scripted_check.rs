@@ -26,8 +26,7 @@ fn main() {
                 if frame.is_multiple_of(2) {
                     let h = builtin_commands(home, &w, TeamId::Home, &mut rng);
                     let a = builtin_commands(away, &w, TeamId::Away, &mut rng);
-                    cmds[..5].copy_from_slice(&h);
-                    cmds[5..].copy_from_slice(&a);
+                    cmds = world_commands(&h, &a);
                 }
                 w.step_frame(&cmds).expect("running");
                 frame += 1;
