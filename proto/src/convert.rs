@@ -42,6 +42,15 @@ pub enum ConvertError {
     TooFewRewards(&'static str),
 }
 
+/// The world's value of wire enum `P`'s number `v`; `unknown(v)` for a number `P` has no value
+/// for.
+fn from_wire<P: TryFrom<i32>, W: From<P>>(
+    v: i32,
+    unknown: fn(i32) -> ConvertError,
+) -> Result<W, ConvertError> {
+    P::try_from(v).map(W::from).map_err(|_| unknown(v))
+}
+
 impl From<KickoffGoalRule> for pb::KickoffGoalRule {
     fn from(r: KickoffGoalRule) -> Self {
         match r {
@@ -64,9 +73,7 @@ impl From<pb::KickoffGoalRule> for KickoffGoalRule {
 
 /// The kickoff rule a `Rules` message's field names (1 is the old `true`: indirect).
 pub fn kickoff_goal_rule(v: i32) -> Result<KickoffGoalRule, ConvertError> {
-    pb::KickoffGoalRule::try_from(v)
-        .map(Into::into)
-        .map_err(|_| ConvertError::KickoffGoalRule(v))
+    from_wire::<pb::KickoffGoalRule, _>(v, ConvertError::KickoffGoalRule)
 }
 
 impl From<RobotModel> for pb::RobotModel {
@@ -91,9 +98,7 @@ impl From<pb::RobotModel> for RobotModel {
 
 /// The robot model a `CreateMatchRequest` names (0, `ROBOT_MODEL_DEFAULT`: the world's default).
 pub fn robot_model(v: i32) -> Result<RobotModel, ConvertError> {
-    pb::RobotModel::try_from(v)
-        .map(Into::into)
-        .map_err(|_| ConvertError::RobotModel(v))
+    from_wire::<pb::RobotModel, _>(v, ConvertError::RobotModel)
 }
 
 impl From<&RuleSwitches> for pb::Rules {
@@ -234,9 +239,7 @@ impl TryFrom<i32> for Driver {
 
     /// The driver a `home` or `away` field names.
     fn try_from(v: i32) -> Result<Self, ConvertError> {
-        pb::Driver::try_from(v)
-            .map(Into::into)
-            .map_err(|_| ConvertError::Driver(v))
+        from_wire::<pb::Driver, _>(v, ConvertError::Driver)
     }
 }
 
