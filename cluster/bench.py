@@ -51,6 +51,22 @@ def windows_per_s(run: Path, cfg: str) -> float:
     return float(last_line(run)["perf/updates_per_s"]) * every
 
 
+def against_scripted(cfg: str, work: Path) -> str:
+    """The preset against the scripted team instead of self-play (over --server, self-play's
+    warm-up turns are not supported yet: docs/cluster.md). Both the in-process and the fleet
+    figure run this same config."""
+    text = Path(cfg).read_text()
+    if 'opponent = "selfplay"' in text:
+        text = text.replace('opponent = "selfplay"', 'opponent = "scripted"')
+    elif "[selfplay]" not in text:
+        text += '\n[selfplay]\nopponent = "scripted"\n'
+    else:
+        raise SystemExit(f"{cfg}: cannot set selfplay.opponent")
+    out = work / f"{Path(cfg).parent.name}_{Path(cfg).stem}_vs_scripted.toml"
+    out.write_text(text)
+    return str(out)
+
+
 def cpu_name() -> str:
     try:
         for ln in open("/proc/cpuinfo"):
@@ -93,8 +109,9 @@ def main() -> int:
                    sweep_overhead_per_run_s=round((swept - hand) / n, 2))
 
         # 2. windows per second, in process and on a fleet of two servers
-        for label, cfg, w in (("replication", configs[0], 400),
-                              ("paper", str(REPO / "configs" / "paper" / "tshct.toml"), 300)):
+        for label, cfg, w in (("replication", against_scripted(configs[0], WORK), 400),
+                              ("paper", against_scripted(str(REPO / "configs" / "paper" / "tshct.toml"),
+                                                    WORK), 300)):
             sh([str(BIN / "trainer"), "train", "--config", cfg, "--seed", "0",
                 "--windows", str(w), "--out", str(WORK / f"{label}_local")])
             rate_local = windows_per_s(WORK / f"{label}_local", cfg)

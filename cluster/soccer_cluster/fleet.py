@@ -156,7 +156,8 @@ def run(args) -> int:
     Actor = ray.remote(EnvServer).options(**actor_opts)
     servers = [Actor.remote(env_server, str(key), str(meta / "logs"), args.port + k if args.port else 0)
                for k in range(args.servers)]
-    addrs = ray.get([s.address.remote() for s in servers])
+    states = ray.get([s.ensure.remote() for s in servers])
+    addrs = [st["address"] for st in states]
     wait_healthy(addrs)
     print(f"fleet: {len(servers)} env servers SERVING at {', '.join(addrs)}", flush=True)
     task_opts = dict(num_cpus=args.trainer_cpus, max_retries=0)
@@ -193,10 +194,17 @@ def run(args) -> int:
         if attempts > args.max_restarts:
             print(f"fleet: the trainer failed {attempts} times; last:\n{result.get('tail', '')}")
             return 1
-        print(f"fleet: the trainer ended with {result['rc']}; bringing the servers back", flush=True)
+        before = states
         states = ray.get([s.ensure.remote() for s in servers])
         new = [st["address"] for st in states]
-        server_restarts = sum(st["starts"] - 1 for st in states)
+        lost = lost_at is not None or result["rc"] == -1 or new != addrs or any(
+            (a["pid"], a["starts"]) != (b["pid"], b["starts"]) for a, b in zip(before, states))
+        if not lost:
+            # every server answered throughout: the trainer's own error, which a restart repeats
+            print(f"fleet: the trainer failed with its servers healthy:\n{result.get('tail', '')}")
+            return 1
+        print(f"fleet: the trainer ended with {result['rc']}; bringing the servers back", flush=True)
+        server_restarts += sum(1 for a, b in zip(before, states) if a != b)
         wait_healthy(new)
         if new != addrs:
             print(f"fleet: servers now at {', '.join(new)}", flush=True)
