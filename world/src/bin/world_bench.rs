@@ -76,7 +76,7 @@ fn run_batch(cfg: &WorldConfig, worlds: usize, seconds: f64) -> (u64, f64) {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let mut frames = 0u64;
     let start = Instant::now();
-    while start.elapsed().as_secs_f64() < seconds {
+    while worlds > 0 && start.elapsed().as_secs_f64() < seconds {
         let cmds: Vec<_> = (0..worlds).map(|_| random_commands(&mut rng)).collect();
         for s in batch.step(&cmds).expect("batch step") {
             frames += s.frames as u64;
