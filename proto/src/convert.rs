@@ -24,12 +24,23 @@ pub enum ConvertError {
     /// A `Driver` field is a number no driver has.
     #[error("unknown driver {0}")]
     Driver(i32),
-    /// A `TeamActions` with neither discrete ids nor raw commands.
-    #[error("a world's actions are empty: send 5 discrete ids or 5 raw commands")]
+    /// A `TeamActions` with neither discrete ids nor raw commands nor a built-in driver.
+    #[error(
+        "a world's actions are empty: send 5 discrete ids, 5 raw commands or a built-in driver"
+    )]
     NoActions,
     /// A `TeamActions` with both discrete ids and raw commands.
     #[error("a world's actions hold both discrete ids and raw commands: send one kind")]
     BothActionKinds,
+    /// `TeamActions.driver` is a number no driver has.
+    #[error("TeamActions.driver = {0}: no such driver")]
+    ActionsDriver(i32),
+    /// A `TeamActions` that names a built-in driver and holds ids or raw commands too.
+    #[error(
+        "a world's actions name the built-in driver {0:?} and hold discrete ids or raw \
+         commands: send one or the other"
+    )]
+    BuiltInWithActions(BuiltIn),
     /// A `WorldStep` whose observations or state are not the length this build's world has.
     #[error(
         "the server sent {obs} observation and {state} state values; this client needs {} and {}",
@@ -274,26 +285,54 @@ impl From<&TeamAction> for pb::TeamActions {
         match a {
             TeamAction::Discrete(ids) => pb::TeamActions {
                 discrete: ids.clone(),
-                raw: Vec::new(),
+                ..Default::default()
             },
             TeamAction::Raw(cmds) => pb::TeamActions {
-                discrete: Vec::new(),
                 raw: cmds.iter().map(Into::into).collect(),
+                ..Default::default()
             },
         }
     }
 }
 
-impl TryFrom<&pb::TeamActions> for TeamAction {
+/// What one team plays in one world on one decision, as a `TeamActions` says: its own actions,
+/// or the commands a built-in team computes there from the world (`TeamActions.driver`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Order {
+    Actions(TeamAction),
+    BuiltIn(BuiltIn),
+}
+
+impl From<&Order> for pb::TeamActions {
+    fn from(o: &Order) -> Self {
+        match o {
+            Order::Actions(a) => a.into(),
+            Order::BuiltIn(b) => pb::TeamActions {
+                driver: pb::Driver::from(Driver::BuiltIn(*b)) as i32,
+                ..Default::default()
+            },
+        }
+    }
+}
+
+impl TryFrom<&pb::TeamActions> for Order {
     type Error = ConvertError;
 
-    /// One kind of order, not empty (its length and ranges are the world's to check).
+    /// One kind of order: discrete ids, raw commands or a built-in driver (an order's length
+    /// and ranges are the world's to check).
     fn try_from(a: &pb::TeamActions) -> Result<Self, ConvertError> {
-        match (a.discrete.is_empty(), a.raw.is_empty()) {
-            (false, true) => Ok(TeamAction::Discrete(a.discrete.clone())),
-            (true, false) => Ok(TeamAction::Raw(a.raw.iter().map(Into::into).collect())),
-            (true, true) => Err(ConvertError::NoActions),
-            (false, false) => Err(ConvertError::BothActionKinds),
+        let driver = from_wire::<pb::Driver, Driver>(a.driver, ConvertError::ActionsDriver)?;
+        match (driver, a.discrete.is_empty(), a.raw.is_empty()) {
+            (Driver::BuiltIn(b), true, true) => Ok(Order::BuiltIn(b)),
+            (Driver::BuiltIn(b), _, _) => Err(ConvertError::BuiltInWithActions(b)),
+            (Driver::Client, false, true) => {
+                Ok(Order::Actions(TeamAction::Discrete(a.discrete.clone())))
+            }
+            (Driver::Client, true, false) => Ok(Order::Actions(TeamAction::Raw(
+                a.raw.iter().map(Into::into).collect(),
+            ))),
+            (Driver::Client, true, true) => Err(ConvertError::NoActions),
+            (Driver::Client, false, false) => Err(ConvertError::BothActionKinds),
         }
     }
 }

@@ -5,7 +5,7 @@
 use proptest::prelude::*;
 use soccer_proto::convert::{
     create_request, kickoff_goal_rule, robot_model, team_obs, world_config, world_step,
-    ConvertError, Driver,
+    ConvertError, Driver, Order,
 };
 use soccer_proto::v1 as pb;
 use soccer_world::{
@@ -98,10 +98,13 @@ fn command() -> impl Strategy<Value = Command> {
 }
 
 /// An order of one kind, not empty (its length is the world's to check).
-fn team_action() -> impl Strategy<Value = TeamAction> {
+fn order() -> impl Strategy<Value = Order> {
     prop_oneof![
-        prop::collection::vec(any::<u32>(), 1..8).prop_map(TeamAction::Discrete),
-        prop::collection::vec(command(), 1..8).prop_map(TeamAction::Raw),
+        prop::collection::vec(any::<u32>(), 1..8)
+            .prop_map(|v| Order::Actions(TeamAction::Discrete(v))),
+        prop::collection::vec(command(), 1..8).prop_map(|v| Order::Actions(TeamAction::Raw(v))),
+        prop::sample::select(vec![BuiltIn::Idle, BuiltIn::Random, BuiltIn::Scripted])
+            .prop_map(Order::BuiltIn),
     ]
 }
 
@@ -226,14 +229,42 @@ fn what_the_world_cannot_take_is_refused_with_the_clients_texts() {
     assert_eq!(Driver::try_from(42), Err(ConvertError::Driver(42)));
     assert_eq!(ConvertError::Driver(42).to_string(), "unknown driver 42");
     let none = pb::TeamActions::default();
-    assert_eq!(TeamAction::try_from(&none), Err(ConvertError::NoActions));
+    assert_eq!(Order::try_from(&none), Err(ConvertError::NoActions));
+    assert_eq!(
+        ConvertError::NoActions.to_string(),
+        "a world's actions are empty: send 5 discrete ids, 5 raw commands or a built-in driver"
+    );
     let both = pb::TeamActions {
         discrete: vec![0; 5],
         raw: vec![pb::RawCommand::default(); 5],
+        ..Default::default()
+    };
+    assert_eq!(Order::try_from(&both), Err(ConvertError::BothActionKinds));
+    let bad_driver = pb::TeamActions {
+        driver: 9,
+        ..Default::default()
     };
     assert_eq!(
-        TeamAction::try_from(&both),
-        Err(ConvertError::BothActionKinds)
+        Order::try_from(&bad_driver),
+        Err(ConvertError::ActionsDriver(9))
+    );
+    assert_eq!(
+        ConvertError::ActionsDriver(9).to_string(),
+        "TeamActions.driver = 9: no such driver"
+    );
+    let scripted_and_ids = pb::TeamActions {
+        discrete: vec![0; 5],
+        driver: pb::Driver::Scripted as i32,
+        ..Default::default()
+    };
+    assert_eq!(
+        Order::try_from(&scripted_and_ids),
+        Err(ConvertError::BuiltInWithActions(BuiltIn::Scripted))
+    );
+    assert_eq!(
+        ConvertError::BuiltInWithActions(BuiltIn::Scripted).to_string(),
+        "a world's actions name the built-in driver Scripted and hold discrete ids or raw \
+         commands: send one or the other"
     );
     let mut req = create_request(&WorldConfig::default(), 1, 1, [Driver::Client; 2]);
     req.rules = Some(pb::Rules {
@@ -317,10 +348,13 @@ proptest! {
     }
 
     #[test]
-    fn team_actions_go_there_and_back(a in team_action()) {
-        let p = pb::TeamActions::from(&a);
-        prop_assert_eq!(TeamAction::try_from(&p), Ok(a.clone()));
-        prop_assert_eq!(pb::TeamActions::from(&a), p);
+    fn team_actions_go_there_and_back(o in order()) {
+        let p = pb::TeamActions::from(&o);
+        prop_assert_eq!(Order::try_from(&p), Ok(o.clone()));
+        prop_assert_eq!(pb::TeamActions::from(&Order::try_from(&p).expect("valid")), p.clone());
+        if let Order::Actions(a) = &o {
+            prop_assert_eq!(pb::TeamActions::from(a), p);
+        }
     }
 
     #[test]

@@ -49,7 +49,7 @@ async fn a_full_game_over_grpc_matches_the_in_process_world_bit_for_bit() {
             .iter()
             .map(|a| pb::TeamActions {
                 discrete: a.to_vec(),
-                raw: vec![],
+                ..Default::default()
             })
             .collect();
         let r = c
@@ -309,8 +309,8 @@ async fn every_bad_request_gets_its_status() {
             match_id: mid.clone(),
             token: t.clone(),
             worlds: vec![pb::TeamActions {
-                discrete: vec![],
                 raw,
+                ..Default::default()
             }],
             ..Default::default()
         })
@@ -335,7 +335,7 @@ async fn every_bad_request_gets_its_status() {
             token: t.clone(),
             worlds: vec![pb::TeamActions {
                 discrete: vec![1, 2],
-                raw: vec![],
+                ..Default::default()
             }],
             ..Default::default()
         })
@@ -925,5 +925,132 @@ async fn a_play_stream_answers_as_step_calls_do() {
     assert!(answers.message().await.expect("first").is_some());
     let status = answers.message().await.expect_err("refused");
     assert_eq!(status.code(), tonic::Code::InvalidArgument, "{status:?}");
+    server.stop().await;
+}
+
+/// A client team's world orders with `TeamActions.driver` set to a built-in team: the server
+/// plays that team's commands there, as a match created with that driver for the team does
+/// (the random team from the same generator); a driver no team has, or a built-in driver with
+/// ids as well, is refused with INVALID_ARGUMENT naming it, and the match goes on.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_client_team_may_have_the_server_play_a_built_in_team() {
+    let server = TestServer::default().await;
+    let mut c = server.client().await;
+    let with = |home: pb::Driver, away: pb::Driver| {
+        let mut req = create(23, 2, home, away);
+        // no kickoff: every robot moves from the first decision
+        req.rules = Some(pb::Rules::default());
+        req
+    };
+    let plan: Vec<[u32; 5]> = (0..40u32)
+        .map(|k| [k % 20, (k * 7) % 20, (k * 3) % 20, 11, (k * 13) % 20])
+        .collect();
+    let mut games = Vec::new();
+    for kind in [pb::Driver::Idle, pb::Driver::Random, pb::Driver::Scripted] {
+        let built_in = c
+            .create_match(with(pb::Driver::Client, kind))
+            .await
+            .expect("create")
+            .into_inner();
+        let asked = c
+            .create_match(with(pb::Driver::Client, pb::Driver::Client))
+            .await
+            .expect("create")
+            .into_inner();
+        reset_all(&mut c, &built_in.match_id, &built_in.home_token).await;
+        reset_all(&mut c, &asked.match_id, &asked.home_token).await;
+        let mut game = Vec::new();
+        for ids in &plan {
+            let want = c
+                .step(pb::StepRequest {
+                    match_id: built_in.match_id.clone(),
+                    token: built_in.home_token.clone(),
+                    worlds: discrete(2, *ids),
+                    ..Default::default()
+                })
+                .await
+                .expect("step")
+                .into_inner();
+            let got = c
+                .step(pb::StepRequest {
+                    match_id: asked.match_id.clone(),
+                    token: asked.home_token.clone(),
+                    worlds: discrete(2, *ids),
+                    other_token: asked.away_token.clone(),
+                    other_worlds: vec![
+                        pb::TeamActions {
+                            driver: kind as i32,
+                            ..Default::default()
+                        };
+                        2
+                    ],
+                })
+                .await
+                .expect("step with a built-in away team")
+                .into_inner();
+            assert_eq!(
+                got.worlds, want.worlds,
+                "{kind:?}: the built-in team's game"
+            );
+            assert_eq!(got.other_worlds.len(), 2, "the away team's view comes back");
+            game.push(got.worlds);
+        }
+        games.push(game);
+    }
+    // the random and scripted teams moved: not the idle team's game
+    assert_ne!(games[1], games[0], "random is not idle");
+    assert_ne!(games[2], games[0], "scripted is not idle");
+
+    let m = c
+        .create_match(create(1, 2, pb::Driver::Client, pb::Driver::Client))
+        .await
+        .expect("create")
+        .into_inner();
+    reset_all(&mut c, &m.match_id, &m.home_token).await;
+    let step = |worlds: Vec<pb::TeamActions>| pb::StepRequest {
+        match_id: m.match_id.clone(),
+        token: m.home_token.clone(),
+        worlds: discrete(2, [0; 5]),
+        other_token: m.away_token.clone(),
+        other_worlds: worlds,
+    };
+    let scripted = pb::TeamActions {
+        driver: pb::Driver::Scripted as i32,
+        ..Default::default()
+    };
+    let no_such = pb::TeamActions {
+        driver: 9,
+        ..Default::default()
+    };
+    let err = c
+        .step(step(vec![scripted.clone(), no_such]))
+        .await
+        .expect_err("refused");
+    assert_eq!(err.code(), Code::InvalidArgument, "{err}");
+    assert_eq!(
+        err.message(),
+        "world 1: TeamActions.driver = 9: no such driver"
+    );
+    let both = pb::TeamActions {
+        discrete: vec![0; 5],
+        ..scripted.clone()
+    };
+    let err = c
+        .step(step(vec![both, scripted.clone()]))
+        .await
+        .expect_err("refused");
+    assert_eq!(err.code(), Code::InvalidArgument, "{err}");
+    assert!(
+        err.message().starts_with("world 0: ") && err.message().contains("built-in driver"),
+        "{}",
+        err.message()
+    );
+    // nothing was stored: the next decision is played with both teams' orders
+    let r = c
+        .step(step(vec![scripted.clone(), scripted]))
+        .await
+        .expect("a good step after the refusals")
+        .into_inner();
+    assert_eq!((r.worlds.len(), r.other_worlds.len()), (2, 2));
     server.stop().await;
 }

@@ -81,7 +81,7 @@ pub fn discrete(worlds: usize, ids: [u32; 5]) -> Vec<pb::TeamActions> {
     (0..worlds)
         .map(|_| pb::TeamActions {
             discrete: ids.to_vec(),
-            raw: Vec::new(),
+            ..Default::default()
         })
         .collect()
 }
@@ -133,8 +133,8 @@ pub fn stopping_client(seat: &Seat, until_closed: bool) -> std::thread::JoinHand
                         token: seat.token.clone(),
                         worlds: vec![
                             pb::TeamActions {
-                                discrete: Vec::new(),
                                 raw: vec![pb::RawCommand::default(); 5],
+                                ..Default::default()
                             };
                             worlds
                         ],

@@ -26,7 +26,7 @@ fn actions(worlds: usize, k: u32) -> Vec<pb::TeamActions> {
     (0..worlds)
         .map(|w| pb::TeamActions {
             discrete: (0..5).map(|s| (k + s + w as u32) % 20).collect(),
-            raw: vec![],
+            ..Default::default()
         })
         .collect()
 }

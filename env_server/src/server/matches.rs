@@ -11,12 +11,12 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use tokio::sync::{watch, Mutex};
 
-use soccer_proto::convert::{self, Driver};
+use soccer_proto::convert::{self, Driver, Order};
 use soccer_proto::v1 as pb;
 use soccer_world::scripted::builtin_commands;
 use soccer_world::{
-    derive_seed, world_commands, Command, EnvStep, SoccerEnv, TeamId, WorldConfig, N_ROBOTS,
-    ROBOTS_PER_TEAM,
+    derive_seed, world_commands, BuiltIn, Command, EnvStep, SoccerEnv, TeamId, WorldConfig,
+    N_ROBOTS, ROBOTS_PER_TEAM,
 };
 
 use super::error::ServerError;
@@ -47,6 +47,17 @@ impl Default for Limits {
 
 type TeamCommands = Vec<[Command; ROBOTS_PER_TEAM]>;
 
+/// What one client team plays in one world on the next decision, checked: its commands, or a
+/// built-in team's, computed from the world when the decision is played (`TeamActions.driver`).
+#[derive(Debug, Clone, Copy)]
+pub enum Play {
+    Commands([Command; ROBOTS_PER_TEAM]),
+    BuiltIn(BuiltIn),
+}
+
+/// One client team's plays for every world of its match.
+pub type TeamPlays = Vec<Play>;
+
 /// One match.
 pub struct Match {
     pub id: String,
@@ -55,7 +66,7 @@ pub struct Match {
     pub envs: Vec<SoccerEnv>,
     pub global_state: bool,
     started: bool,
-    pending: [Option<TeamCommands>; 2],
+    pending: [Option<TeamPlays>; 2],
     generation: u64,
     last: Option<Arc<Vec<Option<EnvStep>>>>,
     pub late: [u64; 2],
@@ -236,11 +247,7 @@ impl Match {
     }
 
     /// Validates one team's orders for every world.
-    pub fn validate(
-        &self,
-        team: TeamId,
-        orders: &[soccer_world::TeamAction],
-    ) -> Result<TeamCommands, ServerError> {
+    pub fn validate(&self, team: TeamId, orders: &[Order]) -> Result<TeamPlays, ServerError> {
         self.check_started()?;
         if orders.len() != self.envs.len() {
             return Err(ServerError::InvalidArgument(format!(
@@ -253,16 +260,19 @@ impl Match {
         orders
             .iter()
             .enumerate()
-            .map(|(w, o)| {
-                o.to_commands(team)
-                    .map_err(|e| ServerError::InvalidArgument(format!("world {w}: {e}")))
+            .map(|(w, o)| match o {
+                Order::Actions(a) => a
+                    .to_commands(team)
+                    .map(Play::Commands)
+                    .map_err(|e| ServerError::InvalidArgument(format!("world {w}: {e}"))),
+                Order::BuiltIn(b) => Ok(Play::BuiltIn(*b)),
             })
             .collect()
     }
 
     /// Stores a team's orders; steps when every client-driven team has sent its own.
     /// Returns true when this call advanced the match.
-    pub fn submit(&mut self, team: TeamId, cmds: TeamCommands) -> bool {
+    pub fn submit(&mut self, team: TeamId, cmds: TeamPlays) -> bool {
         self.pending[team.index()] = Some(cmds);
         self.joined[team.index()] = true;
         self.last_used = Instant::now();
@@ -281,6 +291,10 @@ impl Match {
     }
 
     /// Plays the decision with what is pending; a client team with nothing pending plays stop.
+    /// Built-in commands (a built-in team's, or a client team's that asked for a built-in's)
+    /// are computed here, home's worlds then away's, in world order: a client team that asks
+    /// for a built-in in every world draws from the match's generator as a match created with
+    /// that built-in team does.
     fn advance(&mut self) {
         if self.panic_on_step {
             panic!("test hook: match {} panics in its first decision", self.id);
@@ -288,20 +302,24 @@ impl Match {
         let n = self.envs.len();
         let mut team_cmds: [TeamCommands; 2] = [Vec::new(), Vec::new()];
         for t in TeamId::BOTH {
-            team_cmds[t.index()] = match self.drivers[t.index()] {
+            let plays = match self.drivers[t.index()] {
                 Driver::Client => match self.pending[t.index()].take() {
-                    Some(c) => c,
+                    Some(p) => p,
                     None => {
                         self.late[t.index()] += 1;
-                        vec![[Command::STOP; ROBOTS_PER_TEAM]; n]
+                        vec![Play::Commands([Command::STOP; ROBOTS_PER_TEAM]); n]
                     }
                 },
-                Driver::BuiltIn(kind) => self
-                    .envs
-                    .iter()
-                    .map(|e| builtin_commands(kind, e.world(), t, &mut self.rng))
-                    .collect(),
+                Driver::BuiltIn(kind) => vec![Play::BuiltIn(kind); n],
             };
+            team_cmds[t.index()] = plays
+                .iter()
+                .zip(&self.envs)
+                .map(|(p, e)| match p {
+                    Play::Commands(c) => *c,
+                    Play::BuiltIn(kind) => builtin_commands(*kind, e.world(), t, &mut self.rng),
+                })
+                .collect();
         }
         let cmds: Vec<[Command; N_ROBOTS]> = (0..n)
             .map(|i| world_commands(&team_cmds[0][i], &team_cmds[1][i]))

@@ -3,12 +3,12 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use soccer_proto::convert::world_step;
+use soccer_proto::convert::{world_step, Order};
 use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_server::Soccer;
 use tonic::{Request, Response, Status};
 
-use soccer_world::{panic_text, EnvStep, TeamAction, TeamId};
+use soccer_world::{panic_text, EnvStep, TeamId};
 
 use super::error::ServerError;
 use super::matches::{drivers, world_config, Match, MatchOptions, Registry};
@@ -89,13 +89,12 @@ fn observed(m: &Match, team: TeamId) -> pb::StepResponse {
     }
 }
 
-fn orders(worlds: &[pb::TeamActions]) -> Result<Vec<TeamAction>, ServerError> {
+fn orders(worlds: &[pb::TeamActions]) -> Result<Vec<Order>, ServerError> {
     worlds
         .iter()
         .enumerate()
         .map(|(i, w)| {
-            TeamAction::try_from(w)
-                .map_err(|e| ServerError::InvalidArgument(format!("world {i}: {e}")))
+            Order::try_from(w).map_err(|e| ServerError::InvalidArgument(format!("world {i}: {e}")))
         })
         .collect()
 }

@@ -10,6 +10,7 @@ use std::collections::HashMap;
 use std::sync::Arc;
 use std::time::Duration;
 
+use soccer_proto::convert::Order;
 use soccer_proto::dm_env_rpc::v1 as dm;
 use soccer_proto::google::rpc::Status as RpcStatus;
 use soccer_proto::v1 as pb;
@@ -392,7 +393,7 @@ impl Connection {
                 return Ok(Err((dm::EnvironmentStateType::Interrupted, obs)));
             }
             let t = m.team_of(&token)?;
-            let cmds = m.validate(t, std::slice::from_ref(&order))?;
+            let cmds = m.validate(t, &[Order::Actions(order)])?;
             Ok(Ok((t, m.submit(t, cmds))))
         };
         let answer = move |m: &Match, t: TeamId| {
