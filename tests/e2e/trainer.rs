@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use trainer::config::{OpponentSpec, TrainConfig};
+use trainer::config::{OpponentSpec, TrainConfig, WarmupOpponent};
 use trainer::running::metrics::read_metrics;
 use trainer::running::runner::{Games, Run};
 
@@ -40,6 +40,16 @@ fn serde_json_line(m: &serde_json::Map<String, serde_json::Value>) -> String {
     serde_json::to_string(m).expect("json")
 }
 
+/// The learner's weights as bits.
+fn weight_bits(r: &Run) -> Vec<u32> {
+    r.learner()
+        .agents()
+        .params
+        .iter()
+        .flat_map(|p| p.iter().map(|v| v.to_bits()))
+        .collect()
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn remote_training_matches_in_process_training() {
     let server = TestServer::default().await;
@@ -62,20 +72,72 @@ async fn remote_training_matches_in_process_training() {
         .quiet();
         remote.run().expect("trains over gRPC");
         assert_eq!(core(&a), core(&b), "same metrics");
-        let w = |r: &Run| {
-            r.learner()
-                .agents()
-                .params
-                .iter()
-                .flat_map(|p| p.iter().map(|v| v.to_bits()))
-                .collect::<Vec<_>>()
-        };
-        (w(&local), w(&remote))
+        (weight_bits(&local), weight_bits(&remote))
     })
     .await
     .expect("join");
     assert_eq!(wa, wb, "same weights, bit for bit");
     server.stop().await;
+}
+
+/// Self-play with `warmup` as the warm-up team, a snapshot at 16 windows and `keep_warmup`,
+/// for `windows` windows, over a server and in process: the same run, metric for metric,
+/// weight for weight. The away team is this client's; on the warm-up team's turns the server
+/// plays the scripted (or idle) team for it (`TeamActions.driver`), the random team is drawn
+/// by the client from the run's generator.
+async fn self_play_over_a_server_matches_in_process(warmup: WarmupOpponent, windows: u64) {
+    let server = TestServer::default().await;
+    let addr = server.addr.to_string();
+    let base = std::env::temp_dir().join(format!(
+        "e2e-remote-selfplay-{warmup:?}-{}",
+        std::process::id()
+    ));
+    let (a, b) = (base.join("local"), base.join("remote"));
+    let _ = std::fs::remove_dir_all(&base);
+    let mut c = cfg();
+    c.windows = windows;
+    c.selfplay.opponent = OpponentSpec::SelfPlay;
+    c.selfplay.warmup_opponent = warmup;
+    c.selfplay.keep_warmup = true;
+    c.selfplay.snapshot_every = 16;
+    c.selfplay.schedule = vec![16];
+    c.selfplay.lag = 16;
+    c.selfplay.pool = 1;
+    let (wa, wb) = tokio::task::spawn_blocking(move || {
+        let mut local = Run::new(c.clone(), &a, &candle_core::Device::Cpu)
+            .expect("run")
+            .quiet();
+        local.run().expect("self-play in process");
+        let mut remote = Run::new_on(
+            c,
+            &b,
+            &candle_core::Device::Cpu,
+            &Games::Servers(vec![addr]),
+        )
+        .expect("self-play with a built-in warm-up team over --server")
+        .quiet();
+        remote.run().expect("self-play over gRPC");
+        assert_eq!(core(&a), core(&b), "same metrics");
+        (weight_bits(&local), weight_bits(&remote))
+    })
+    .await
+    .expect("join");
+    assert_eq!(wa, wb, "same weights, bit for bit");
+    let _ = std::fs::remove_dir_all(&base);
+    server.stop().await;
+}
+
+/// 64 windows: the opponent is the scripted team, the scripted team (the turn after the one
+/// snapshot), the snapshot, then the scripted team again.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn remote_self_play_with_a_scripted_warm_up_matches_in_process() {
+    self_play_over_a_server_matches_in_process(WarmupOpponent::Scripted, 64).await;
+}
+
+/// 32 windows, all the random team's (shorter: what it checks is the random team's draws).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn remote_self_play_with_a_random_warm_up_matches_in_process() {
+    self_play_over_a_server_matches_in_process(WarmupOpponent::Random, 32).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

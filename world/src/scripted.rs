@@ -95,6 +95,14 @@ pub fn scripted_commands(world: &World, team: TeamId) -> [Command; ROBOTS_PER_TE
     })
 }
 
+/// The random team's commands: a uniformly random discrete action per robot, slot order, drawn
+/// from `rng` (they need no world: a client can draw them as the built-in team does).
+pub fn random_commands(rng: &mut ChaCha8Rng) -> [Command; ROBOTS_PER_TEAM] {
+    std::array::from_fn(|_| {
+        Command::from_action(rng.random_range(0..N_ACTIONS as u32)).unwrap_or(Command::STOP)
+    })
+}
+
 /// Commands of a built-in team; `rng` drives the random team.
 pub fn builtin_commands(
     kind: BuiltIn,
@@ -104,9 +112,7 @@ pub fn builtin_commands(
 ) -> [Command; ROBOTS_PER_TEAM] {
     match kind {
         BuiltIn::Idle => [Command::STOP; ROBOTS_PER_TEAM],
-        BuiltIn::Random => std::array::from_fn(|_| {
-            Command::from_action(rng.random_range(0..N_ACTIONS as u32)).unwrap_or(Command::STOP)
-        }),
+        BuiltIn::Random => random_commands(rng),
         BuiltIn::Scripted => scripted_commands(world, team),
     }
 }

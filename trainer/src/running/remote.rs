@@ -1,12 +1,15 @@
 //! `Remote`: the trainer's games as matches on one or more soccer.v1 servers. The worlds are
 //! split over the servers; every decision is one Step per server, sent concurrently, over a
 //! `Play` stream where the server has one (a unary Step otherwise). The home team is the
-//! learner; the away team is the server's built-in team or driven by this client.
+//! learner; the away team is the server's built-in team or driven by this client, which may
+//! have the server play a built-in team's commands for it on a decision (self-play's warm-up
+//! team).
 
 use rand_chacha::ChaCha8Rng;
-use soccer_proto::convert::{create_request, team_obs, Driver};
+use soccer_proto::convert::{create_request, team_obs, Driver, Order};
 use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_client::SoccerClient;
+use soccer_world::scripted::random_commands;
 use soccer_world::{BuiltIn, Command, TeamAction, TeamId, TeamStep, WorldConfig, ROBOTS_PER_TEAM};
 use tonic::transport::Channel;
 
@@ -374,11 +377,11 @@ impl Backend for Remote {
         &mut self,
         home: &[[Command; ROBOTS_PER_TEAM]],
         away: Away<'_>,
-        _rng: &mut ChaCha8Rng,
+        rng: &mut ChaCha8Rng,
     ) -> crate::Result<Vec<Outcome>> {
         match (away, self.away) {
             (Away::BuiltIn(b), RemoteAway::Server(s)) if b == s => {}
-            (Away::Commands(_), RemoteAway::Client) => {}
+            (Away::Commands(_) | Away::BuiltIn(_), RemoteAway::Client) => {}
             (Away::Joined, RemoteAway::Joined) => {}
             (a, r) => {
                 return Err(crate::Error::Unsupported(format!(
@@ -386,20 +389,30 @@ impl Backend for Remote {
                 )))
             }
         }
+        // what this client sends for the away team of every game, when it drives that team
+        let n = self.obs.len();
+        let away_orders: Option<Vec<pb::TeamActions>> = match (away, self.away) {
+            (Away::Commands(a), _) => Some(a.iter().map(raw_actions).collect()),
+            // the random team needs no world: drawn here, from the run's generator, as the
+            // in-process games draw it (the server would draw from its match's own)
+            (Away::BuiltIn(BuiltIn::Random), RemoteAway::Client) => {
+                Some((0..n).map(|_| raw_actions(&random_commands(rng))).collect())
+            }
+            // the server computes the built-in team's commands from its worlds
+            (Away::BuiltIn(b), RemoteAway::Client) => {
+                Some(vec![pb::TeamActions::from(&Order::BuiltIn(b)); n])
+            }
+            _ => None,
+        };
         let mut reqs = Vec::new();
         let mut offset = 0;
         for c in &self.conns {
             let worlds = (offset..offset + c.worlds)
                 .map(|i| raw_actions(&home[i]))
                 .collect();
-            let (other_token, other_worlds) = match away {
-                Away::Commands(a) => (
-                    c.away.clone(),
-                    (offset..offset + c.worlds)
-                        .map(|i| raw_actions(&a[i]))
-                        .collect(),
-                ),
-                Away::BuiltIn(_) | Away::Joined => (String::new(), Vec::new()),
+            let (other_token, other_worlds) = match &away_orders {
+                Some(a) => (c.away.clone(), a[offset..offset + c.worlds].to_vec()),
+                None => (String::new(), Vec::new()),
             };
             reqs.push(pb::StepRequest {
                 match_id: c.match_id.clone(),

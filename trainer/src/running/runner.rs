@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use soccer_world::{derive_seed, BuiltIn, TeamId};
 
-use crate::config::{OpponentSpec, TrainConfig, WarmupOpponent};
+use crate::config::{OpponentSpec, TrainConfig};
 use crate::error::IoContext;
 use crate::learners::replay::{Replay, Window};
 use crate::learners::{agents_from, Learner};
@@ -89,22 +89,15 @@ pub enum Games {
 }
 
 /// Who drives the remote away team for this configuration.
-fn remote_away(cfg: &TrainConfig) -> crate::Result<RemoteAway> {
-    Ok(match &cfg.selfplay.opponent {
+fn remote_away(cfg: &TrainConfig) -> RemoteAway {
+    match &cfg.selfplay.opponent {
         OpponentSpec::Scripted => RemoteAway::Server(BuiltIn::Scripted),
         OpponentSpec::Random => RemoteAway::Server(BuiltIn::Random),
         OpponentSpec::Idle => RemoteAway::Server(BuiltIn::Idle),
-        OpponentSpec::Checkpoint(_) => RemoteAway::Client,
+        // the warm-up team's turns: the server plays it for this client's team (`Remote::step`)
+        OpponentSpec::Checkpoint(_) | OpponentSpec::SelfPlay => RemoteAway::Client,
         OpponentSpec::Remote => RemoteAway::Joined,
-        OpponentSpec::SelfPlay => {
-            if cfg.selfplay.warmup_opponent != WarmupOpponent::Idle {
-                return Err(crate::Error::Unsupported(
-                    "--server with self-play needs selfplay.warmup_opponent = \"idle\": a remote match's away team is then this client's, and the scripted team runs only inside the server".into(),
-                ));
-            }
-            RemoteAway::Client
-        }
-    })
+    }
 }
 
 fn make_backend(cfg: &TrainConfig, games: &Games) -> crate::Result<Box<dyn Backend>> {
@@ -123,7 +116,7 @@ fn make_backend(cfg: &TrainConfig, games: &Games) -> crate::Result<Box<dyn Backe
             &cfg.world,
             cfg.envs,
             seed,
-            remote_away(cfg)?,
+            remote_away(cfg),
         )?),
     })
 }
@@ -258,7 +251,7 @@ impl Run {
                         &st.config.world,
                         st.config.envs,
                         derive_seed(st.config.seed, 1),
-                        remote_away(&st.config)?,
+                        remote_away(&st.config),
                     )?;
                     // a server's refusal (its status says why) or a lost server stays what it is
                     r.restore(&st.backend)?;
