@@ -160,10 +160,10 @@ def run(args) -> int:
         return 1
     names = {s.name for s in specs}
     seeds = sorted({s.seed for s in specs})
-    want_tables = args.tables == "yes" or (args.tables == "auto" and names >= set(REPLICATION))
+    want_tables = args.tables == "yes" or (args.tables == "auto" and names >= set(runs.REPLICATION_RUNS))
     if want_tables:
-        if not names >= set(REPLICATION):
-            raise SystemExit(f"--tables yes needs the runs {', '.join(REPLICATION)}")
+        if not names >= set(runs.REPLICATION_RUNS):
+            raise SystemExit(f"--tables yes needs the runs {', '.join(runs.REPLICATION_RUNS)}")
         link_by_seed(storage, specs)
         ev = ray.remote(evaluate_seed_task).options(num_cpus=args.cpus_per_run, max_retries=args.max_retries)
         refs = [ev.remote(s, storage, args.repo, trainer, eval_bin, args.smoke) for s in seeds]
@@ -177,5 +177,3 @@ def run(args) -> int:
     print(json.dumps(summary))
     return 0
 
-
-REPLICATION = runs.REPLICATION_RUNS
