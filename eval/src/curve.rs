@@ -224,9 +224,9 @@ mod tests {
     use super::*;
     use soccer_world::BuiltIn;
     use std::sync::atomic::{AtomicUsize, Ordering};
-    use trainer::config::NetConfig;
     use trainer::nets::agents::AgentSet;
     use trainer::nets::qnet::AgentKind;
+    use trainer::nets::NetConfig;
 
     /// Two snapshots against the idle team: a cell a snapshot, the best 10 consecutive games
     /// over both in order; a deleted cell is played again and comes out the same (the

@@ -4,11 +4,12 @@
 use candle_core::Device;
 use rand::SeedableRng;
 use std::time::Instant;
-use trainer::config::{Algo, LearnConfig, NetConfig};
+use trainer::config::{Algo, LearnConfig};
 use trainer::learners::batch::TrainBatch;
 use trainer::learners::replay::{Replay, Window};
 use trainer::learners::value_decomposition::VdLearner;
 use trainer::nets::qnet::AgentKind;
+use trainer::nets::NetConfig;
 
 fn main() {
     let algo = match std::env::args().nth(1).as_deref() {

@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use soccer_world::WorldConfig;
 
 use crate::nets::qnet::AgentKind;
+use crate::nets::NetConfig;
 
 /// The learning algorithm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -55,31 +56,6 @@ pub enum Stage2 {
     /// produced in training stage 1"): stage 2's gradient is taken at the networks before
     /// stage 1's step and applied after it; one forward pass fewer.
     Reuse,
-}
-
-/// Network sizes (defaults: the agents of docs/trainer.md).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct NetConfig {
-    pub hidden: usize,
-    pub rnn: usize,
-    pub head: usize,
-    pub mixer_embed: usize,
-    pub hyper_hidden: usize,
-    pub critic_hidden: usize,
-}
-
-impl Default for NetConfig {
-    fn default() -> Self {
-        NetConfig {
-            hidden: 256,
-            rnn: 128,
-            head: 128,
-            mixer_embed: 32,
-            hyper_hidden: 32,
-            critic_hidden: 128,
-        }
-    }
 }
 
 /// Learning hyper-parameters (paper defaults).

@@ -5,6 +5,7 @@
 //! - [`learners`]: replay, batches, target networks and the learners (VDN, QMIX, TSHCT, COMA);
 //! - [`running`]: the run loop, the environment back-ends, evaluation games and plots;
 //! - [`store`]: checkpoints and policy snapshots on disk;
+//! - [`tensor_dict`]: named tensors, what the learners save into and the store writes;
 //! - [`config`]: the run configuration and its presets;
 //! - [`error`]: the one error type of the library's API.
 
@@ -14,5 +15,6 @@ pub mod learners;
 pub mod nets;
 pub mod running;
 pub mod store;
+pub mod tensor_dict;
 
 pub use error::{Error, Result};

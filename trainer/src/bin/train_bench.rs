@@ -8,12 +8,13 @@ use std::time::Instant;
 
 use candle_core::Device;
 use rand::SeedableRng;
-use trainer::config::{Algo, LearnConfig, NetConfig, Stage2, TargetUpdate, TrainConfig};
+use trainer::config::{Algo, LearnConfig, Stage2, TargetUpdate, TrainConfig};
 use trainer::learners::batch::TrainBatch;
 use trainer::learners::replay::{Replay, Window};
 use trainer::learners::value_decomposition::VdLearner;
 use trainer::learners::Learner;
 use trainer::nets::qnet::AgentKind;
+use trainer::nets::NetConfig;
 
 /// A learner with the paper's DRQN nets and hyper-parameters, and those hyper-parameters.
 fn paper_learner(algo: Algo, stage2: Stage2, rng: &mut impl rand::Rng) -> (VdLearner, LearnConfig) {

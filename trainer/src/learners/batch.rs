@@ -312,9 +312,9 @@ fn balance<T>(jobs: Vec<T>, threads: usize, weight: impl Fn(&T) -> usize) -> Vec
 #[cfg(test)]
 mod tests {
     use super::{balance, AgentSet, TrainBatch, Unroll};
-    use crate::config::NetConfig;
     use crate::learners::replay::Window;
     use crate::nets::qnet::AgentKind;
+    use crate::nets::NetConfig;
     use rand::{Rng, SeedableRng};
 
     /// The role gradients of a batch split into 1 and into 5 chunks: the same sums, grouped

@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 
 use soccer_world::{N_ACTIONS, N_ROLES, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM, STOP_ACTION};
 
-use crate::config::{LearnConfig, NetConfig};
+use crate::config::LearnConfig;
 use crate::learners::batch::{TrainBatch, Unroll};
 use crate::learners::target::follow_map;
 use crate::learners::value_decomposition::{clip, UpdateStats};
@@ -17,6 +17,7 @@ use crate::nets::adam::Adam;
 use crate::nets::agents::{AgentSet, INPUT_DIM};
 use crate::nets::mixer::{copy_vars, seeded_init, sorted_vars, TensorAdam};
 use crate::nets::qnet::AgentKind;
+use crate::nets::NetConfig;
 
 /// Critic input: state, the agent's observation, the other agents' actions (one-hot), agent id.
 pub const CRITIC_IN: usize =

@@ -21,7 +21,7 @@ use crate::learners::value_decomposition::{Mixing, UpdateStats, VdLearner};
 use crate::nets::adam::Adam;
 use crate::nets::agents::{epsilon_greedy, AgentSet};
 use crate::nets::mixer::{sorted_vars, TensorAdam};
-use crate::store::checkpoint::TensorDict;
+use crate::tensor_dict::TensorDict;
 
 /// The algorithm being trained.
 #[derive(Debug)]

@@ -11,7 +11,7 @@ use rayon::prelude::*;
 
 use soccer_world::{N_ACTIONS, N_ROLES, ROBOTS_PER_TEAM, STATE_DIM, STOP_ACTION};
 
-use crate::config::{Algo, LearnConfig, NetConfig, Stage2, TargetUpdate};
+use crate::config::{Algo, LearnConfig, Stage2, TargetUpdate};
 use crate::learners::batch::{TrainBatch, Unroll};
 use crate::learners::replay::Window;
 use crate::learners::target::{follow_map, follow_vec};
@@ -20,6 +20,7 @@ use crate::nets::agents::{argmax, AgentSet, ALL_SLOTS, SLOT_ROLE};
 use crate::nets::flat_mixer::FlatMixer;
 use crate::nets::mixer::{copy_vars, sorted_vars, MixerConfig, MixerNet, TensorAdam};
 use crate::nets::qnet::AgentKind;
+use crate::nets::NetConfig;
 
 /// What one update measured.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

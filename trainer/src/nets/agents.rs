@@ -5,8 +5,8 @@ use rand::Rng;
 
 use soccer_world::{Role, N_ACTIONS, N_ROLES, OBS_DIM, ROBOTS_PER_TEAM};
 
-use crate::config::NetConfig;
 use crate::nets::qnet::{AgentKind, NetShape, QNet, Tape};
+use crate::nets::NetConfig;
 
 /// Input length of an agent network.
 pub const INPUT_DIM: usize = OBS_DIM + N_ACTIONS;

@@ -23,7 +23,8 @@ use crate::running::evaluate::{play_games, Policy, Summary};
 use crate::running::metrics::Recent;
 use crate::running::opponents::Opponents;
 use crate::running::remote::{Remote, RemoteAway};
-use crate::store::checkpoint::{self, TensorDict};
+use crate::store::checkpoint;
+use crate::tensor_dict::TensorDict;
 
 /// Everything of a run besides the networks.
 #[derive(Serialize, Deserialize)]

@@ -13,12 +13,13 @@ use std::path::{Path, PathBuf};
 use candle_core::Device;
 use serde::{Deserialize, Serialize};
 
-use crate::config::NetConfig;
 use crate::error::IoContext;
 use crate::learners::{agents_from, save_agents};
 use crate::nets::agents::AgentSet;
 use crate::nets::qnet::AgentKind;
-use crate::store::checkpoint::{fnv1a, write_atomic, TensorDict};
+use crate::nets::NetConfig;
+use crate::store::checkpoint::{fnv1a, write_atomic};
+use crate::tensor_dict::TensorDict;
 
 const FORMAT: u32 = 1;
 const WEIGHTS: &str = "agents.safetensors";
