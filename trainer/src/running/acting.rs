@@ -13,22 +13,42 @@ use crate::running::backend::{Away, Backend};
 use crate::running::evaluate::Policy;
 use crate::running::metrics::Recent;
 
-/// What one decision in every game touches: the games, the acting state and the counters.
+/// The acting side of a run, kept in its checkpoint: the learner's exploration generator, both
+/// teams' recurrent states, the windows being collected, the counters of decisions and frames
+/// and the sums since the last metrics line.
+pub(super) struct ActingState {
+    pub(super) rng: ChaCha8Rng,
+    pub(super) actor: Actor,
+    pub(super) opp_actor: Actor,
+    pub(super) open_windows: Vec<Window>,
+    pub(super) recent: Recent,
+    pub(super) decisions: u64,
+    pub(super) frames: u64,
+}
+
+/// One decision in every game: the games, and the acting state it borrows from the run.
 pub(super) struct Acting<'a> {
     pub(super) cfg: &'a TrainConfig,
     pub(super) backend: &'a mut dyn Backend,
-    pub(super) actor: &'a mut Actor,
-    pub(super) opp_actor: &'a mut Actor,
-    pub(super) open_windows: &'a mut Vec<Window>,
-    pub(super) rng: &'a mut ChaCha8Rng,
-    pub(super) recent: &'a mut Recent,
-    pub(super) decisions: &'a mut u64,
-    pub(super) frames: &'a mut u64,
+    pub(super) state: &'a mut ActingState,
     /// Windows that ended, in order (for the replay).
     pub(super) finished: Vec<Window>,
 }
 
-impl Acting<'_> {
+impl<'a> Acting<'a> {
+    pub(super) fn new(
+        cfg: &'a TrainConfig,
+        backend: &'a mut dyn Backend,
+        state: &'a mut ActingState,
+    ) -> Acting<'a> {
+        Acting {
+            cfg,
+            backend,
+            state,
+            finished: Vec::new(),
+        }
+    }
+
     /// One decision in every game: the learner team acts with `agents` (ε-greedy, or the
     /// policy's samples when on-policy), the opponent as `opponent` says.
     pub(super) fn decide(
@@ -39,20 +59,20 @@ impl Acting<'_> {
     ) -> crate::Result<()> {
         let cfg = self.cfg;
         let n = cfg.envs;
-        let eps = cfg.explore.at(*self.decisions);
+        let eps = cfg.explore.at(self.state.decisions);
         let home: Vec<_> = (0..n)
             .map(|i| self.backend.observe(i, TeamId::Home))
             .collect();
         let refs: Vec<_> = home.iter().map(|h| &h.0).collect();
-        let q = self.actor.q_values(agents, &refs);
+        let q = self.state.actor.q_values(agents, &refs);
         let mut actions = vec![[0u8; ROBOTS_PER_TEAM]; n];
         for i in 0..n {
             for s in 0..ROBOTS_PER_TEAM {
-                let a = act(on_policy, &q[i][s], eps, self.rng);
+                let a = act(on_policy, &q[i][s], eps, &mut self.state.rng);
                 // a robot the rules hold plays "stop" whatever it is told: that is what it did
                 actions[i][s] = if home[i].2[s] { a } else { STOP_ACTION as u8 };
             }
-            self.actor.record(i, &actions[i]);
+            self.state.actor.record(i, &actions[i]);
         }
         let home_cmds: Vec<[Command; ROBOTS_PER_TEAM]> = actions
             .iter()
@@ -60,23 +80,24 @@ impl Acting<'_> {
             .collect();
         let steps = match opponent {
             _ if cfg.selfplay.opponent == OpponentSpec::Remote => {
-                self.backend.step(&home_cmds, Away::Joined, self.rng)?
+                self.backend
+                    .step(&home_cmds, Away::Joined, &mut self.state.rng)?
             }
             Policy::BuiltIn(kind) => {
                 self.backend
-                    .step(&home_cmds, Away::BuiltIn(*kind), self.rng)?
+                    .step(&home_cmds, Away::BuiltIn(*kind), &mut self.state.rng)?
             }
             Policy::Agents(agents) => {
                 let away = self.agent_commands(agents);
                 self.backend
-                    .step(&home_cmds, Away::Commands(&away), self.rng)?
+                    .step(&home_cmds, Away::Commands(&away), &mut self.state.rng)?
             }
         };
-        *self.decisions += n as u64;
+        self.state.decisions += n as u64;
         for (i, s) in steps.iter().enumerate() {
             let h = &s.home;
-            *self.frames += s.frames as u64;
-            self.open_windows[i].push(
+            self.state.frames += s.frames as u64;
+            self.state.open_windows[i].push(
                 &actions[i],
                 h.rewards.role,
                 h.rewards.team,
@@ -85,10 +106,10 @@ impl Acting<'_> {
                 &h.state,
                 &h.active,
             );
-            let r = &mut *self.recent;
+            let r = &mut self.state.recent;
             r.decisions += 1;
             if s.terminated || s.truncated {
-                let mut ep = std::mem::take(&mut self.open_windows[i]);
+                let mut ep = std::mem::take(&mut self.state.open_windows[i]);
                 r.windows += 1;
                 r.total += ep.return_total() as f64;
                 r.team += ep.team_reward.iter().sum::<f32>() as f64;
@@ -98,13 +119,13 @@ impl Acting<'_> {
                 ep.terminated = s.terminated;
                 ep.eps = eps;
                 self.finished.push(ep);
-                self.actor.reset(i, cfg.net.rnn);
-                self.opp_actor.reset(i, cfg.net.rnn);
+                self.state.actor.reset(i, cfg.net.rnn);
+                self.state.opp_actor.reset(i, cfg.net.rnn);
                 if self.backend.game_over(i) {
                     self.backend.reset(i)?;
                 }
                 let (o, st, a) = self.backend.observe(i, TeamId::Home);
-                self.open_windows[i] = Window::start(&o, &st, &a);
+                self.state.open_windows[i] = Window::start(&o, &st, &a);
             }
         }
         Ok(())
@@ -117,7 +138,7 @@ impl Acting<'_> {
             .map(|i| self.backend.observe(i, TeamId::Away))
             .collect();
         let refs: Vec<_> = away.iter().map(|a| &a.0).collect();
-        let q = self.opp_actor.q_values(agents, &refs);
+        let q = self.state.opp_actor.q_values(agents, &refs);
         (0..n)
             .map(|i| {
                 let acts: [u8; ROBOTS_PER_TEAM] = std::array::from_fn(|s| {
@@ -127,7 +148,7 @@ impl Acting<'_> {
                         STOP_ACTION as u8
                     }
                 });
-                self.opp_actor.record(i, &acts);
+                self.state.opp_actor.record(i, &acts);
                 acts.map(|a| Command::from_action(a as u32).unwrap_or(Command::STOP))
             })
             .collect()

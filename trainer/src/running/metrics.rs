@@ -10,8 +10,8 @@ use soccer_world::N_ROLES;
 
 use crate::error::IoContext;
 use crate::learners::value_decomposition::UpdateStats;
+use crate::running::evaluate::{max_consecutive_rate, RateForm, Summary};
 use crate::running::plot::{plot_panels, Series};
-use crate::running::runner::Run;
 
 /// Sums since the last metrics line.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
@@ -28,30 +28,31 @@ pub(super) struct Recent {
     pub(super) grad_norm: f64,
 }
 
-impl Run {
-    pub(super) fn record_update(&mut self, s: &UpdateStats) {
-        let r = &mut self.st.recent;
-        r.updates += 1;
-        r.team_loss += s.team_loss as f64;
+impl Recent {
+    /// Adds one update's losses to the sums.
+    pub(super) fn add_update(&mut self, s: &UpdateStats) {
+        self.updates += 1;
+        self.team_loss += s.team_loss as f64;
         for k in 0..N_ROLES {
-            r.role_loss[k] += s.role_loss[k] as f64;
+            self.role_loss[k] += s.role_loss[k] as f64;
         }
-        r.q_mean += s.q_mean as f64;
-        r.grad_norm += s.grad_norm as f64;
+        self.q_mean += s.q_mean as f64;
+        self.grad_norm += s.grad_norm as f64;
     }
 
-    pub(super) fn log_line(&mut self) -> crate::Result<()> {
-        let r = std::mem::take(&mut self.st.recent);
+    /// The metrics line of these sums, at the run's point `at`.
+    pub(super) fn line(&self, at: &LinePoint) -> serde_json::Map<String, serde_json::Value> {
+        let r = self;
         let w = r.windows.max(1) as f64;
         let u = r.updates.max(1) as f64;
         let mut m = serde_json::Map::new();
         let mut put = |k: &str, v: serde_json::Value| {
             m.insert(k.into(), v);
         };
-        put("episode", self.st.windows.into());
-        put("decisions", self.st.decisions.into());
-        put("frames", self.st.frames.into());
-        put("updates", self.learner.updates().into());
+        put("episode", at.windows.into());
+        put("decisions", at.decisions.into());
+        put("frames", at.frames.into());
+        put("updates", at.updates.into());
         if r.windows > 0 {
             put("charts/total_reward", (r.total / w).into());
             put("charts/team_reward", (r.team / w).into());
@@ -74,57 +75,75 @@ impl Run {
             put("losses/q_mean", (r.q_mean / u).into());
             put("losses/grad_norm", (r.grad_norm / u).into());
         }
-        put(
-            "charts/epsilon",
-            (self.st.config.explore.at(self.st.decisions) as f64).into(),
-        );
-        if let Some(s) = self.st.last_eval.as_ref().filter(|_| !self.st.eval_logged) {
+        put("charts/epsilon", (at.epsilon as f64).into());
+        if let Some(e) = &at.eval {
+            let s = e.last;
             put("charts/score", s.score_mean.into());
             put("charts/concede", s.concede_mean.into());
             put("charts/score_concede_rate", s.score_concede_rate.into());
             put("charts/eval_games", (s.games as u64).into());
             // the paper's figure: the best 10 consecutive evaluation games so far, each run of
             // 10 inside one evaluation round (one policy), and the pooled form beside it
-            use crate::running::evaluate::{max_consecutive_rate, RateForm};
-            let round = self.st.config.eval.games.max(1);
+            let round = e.round.max(1);
             for (key, form) in [
                 ("charts/max_score_concede_rate_10", RateForm::MeanOfGames),
                 ("charts/max_pooled_score_concede_rate_10", RateForm::Pooled),
             ] {
-                if let Some(best) = max_consecutive_rate(self.st.eval_games.chunks(round), 10, form)
-                {
+                if let Some(best) = max_consecutive_rate(e.games.chunks(round), 10, form) {
                     put(key, best.into());
                 }
             }
         }
-        self.st.eval_logged = true;
-        put("perf/env_frames_per_s", self.frames_per_s().into());
-        let el = self.started.elapsed().as_secs_f64().max(1e-9);
-        put(
-            "perf/updates_per_s",
-            ((self.learner.updates() - self.updates_at_start) as f64 / el).into(),
-        );
-        let line = serde_json::to_string(&m)?;
-        let path = self.dir.join("metrics.jsonl");
-        let mut f = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&path)
-            .io("opening", &path)?;
-        writeln!(f, "{line}").io("appending to", &path)?;
-        f.sync_data().io("syncing", &path)?;
-        self.st.metrics_lines += 1;
-        Ok(())
+        put("perf/env_frames_per_s", at.frames_per_s.into());
+        put("perf/updates_per_s", at.updates_per_s.into());
+        m
     }
+}
 
-    /// metrics.png (and .svg) of this run's curves.
-    pub fn plot(&self) -> crate::Result<()> {
-        let rows = read_metrics(&self.dir.join("metrics.jsonl"))?;
-        let label = self.st.config.algo.name().to_string();
-        let panels = metric_panels(&[(label, rows)]);
-        plot_panels(&self.dir.join("metrics.png"), &panels, "windows")?;
-        plot_panels(&self.dir.join("metrics.svg"), &panels, "windows")
-    }
+/// Where a run is when it writes a metrics line.
+pub(super) struct LinePoint<'a> {
+    pub(super) windows: u64,
+    pub(super) decisions: u64,
+    pub(super) frames: u64,
+    pub(super) updates: u64,
+    pub(super) epsilon: f32,
+    /// The last evaluation, when no line has reported it yet.
+    pub(super) eval: Option<EvalPoint<'a>>,
+    pub(super) frames_per_s: f64,
+    pub(super) updates_per_s: f64,
+}
+
+/// The evaluation a metrics line reports.
+pub(super) struct EvalPoint<'a> {
+    pub(super) last: &'a Summary,
+    /// Every training-time evaluation game so far, in order.
+    pub(super) games: &'a [[u32; 2]],
+    /// Games of one evaluation round.
+    pub(super) round: usize,
+}
+
+/// Appends `line` to the metrics file `path` and syncs it.
+pub(super) fn append_line(
+    path: &Path,
+    line: &serde_json::Map<String, serde_json::Value>,
+) -> crate::Result<()> {
+    let line = serde_json::to_string(line)?;
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .io("opening", path)?;
+    writeln!(f, "{line}").io("appending to", path)?;
+    f.sync_data().io("syncing", path)?;
+    Ok(())
+}
+
+/// metrics.png (and .svg) in `dir` of the curves in its metrics.jsonl, labelled `label`.
+pub fn plot_run(dir: &Path, label: &str) -> crate::Result<()> {
+    let rows = read_metrics(&dir.join("metrics.jsonl"))?;
+    let panels = metric_panels(&[(label.to_string(), rows)]);
+    plot_panels(&dir.join("metrics.png"), &panels, "windows")?;
+    plot_panels(&dir.join("metrics.svg"), &panels, "windows")
 }
 
 /// The metrics lines of a run.

@@ -9,3 +9,4 @@ pub mod opponents;
 pub mod plot;
 pub mod remote;
 pub mod runner;
+pub mod state;

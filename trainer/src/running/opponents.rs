@@ -5,9 +5,9 @@ use serde::{Deserialize, Serialize};
 
 use soccer_world::{BuiltIn, N_ROLES};
 
-use crate::config::{OpponentSpec, WarmupOpponent};
+use crate::config::{OpponentSpec, SelfPlayConfig, WarmupOpponent};
+use crate::nets::agents::AgentSet;
 use crate::running::evaluate::Policy;
-use crate::running::runner::Run;
 
 /// A frozen copy of the learner's networks.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -27,29 +27,30 @@ pub(super) struct Opponents {
     pub(super) schedule_next: usize,
 }
 
-impl Run {
-    /// The opponent now: a built-in team or a set of networks.
-    pub(super) fn opponent(&self) -> Policy {
-        let cfg = &self.st.config.selfplay;
+impl Opponents {
+    /// The opponent now under `cfg`: a built-in team or a set of networks (`fixed`: the
+    /// checkpoint opponent's, loaded; a snapshot's weights go into a copy of `learner`).
+    pub(super) fn current(
+        &self,
+        cfg: &SelfPlayConfig,
+        fixed: Option<&AgentSet>,
+        learner: &AgentSet,
+    ) -> Policy {
         match &cfg.opponent {
             OpponentSpec::Scripted => Policy::BuiltIn(BuiltIn::Scripted),
             OpponentSpec::Random => Policy::BuiltIn(BuiltIn::Random),
             OpponentSpec::Idle => Policy::BuiltIn(BuiltIn::Idle),
             // not used to act: the joined client plays (see `step`)
             OpponentSpec::Remote => Policy::BuiltIn(BuiltIn::Idle),
-            OpponentSpec::Checkpoint(_) => match &self.fixed_opponent {
+            OpponentSpec::Checkpoint(_) => match fixed {
                 Some(a) => Policy::Agents(Box::new(a.clone())),
                 None => Policy::BuiltIn(BuiltIn::Idle),
             },
             OpponentSpec::SelfPlay => {
-                let pool = &self.st.opponents.pool;
+                let pool = &self.pool;
                 // with `keep_warmup` the warm-up team takes the turn after the last snapshot
                 let seats = pool.len() + usize::from(cfg.keep_warmup && !pool.is_empty());
-                let turn = if seats == 0 {
-                    0
-                } else {
-                    self.st.opponents.turn % seats
-                };
+                let turn = if seats == 0 { 0 } else { self.turn % seats };
                 if turn == pool.len() {
                     Policy::BuiltIn(match cfg.warmup_opponent {
                         WarmupOpponent::Scripted => BuiltIn::Scripted,
@@ -58,7 +59,7 @@ impl Run {
                     })
                 } else {
                     let s = &pool[turn];
-                    let mut a = self.learner.agents().clone();
+                    let mut a = learner.clone();
                     a.params = s.params.clone();
                     Policy::Agents(Box::new(a))
                 }
@@ -66,17 +67,22 @@ impl Run {
         }
     }
 
-    /// Self-play: keep a snapshot; at a scheduled window, the snapshot of `lag` windows before
-    /// joins the pool of opponents; the pool takes turns at every snapshot interval.
-    pub(super) fn snapshot(&mut self) -> bool {
-        let cfg = &self.st.config.selfplay;
+    /// Self-play: keep a snapshot of `learner` at `windows`; at a scheduled window, the
+    /// snapshot of `lag` windows before joins the pool of opponents; the pool takes turns at
+    /// every snapshot interval. Returns true when the opponent changed.
+    pub(super) fn snapshot(
+        &mut self,
+        cfg: &SelfPlayConfig,
+        windows: u64,
+        learner: &AgentSet,
+    ) -> bool {
         if cfg.opponent != OpponentSpec::SelfPlay {
             return false;
         }
-        let o = &mut self.st.opponents;
+        let o = self;
         o.history.push(Snapshot {
-            at: self.st.windows,
-            params: self.learner.agents().params.clone(),
+            at: windows,
+            params: learner.params.clone(),
         });
         let keep = (cfg.lag / cfg.snapshot_every.max(1)) as usize + 2;
         if o.history.len() > keep {
@@ -84,9 +90,9 @@ impl Run {
         }
         let mut changed = false;
         if let Some(&due) = cfg.schedule.get(o.schedule_next) {
-            if self.st.windows >= due {
+            if windows >= due {
                 o.schedule_next += 1;
-                let want = self.st.windows.saturating_sub(cfg.lag);
+                let want = windows.saturating_sub(cfg.lag);
                 if let Some(s) = o
                     .history
                     .iter()

@@ -8,7 +8,6 @@ use std::time::Instant;
 use candle_core::Device;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
 
 use soccer_world::{derive_seed, BuiltIn, TeamId};
 
@@ -17,45 +16,15 @@ use crate::error::IoContext;
 use crate::learners::replay::{Replay, Window};
 use crate::learners::{agents_from, Learner};
 use crate::nets::agents::{Actor, AgentSet};
-use crate::running::acting::Acting;
+use crate::running::acting::{Acting, ActingState};
 use crate::running::backend::{Backend, InProcess};
 use crate::running::evaluate::{play_games, Policy, Summary};
-use crate::running::metrics::Recent;
+use crate::running::metrics::{self, EvalPoint, LinePoint, Recent};
 use crate::running::opponents::Opponents;
 use crate::running::remote::{Remote, RemoteAway};
+use crate::running::state::RunState;
 use crate::store::checkpoint;
 use crate::tensor_dict::TensorDict;
-
-/// Everything of a run besides the networks.
-#[derive(Serialize, Deserialize)]
-pub(super) struct RunState {
-    pub(super) config: TrainConfig,
-    pub(super) windows: u64,
-    pub(super) decisions: u64,
-    pub(super) frames: u64,
-    pub(super) since_update: u64,
-    pub(super) metrics_lines: u64,
-    pub(super) next_log: u64,
-    pub(super) next_eval: u64,
-    pub(super) next_ckpt: u64,
-    pub(super) next_snapshot: u64,
-    pub(super) next_policy: u64,
-    pub(super) rng_act: ChaCha8Rng,
-    pub(super) rng_sample: ChaCha8Rng,
-    pub(super) backend: Vec<u8>,
-    pub(super) actor: Actor,
-    pub(super) opp_actor: Actor,
-    pub(super) open_windows: Vec<Window>,
-    pub(super) replay: Replay,
-    pub(super) opponents: Opponents,
-    pub(super) recent: Recent,
-    pub(super) last_eval: Option<Summary>,
-    /// Every training-time evaluation game in order (learner's goals, opponent's).
-    pub(super) eval_games: Vec<[u32; 2]>,
-    /// The last evaluation is in the metrics file already (each is logged once, at the
-    /// window count it was played at).
-    pub(super) eval_logged: bool,
-}
 
 /// A training run in `dir`.
 pub struct Run {
@@ -150,8 +119,6 @@ impl Run {
         });
         let st = RunState {
             windows: 0,
-            decisions: 0,
-            frames: 0,
             since_update: 0,
             metrics_lines: 0,
             next_log: cfg.log_every,
@@ -167,19 +134,23 @@ impl Run {
             } else {
                 u64::MAX
             },
-            rng_act: ChaCha8Rng::seed_from_u64(derive_seed(cfg.seed, 2)),
             rng_sample: ChaCha8Rng::seed_from_u64(derive_seed(cfg.seed, 3)),
             backend: Vec::new(),
-            actor: Actor::new(cfg.envs, rnn),
-            opp_actor: Actor::new(cfg.envs, rnn),
-            open_windows: windows.collect(),
+            acting: ActingState {
+                rng: ChaCha8Rng::seed_from_u64(derive_seed(cfg.seed, 2)),
+                actor: Actor::new(cfg.envs, rnn),
+                opp_actor: Actor::new(cfg.envs, rnn),
+                open_windows: windows.collect(),
+                recent: Recent::default(),
+                decisions: 0,
+                frames: 0,
+            },
             replay: Replay::new(if cfg.algo == crate::config::Algo::Coma {
                 cfg.learn.batch
             } else {
                 cfg.learn.replay
             }),
             opponents: Opponents::default(),
-            recent: Recent::default(),
             last_eval: None,
             eval_games: Vec::new(),
             eval_logged: false,
@@ -230,9 +201,7 @@ impl Run {
             loaded.manifest.windows,
             loaded.dir.display()
         );
-        let mut st: RunState = bincode::deserialize(&loaded.state).map_err(|e| {
-            crate::Error::checkpoint(&loaded.dir, format!("state.bin is corrupt ({e})"))
-        })?;
+        let mut st = RunState::from_bytes(&loaded)?;
         if let Some(n) = windows {
             st.config.windows = n;
         }
@@ -282,7 +251,7 @@ impl Run {
         fixed_opponent: Option<AgentSet>,
         dir: &Path,
     ) -> Run {
-        let (frames_at_start, updates_at_start) = (st.frames, learner.updates());
+        let (frames_at_start, updates_at_start) = (st.acting.frames, learner.updates());
         Run {
             st,
             learner,
@@ -388,13 +357,13 @@ impl Run {
             let changed = self.step(&opponent, total)?;
             if changed {
                 opponent = self.opponent();
-                self.st.opp_actor.reset_all(self.st.config.net.rnn);
+                self.st.acting.opp_actor.reset_all(self.st.config.net.rnn);
             }
             bar.set_position(self.st.windows.min(total));
             if let Some(s) = &self.st.last_eval {
                 bar.set_message(format!(
                     "ε {:.2} | {:.0} frames/s | scr {:.2}",
-                    self.st.config.explore.at(self.st.decisions),
+                    self.st.config.explore.at(self.st.acting.decisions),
                     self.frames_per_s(),
                     s.score_concede_rate
                 ));
@@ -404,8 +373,54 @@ impl Run {
         Ok(())
     }
 
-    pub(super) fn frames_per_s(&self) -> f64 {
-        (self.st.frames - self.frames_at_start) as f64
+    /// The opponent now: a built-in team or a set of networks.
+    fn opponent(&self) -> Policy {
+        self.st.opponents.current(
+            &self.st.config.selfplay,
+            self.fixed_opponent.as_ref(),
+            self.learner.agents(),
+        )
+    }
+
+    /// Appends a metrics line: the sums since the last one, the last evaluation if no line
+    /// has it yet, the rates.
+    fn log_line(&mut self) -> crate::Result<()> {
+        let recent = std::mem::take(&mut self.st.acting.recent);
+        let st = &self.st;
+        let frames_per_s = self.frames_per_s();
+        let el = self.started.elapsed().as_secs_f64().max(1e-9);
+        let point = LinePoint {
+            windows: st.windows,
+            decisions: st.acting.decisions,
+            frames: st.acting.frames,
+            updates: self.learner.updates(),
+            epsilon: st.config.explore.at(st.acting.decisions),
+            eval: st
+                .last_eval
+                .as_ref()
+                .filter(|_| !st.eval_logged)
+                .map(|last| EvalPoint {
+                    last,
+                    games: &st.eval_games,
+                    round: st.config.eval.games,
+                }),
+            frames_per_s,
+            updates_per_s: (self.learner.updates() - self.updates_at_start) as f64 / el,
+        };
+        let line = recent.line(&point);
+        self.st.eval_logged = true;
+        metrics::append_line(&self.dir.join("metrics.jsonl"), &line)?;
+        self.st.metrics_lines += 1;
+        Ok(())
+    }
+
+    /// metrics.png (and .svg) of this run's curves.
+    pub fn plot(&self) -> crate::Result<()> {
+        metrics::plot_run(&self.dir, self.st.config.algo.name())
+    }
+
+    fn frames_per_s(&self) -> f64 {
+        (self.st.acting.frames - self.frames_at_start) as f64
             / self.started.elapsed().as_secs_f64().max(1e-9)
     }
 
@@ -429,18 +444,7 @@ impl Run {
             let agents = self.learner.agents().clone();
             let st = &mut self.st;
             let (replay, rng_sample) = (&st.replay, &mut st.rng_sample);
-            let mut acting = Acting {
-                cfg: &cfg,
-                backend: self.backend.as_mut(),
-                actor: &mut st.actor,
-                opp_actor: &mut st.opp_actor,
-                open_windows: &mut st.open_windows,
-                rng: &mut st.rng_act,
-                recent: &mut st.recent,
-                decisions: &mut st.decisions,
-                frames: &mut st.frames,
-                finished: Vec::new(),
-            };
+            let mut acting = Acting::new(&cfg, self.backend.as_mut(), &mut st.acting);
             let learner = &mut self.learner;
             let windows = st.windows;
             let since_update = st.since_update;
@@ -467,22 +471,11 @@ impl Run {
             let stats = stats?;
             acted?;
             let finished = std::mem::take(&mut acting.finished);
-            self.record_update(&stats);
+            self.st.acting.recent.add_update(&stats);
             self.st.since_update -= every;
             self.finish_windows(finished);
         } else {
-            let mut acting = Acting {
-                cfg: &cfg,
-                backend: self.backend.as_mut(),
-                actor: &mut self.st.actor,
-                opp_actor: &mut self.st.opp_actor,
-                open_windows: &mut self.st.open_windows,
-                rng: &mut self.st.rng_act,
-                recent: &mut self.st.recent,
-                decisions: &mut self.st.decisions,
-                frames: &mut self.st.frames,
-                finished: Vec::new(),
-            };
+            let mut acting = Acting::new(&cfg, self.backend.as_mut(), &mut self.st.acting);
             acting.decide(self.learner.agents(), opponent, on_policy)?;
             let finished = std::mem::take(&mut acting.finished);
             self.finish_windows(finished);
@@ -494,14 +487,17 @@ impl Run {
                     cfg.learn.reward_scale,
                     &mut self.st.rng_sample,
                 )?;
-                self.record_update(&stats);
+                self.st.acting.recent.add_update(&stats);
                 self.st.since_update -= every;
             }
         }
         let mut changed = false;
         if self.st.windows >= self.st.next_snapshot {
             self.st.next_snapshot += cfg.selfplay.snapshot_every;
-            changed |= self.snapshot();
+            changed |=
+                self.st
+                    .opponents
+                    .snapshot(&cfg.selfplay, self.st.windows, self.learner.agents());
         }
         if self.st.windows >= self.st.next_policy {
             self.st.next_policy += cfg.policy_every;
@@ -564,7 +560,7 @@ impl Run {
         let mut d = TensorDict::default();
         self.learner.save(&mut d)?;
         self.st.backend = self.backend.snapshot()?;
-        let state = bincode::serialize(&self.st)?;
+        let state = self.st.to_bytes()?;
         self.st.backend.clear();
         checkpoint::save(
             &self.dir,
@@ -578,10 +574,7 @@ impl Run {
 
 /// The configuration a checkpoint was trained with.
 pub fn config_of(loaded: &checkpoint::Loaded) -> crate::Result<TrainConfig> {
-    let st: RunState = bincode::deserialize(&loaded.state).map_err(|e| {
-        crate::Error::checkpoint(&loaded.dir, format!("state.bin is corrupt ({e})"))
-    })?;
-    Ok(st.config)
+    Ok(RunState::from_bytes(loaded)?.config)
 }
 
 /// Env frames/s of a short training run with `cfg`'s world and batch (train_bench).
@@ -598,7 +591,7 @@ pub fn bench_frames_per_s(cfg: &TrainConfig, seconds: f64) -> crate::Result<f64>
     while t0.elapsed().as_secs_f64() < seconds {
         run.step(&opponent, u64::MAX)?;
     }
-    let fps = run.st.frames as f64 / t0.elapsed().as_secs_f64();
+    let fps = run.st.acting.frames as f64 / t0.elapsed().as_secs_f64();
     let _ = std::fs::remove_dir_all(&dir);
     Ok(fps)
 }
