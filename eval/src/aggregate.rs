@@ -10,10 +10,7 @@ use std::path::{Path, PathBuf};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
-use trainer::running::evaluate::Summary;
-use trainer::running::metrics::read_metrics;
-use trainer::running::plot::{plot_panels, Series};
-use trainer::store::checkpoint::write_atomic;
+use trainer::{plot_panels, read_metrics, write_atomic, Series, Summary};
 
 /// Bootstrap resamples of the seeds' values.
 pub const RESAMPLES: usize = 10_000;

@@ -8,12 +8,10 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use soccer_world::{derive_seed, WorldConfig};
-use trainer::error::IoContext;
-use trainer::running::evaluate::{
-    max_consecutive_rate, play_games_rewards, Policy, RateForm, Summary,
+use trainer::{
+    max_consecutive_rate, play_games_rewards, plot_panels, write_atomic, IoContext, Policy,
+    RateForm, Series, Summary,
 };
-use trainer::running::plot::{plot_panels, Series};
-use trainer::store::checkpoint::write_atomic;
 
 /// The games of one snapshot against the opponent.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -224,9 +222,7 @@ mod tests {
     use super::*;
     use soccer_world::BuiltIn;
     use std::sync::atomic::{AtomicUsize, Ordering};
-    use trainer::nets::agents::AgentSet;
-    use trainer::nets::qnet::AgentKind;
-    use trainer::nets::NetConfig;
+    use trainer::{AgentKind, AgentSet, NetConfig};
 
     /// Two snapshots against the idle team: a cell a snapshot, the best 10 consecutive games
     /// over both in order; a deleted cell is played again and comes out the same (the
@@ -245,20 +241,10 @@ mod tests {
         let run = dir.join("run");
         for w in [100, 200] {
             let a = AgentSet::new(AgentKind::Drqn, &net, &mut rng);
-            trainer::store::policy::save(
-                &trainer::store::policy::snapshot_dir(&run, w),
-                "vdn",
-                w,
-                &net,
-                &a,
-            )
-            .expect("saved");
+            trainer::save_policy(&trainer::policy_dir(&run, w), "vdn", w, &net, &a).expect("saved");
         }
         let plan = Plan {
-            runs: vec![(
-                "a".into(),
-                trainer::store::policy::list(&run).expect("lists"),
-            )],
+            runs: vec![("a".into(), trainer::list_policies(&run).expect("lists"))],
             games: 5,
             minutes: 0.1,
             seed: 3,

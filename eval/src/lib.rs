@@ -13,8 +13,7 @@ pub use error::{Error, Result};
 use std::path::{Path, PathBuf};
 
 use soccer_world::BuiltIn;
-use trainer::running::evaluate::{Policy, Summary};
-use trainer::store::checkpoint;
+use trainer::{AgentSet, Policy, Summary};
 
 /// One side of a match, as the command line names it.
 #[derive(Debug, Clone, PartialEq)]
@@ -69,16 +68,16 @@ impl Spec {
 }
 
 /// The acting networks of a checkpoint, with the shapes its own config gives.
-pub fn load_agents(path: &Path) -> crate::Result<trainer::nets::agents::AgentSet> {
-    if trainer::store::policy::is_policy(path) {
-        return Ok(trainer::store::policy::load(path)?.0);
+pub fn load_agents(path: &Path) -> crate::Result<AgentSet> {
+    if trainer::is_policy(path) {
+        return Ok(trainer::load_policy(path)?.0);
     }
-    let loaded = checkpoint::load(path)?;
-    let cfg = trainer::running::runner::config_of(&loaded)?;
+    let loaded = trainer::load_checkpoint(path)?;
+    let cfg = trainer::config_of(&loaded)?;
     // the template's weights are overwritten at once: any seed will do
     let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
-    let template = trainer::nets::agents::AgentSet::new(cfg.agent, &cfg.net, &mut rng);
-    trainer::learners::agents_from(&loaded.weights, &template).map_err(|e| {
+    let template = AgentSet::new(cfg.agent, &cfg.net, &mut rng);
+    trainer::agents_from(&loaded.weights, &template).map_err(|e| {
         Error::Trainer(trainer::Error::Checkpoint {
             path: loaded.dir.clone(),
             reason: e.to_string(),

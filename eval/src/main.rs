@@ -10,8 +10,7 @@ use eval::replay::{Header, Replay};
 use eval::tournament;
 use eval::{table_csv, table_markdown, Spec};
 use soccer_world::WorldConfig;
-use trainer::running::evaluate::{play_games_recorded, Summary};
-use trainer::store::checkpoint::write_atomic;
+use trainer::{play_games_recorded, write_atomic, Summary};
 
 #[derive(Parser)]
 #[command(
@@ -232,12 +231,12 @@ fn run_match(a: &MatchArgs, out: &Path) -> anyhow::Result<()> {
                 seat.team, seat.addr, seat.match_id, seat.team, seat.token
             );
             if let Some(cmd) = &a.join_cmd {
-                children.push(trainer::running::remote::spawn_join(cmd, seat)?);
+                children.push(trainer::spawn_join(cmd, seat)?);
             }
             Ok(())
         });
         for c in children {
-            trainer::running::remote::finish_join(c);
+            trainer::finish_join(c);
         }
         r?
     } else {
@@ -429,15 +428,15 @@ fn run_aggregate(seeds: &[PathBuf], out: &Path) -> anyhow::Result<()> {
 fn run_plot(runs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
     let mut labelled = Vec::new();
     for dir in runs {
-        let rows = trainer::running::metrics::read_metrics(&dir.join("metrics.jsonl"))?;
+        let rows = trainer::read_metrics(&dir.join("metrics.jsonl"))?;
         anyhow::ensure!(
             !rows.is_empty(),
             "{}: metrics.jsonl has no lines",
             dir.display()
         );
-        let algo = trainer::store::checkpoint::load(dir)
+        let algo = trainer::load_checkpoint(dir)
             .ok()
-            .and_then(|l| trainer::running::runner::config_of(&l).ok())
+            .and_then(|l| trainer::config_of(&l).ok())
             .map(|c| c.algo.name().to_string());
         let label = match algo {
             Some(a) => format!("{a} ({})", dir.display()),
@@ -445,15 +444,15 @@ fn run_plot(runs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
         };
         labelled.push((label, rows));
     }
-    let panels = trainer::running::metrics::metric_panels(&labelled);
+    let panels = trainer::metric_panels(&labelled);
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     for ext in ["png", "svg"] {
-        trainer::running::plot::plot_panels(
+        trainer::plot_panels(
             &out.join(format!("total_reward.{ext}")),
             &panels[..1],
             "windows",
         )?;
-        trainer::running::plot::plot_panels(
+        trainer::plot_panels(
             &out.join(format!("vs_opponent.{ext}")),
             &panels[1..],
             "windows",
@@ -491,7 +490,7 @@ fn run_curve(
             (name, Spec::Checkpoint(dir)) => (name, dir),
             (_, spec) => anyhow::bail!("{r}: a run directory, not {}", spec.name()),
         };
-        let snaps = trainer::store::policy::list(&dir)?;
+        let snaps = trainer::list_policies(&dir)?;
         anyhow::ensure!(
             !snaps.is_empty(),
             "{}: no policy snapshots (RUN/policies/<windows>/; set policy_every when training)",

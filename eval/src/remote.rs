@@ -10,11 +10,8 @@ use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_client::SoccerClient;
 use soccer_world::{TeamAction, TeamId, WorldConfig, ROBOTS_PER_TEAM, STOP_ACTION};
 use tonic::transport::Channel;
-use trainer::error::IoContext;
-use trainer::nets::agents::{argmax, Actor, AgentSet};
-use trainer::running::evaluate::game_config;
-use trainer::running::remote::connect_client;
-pub use trainer::running::remote::Seat;
+pub use trainer::Seat;
+use trainer::{argmax, connect_client, game_config, Actor, AgentSet, IoContext};
 
 use crate::Error;
 use crate::Spec;

@@ -9,8 +9,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 use soccer_world::{field, RecordedFrame, N_ROBOTS, ROBOTS_PER_TEAM};
-use trainer::error::IoContext;
-use trainer::store::checkpoint::fnv1a;
+use trainer::{fnv1a, IoContext};
 
 use crate::Error;
 

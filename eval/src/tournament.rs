@@ -7,8 +7,7 @@ use plotters::prelude::*;
 use rayon::prelude::*;
 use serde::Serialize;
 use soccer_world::{derive_seed, WorldConfig};
-use trainer::error::IoContext;
-use trainer::running::evaluate::{play_games, Policy, Summary};
+use trainer::{play_games, IoContext, Policy, Summary};
 
 /// One pairing's games, `home` entrant against `away` entrant.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -261,7 +260,7 @@ pub fn markdown(names: &[String], ratings: &[Rating], pairings: &[Pairing]) -> S
 
 /// The score-concede matrix as a heat-map PNG (blue: the row entrant scores more).
 pub fn heatmap(path: &Path, names: &[String], pairings: &[Pairing]) -> crate::Result<()> {
-    trainer::running::plot::register_font();
+    trainer::register_font();
     let n = names.len();
     let m = matrix(n, pairings);
     let cell = 90i32;

@@ -8,7 +8,7 @@ use eval::remote::play_remote;
 use eval::replay::{Header, Replay};
 use eval::{tournament, Spec};
 use soccer_world::{BuiltIn, WorldConfig};
-use trainer::running::evaluate::{play_games, play_games_recorded, Policy};
+use trainer::{play_games, play_games_recorded, Policy};
 
 use crate::support::{stopping_client, TestServer};
 
@@ -84,7 +84,7 @@ async fn a_remote_client_plays_a_match_against_a_built_in_team() {
 
 /// A small trained checkpoint (16 windows of the quick preset).
 pub fn small_checkpoint(dir: &Path) -> PathBuf {
-    let mut c = trainer::config::TrainConfig::from_file(&PathBuf::from(concat!(
+    let mut c = trainer::TrainConfig::from_file(&PathBuf::from(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../configs/quick.toml"
     )))
@@ -93,7 +93,7 @@ pub fn small_checkpoint(dir: &Path) -> PathBuf {
     c.envs = 4;
     c.eval.every = 0;
     let _ = std::fs::remove_dir_all(dir);
-    let mut run = trainer::running::runner::Run::new(c, dir, &candle_core::Device::Cpu)
+    let mut run = trainer::Run::new(c, dir, &candle_core::Device::Cpu)
         .expect("run")
         .quiet();
     run.run().expect("trains");

@@ -7,7 +7,7 @@ use env_server::server::{serve, Limits, ServerConfig};
 use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_client::SoccerClient;
 use tonic::transport::Channel;
-use trainer::running::remote::Seat;
+use trainer::Seat;
 
 pub struct TestServer {
     pub addr: SocketAddr,
@@ -113,9 +113,7 @@ pub fn stopping_client(seat: &Seat, until_closed: bool) -> std::thread::JoinHand
             .build()
             .expect("runtime");
         rt.block_on(async move {
-            let (_, mut c) = trainer::running::remote::connect_client(&seat.addr)
-                .await
-                .expect("connect");
+            let (_, mut c) = trainer::connect_client(&seat.addr).await.expect("connect");
             let first = c
                 .observe(pb::ObserveRequest {
                     match_id: seat.match_id.clone(),

@@ -2,9 +2,7 @@
 
 use std::path::PathBuf;
 
-use trainer::config::{OpponentSpec, TrainConfig, WarmupOpponent};
-use trainer::running::metrics::read_metrics;
-use trainer::running::runner::{Games, Run};
+use trainer::{read_metrics, Games, OpponentSpec, Run, TrainConfig, WarmupOpponent};
 
 use crate::support::{stopping_client, TestServer};
 
@@ -192,6 +190,7 @@ async fn training_against_a_joined_remote_opponent() {
 async fn the_remote_back_end_plays_over_a_stream_and_recovers_from_a_refusal() {
     use rand::SeedableRng;
     use soccer_world::{BuiltIn, Command, WorldConfig, ROBOTS_PER_TEAM};
+    // the remote back-end itself (the trainer's inside, as its own tests reach it)
     use trainer::running::backend::{Away, Backend};
     use trainer::running::remote::{Remote, RemoteAway};
 

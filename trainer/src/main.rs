@@ -5,10 +5,7 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
-use trainer::config::{Algo, OpponentSpec, TrainConfig};
-use trainer::nets::qnet::AgentKind;
-use trainer::running::remote::{finish_join, spawn_join};
-use trainer::running::runner::{Games, Run};
+use trainer::{finish_join, spawn_join, AgentKind, Algo, Games, OpponentSpec, Run, TrainConfig};
 
 #[derive(Parser)]
 #[command(

@@ -6,9 +6,8 @@
 //! default, as in the learning tests)
 use candle_core::Device;
 use soccer_world::BuiltIn;
-use trainer::config::{Algo, OpponentSpec, Stage2, TrainConfig};
-use trainer::running::evaluate::{window_return, Policy};
-use trainer::running::runner::Run;
+use trainer::config::Stage2;
+use trainer::{window_return, Algo, OpponentSpec, Policy, Run, TrainConfig};
 
 /// Greedy window return before and after a short quick-preset run of each algorithm.
 #[derive(clap::Parser, Debug)]
