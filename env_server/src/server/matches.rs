@@ -7,16 +7,13 @@ use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use tokio::sync::{watch, Mutex};
 
 use soccer_proto::convert::{self, Driver, Order};
 use soccer_proto::v1 as pb;
-use soccer_world::scripted::builtin_commands;
 use soccer_world::{
-    derive_seed, world_commands, BuiltIn, Command, EnvStep, SoccerEnv, TeamId, WorldConfig,
-    N_ROBOTS, ROBOTS_PER_TEAM,
+    derive_seed, BuiltIn, Command, EnvStep, SoccerEnv, TeamId, WorldConfig, ROBOTS_PER_TEAM,
 };
 
 use super::error::ServerError;
@@ -45,8 +42,6 @@ impl Default for Limits {
     }
 }
 
-type TeamCommands = Vec<[Command; ROBOTS_PER_TEAM]>;
-
 /// What one client team plays in one world on the next decision, checked: its commands, or a
 /// built-in team's, computed from the world when the decision is played (`TeamActions.driver`).
 #[derive(Debug, Clone, Copy)]
@@ -62,20 +57,20 @@ pub type TeamPlays = Vec<Play>;
 pub struct Match {
     pub id: String,
     tokens: [Option<String>; 2],
-    drivers: [Driver; 2],
+    pub(super) drivers: [Driver; 2],
     pub envs: Vec<SoccerEnv>,
     pub global_state: bool,
     started: bool,
-    pending: [Option<TeamPlays>; 2],
-    generation: u64,
-    last: Option<Arc<Vec<Option<EnvStep>>>>,
+    pub(super) pending: [Option<TeamPlays>; 2],
+    pub(super) generation: u64,
+    pub(super) last: Option<Arc<Vec<Option<EnvStep>>>>,
     pub late: [u64; 2],
-    rng: ChaCha8Rng,
+    pub(super) rng: ChaCha8Rng,
     pub last_used: Instant,
     pub deadline: Duration,
     pub join_timeout: Duration,
     /// Teams that have sent a Step: until then the other team waits up to `join_timeout`.
-    joined: [bool; 2],
+    pub(super) joined: [bool; 2],
     /// Closed (CloseMatch or reaped): a Step waiting in lockstep returns NOT_FOUND at once.
     pub closed: bool,
     /// Why the match failed (a panic while it ran): every later call says so.
@@ -83,8 +78,8 @@ pub struct Match {
     /// What a snapshot of this match is bound to: seed, world count and world config.
     binding: Vec<u8>,
     /// Test hook: the first decision panics (`ServerConfig::panic_on_seed`).
-    panic_on_step: bool,
-    tx: watch::Sender<u64>,
+    pub(super) panic_on_step: bool,
+    pub(super) tx: watch::Sender<u64>,
     /// Created over dm_env_rpc (CreateWorld): a connection joins a team by naming it, without
     /// its token, and DestroyWorld may close it (docs/dm_env_rpc.md).
     pub open: bool,
@@ -270,135 +265,10 @@ impl Match {
             .collect()
     }
 
-    /// Stores a team's orders; steps when every client-driven team has sent its own.
-    /// Returns true when this call advanced the match.
-    pub fn submit(&mut self, team: TeamId, cmds: TeamPlays) -> bool {
-        self.pending[team.index()] = Some(cmds);
-        self.joined[team.index()] = true;
-        self.last_used = Instant::now();
-        if self.ready() {
-            self.advance();
-            true
-        } else {
-            false
-        }
-    }
-
-    fn ready(&self) -> bool {
-        TeamId::BOTH
-            .iter()
-            .all(|t| self.drivers[t.index()] != Driver::Client || self.pending[t.index()].is_some())
-    }
-
-    /// Plays the decision with what is pending; a client team with nothing pending plays stop.
-    /// Built-in commands (a built-in team's, or a client team's that asked for a built-in's)
-    /// are computed here, home's worlds then away's, in world order: a client team that asks
-    /// for a built-in in every world draws from the match's generator as a match created with
-    /// that built-in team does.
-    fn advance(&mut self) {
-        if self.panic_on_step {
-            panic!("test hook: match {} panics in its first decision", self.id);
-        }
-        let n = self.envs.len();
-        let mut team_cmds: [TeamCommands; 2] = [Vec::new(), Vec::new()];
-        for t in TeamId::BOTH {
-            let plays = match self.drivers[t.index()] {
-                Driver::Client => match self.pending[t.index()].take() {
-                    Some(p) => p,
-                    None => {
-                        self.late[t.index()] += 1;
-                        vec![Play::Commands([Command::STOP; ROBOTS_PER_TEAM]); n]
-                    }
-                },
-                Driver::BuiltIn(kind) => vec![Play::BuiltIn(kind); n],
-            };
-            team_cmds[t.index()] = plays
-                .iter()
-                .zip(&self.envs)
-                .map(|(p, e)| match p {
-                    Play::Commands(c) => *c,
-                    Play::BuiltIn(kind) => builtin_commands(*kind, e.world(), t, &mut self.rng),
-                })
-                .collect();
-        }
-        let cmds: Vec<[Command; N_ROBOTS]> = (0..n)
-            .map(|i| world_commands(&team_cmds[0][i], &team_cmds[1][i]))
-            .collect();
-        // a world whose game is over stays as it is until Reset (its orders are ignored); the
-        // commands are validated, so stepping a live world cannot fail
-        let play = |(e, c): (&mut SoccerEnv, &[Command; N_ROBOTS])| {
-            if e.game_over() {
-                Ok(None)
-            } else {
-                e.step(c).map(Some)
-            }
-        };
-        // one world is stepped on this thread: handing it to the pool and waiting costs more
-        // than the parallelism gives
-        let steps: Vec<Result<Option<EnvStep>, soccer_world::WorldError>> = if n == 1 {
-            self.envs.iter_mut().zip(cmds.iter()).map(play).collect()
-        } else {
-            self.envs
-                .par_iter_mut()
-                .zip(cmds.par_iter())
-                .map(play)
-                .collect()
-        };
-        // the orders are validated, so only a broken world (its physics panicked) fails here
-        if let Some((i, e)) = steps
-            .iter()
-            .enumerate()
-            .find_map(|(i, s)| s.as_ref().err().map(|e| (i, e)))
-        {
-            panic!("world {i}: {e}");
-        }
-        let steps = steps.into_iter().map(|s| s.ok().flatten()).collect();
-        self.last = Some(Arc::new(steps));
-        self.generation += 1;
-        self.tx.send_replace(self.generation);
-    }
-
-    /// The result of the last decision.
-    pub fn last(&self) -> Option<Arc<Vec<Option<EnvStep>>>> {
-        self.last.clone()
-    }
-
-    pub fn generation(&self) -> u64 {
-        self.generation
-    }
-
-    pub fn subscribe(&self) -> watch::Receiver<u64> {
-        self.tx.subscribe()
-    }
-
-    /// How long `team`'s Step waits for the other team: the lockstep deadline, or the join
-    /// timeout while the other team has not sent a Step yet.
-    pub fn wait_for_other(&self, team: TeamId) -> Duration {
-        if self.joined[team.other().index()] {
-            self.deadline
-        } else {
-            self.join_timeout
-        }
-    }
-
     /// Marks the match closed and wakes every Step waiting on it.
     pub fn close(&mut self) {
         self.closed = true;
         self.tx.send_replace(u64::MAX);
-    }
-
-    /// After the deadline (or the join timeout): the missing team plays stop.
-    pub fn force(&mut self, generation: u64) {
-        if self.generation == generation {
-            // a team that let the join timeout pass is now simply late: the next decisions
-            // wait for it only up to the deadline
-            for t in TeamId::BOTH {
-                if self.pending[t.index()].is_none() {
-                    self.joined[t.index()] = true;
-                }
-            }
-            self.advance();
-        }
     }
 
     /// Opaque, versioned bytes of the match, sealed with `key` for this match's seed, world

@@ -3,6 +3,7 @@
 
 pub mod dm_env_rpc;
 pub mod error;
+pub mod lockstep;
 pub mod matches;
 pub mod seal;
 pub mod service;

@@ -8,45 +8,12 @@ use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_server::Soccer;
 use tonic::{Request, Response, Status};
 
-use soccer_world::{panic_text, EnvStep, TeamId};
+use soccer_world::{EnvStep, TeamId};
 
 use super::error::ServerError;
+use super::lockstep::{decide, on_match};
 use super::matches::{drivers, world_config, Match, MatchOptions, Registry};
 use super::spec::spec;
-
-/// Runs `f` on match `arc` under its lock. A match of one world runs it in place: its work is
-/// one world's (a decision ~0.1 ms), and a hand-off to a blocking thread and back cost more than
-/// that on the critical path (docs/server.md, benchmark). A match of more worlds runs it on a
-/// blocking thread, off the async runtime, so that stepping many worlds never holds up a tokio
-/// worker. A panic inside `f` is contained: the call answers
-/// INTERNAL naming the match, the match is marked failed (every later call on it answers
-/// FAILED_PRECONDITION), and every other match goes on untouched.
-pub(super) async fn on_match<T: Send + 'static>(
-    arc: &Arc<tokio::sync::Mutex<Match>>,
-    f: impl FnOnce(&mut Match) -> Result<T, ServerError> + Send + 'static,
-) -> Result<T, ServerError> {
-    let mut m = arc.clone().lock_owned().await;
-    let inline = m.envs.len() == 1;
-    let run = move || {
-        m.check_failed()?;
-        match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(&mut m))) {
-            Ok(r) => r,
-            Err(p) => {
-                let why = format!("the server panicked while running it: {}", panic_text(&*p));
-                tracing::error!(match_id = %m.id, %why, "match failed");
-                m.failed = Some(why.clone());
-                m.close();
-                Err(ServerError::Internal(format!("match {}: {why}", m.id)))
-            }
-        }
-    };
-    if inline {
-        return run();
-    }
-    tokio::task::spawn_blocking(run)
-        .await
-        .map_err(|e| ServerError::Internal(format!("the match's worker thread: {e}")))?
-}
 
 /// The soccer.v1 service.
 #[derive(Clone)]
@@ -286,79 +253,6 @@ impl SoccerService {
         };
         Ok(decide(&arc, submit, move |m, team| answer(m, team, &r)).await?)
     }
-}
-
-/// One decision of a client team: `submit` checks and stores its orders under the match's lock
-/// and says which team it is and whether that played the decision (or answers at once,
-/// `Err(answer)`, storing nothing); if it did not play it, the call waits in
-/// lockstep for the other team up to the deadline (or, before its first Step, the join
-/// timeout), after which the late team plays stop. `answer` is built under the lock from the
-/// decision played. What soccer.v1's Step and Play and dm_env_rpc's Step share.
-pub(super) async fn decide<T: Send + 'static>(
-    arc: &Arc<tokio::sync::Mutex<Match>>,
-    submit: impl FnOnce(&mut Match) -> Result<Result<(TeamId, bool), T>, ServerError> + Send + 'static,
-    answer: impl Fn(&Match, TeamId) -> Result<T, ServerError> + Send + Sync + 'static,
-) -> Result<T, ServerError> {
-    let answer = Arc::new(answer);
-    let first = answer.clone();
-    let submitted = on_match(arc, move |m| {
-        let generation = m.generation();
-        let (team, advanced) = match submit(m)? {
-            Ok(submitted) => submitted,
-            Err(at_once) => return Ok(Submitted::Answered(at_once)),
-        };
-        if advanced {
-            // this call played the decision: answer under the same lock, on the same thread
-            // (one hand-off a decision, not two)
-            return Ok(Submitted::Answered(first(m, team)?));
-        }
-        // subscribed under the lock: the other team's submission cannot come in between
-        Ok(Submitted::Waiting {
-            team,
-            generation,
-            rx: m.subscribe(),
-            deadline: m.wait_for_other(team),
-        })
-    })
-    .await?;
-    let (team, generation, mut rx, deadline) = match submitted {
-        Submitted::Answered(resp) => return Ok(resp),
-        Submitted::Waiting {
-            team,
-            generation,
-            rx,
-            deadline,
-        } => (team, generation, rx, deadline),
-    };
-    let timed_out = tokio::time::timeout(deadline, rx.wait_for(|g| *g > generation))
-        .await
-        .is_err();
-    on_match(arc, move |m| {
-        if m.closed {
-            return Err(ServerError::NotFound(format!(
-                "match {} was closed while this Step waited for the other team",
-                m.id
-            )));
-        }
-        if timed_out {
-            tracing::warn!(match_id = %m.id, ?team, "the other team missed the deadline: it plays stop");
-            m.force(generation);
-        }
-        answer(m, team)
-    })
-    .await
-}
-
-/// What a Step's first visit to its match left: the answer, when the call played the decision,
-/// or what to wait on for the other team.
-enum Submitted<T> {
-    Answered(T),
-    Waiting {
-        team: TeamId,
-        generation: u64,
-        rx: tokio::sync::watch::Receiver<u64>,
-        deadline: Duration,
-    },
 }
 
 /// The answer to `r` from `team`'s view of the decision just played.

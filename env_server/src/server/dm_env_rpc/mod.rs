@@ -21,8 +21,8 @@ use dm::environment_response::Payload as Resp;
 use soccer_world::{KickoffGoalRule, RewardConfig, RuleSwitches, TeamId};
 
 use super::error::ServerError;
+use super::lockstep::{decide, on_match};
 use super::matches::{drivers, team_name, world_config, Match, MatchOptions, Registry};
-use super::service::{decide, on_match};
 use specs::{ActionForm, View};
 
 /// The dm_env_rpc.v1 service.
