@@ -1,0 +1,235 @@
+//! What the server refuses: every bad request with its status, the limits and idle reaping,
+//! and the auth token on every call.
+
+use std::time::Duration;
+
+use env_server::server::ServerConfig;
+use soccer_proto::v1 as pb;
+use tonic::Code;
+
+use crate::support::*;
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_bad_request_gets_its_status() {
+    let server = TestServer::default().await;
+    let mut c = server.client().await;
+    let m = c
+        .create_match(create(1, 1, pb::Driver::Client, pb::Driver::Client))
+        .await
+        .expect("create")
+        .into_inner();
+    let (mid, t) = (m.match_id.clone(), m.home_token.clone());
+    // step before reset
+    let err = c
+        .step(pb::StepRequest {
+            match_id: mid.clone(),
+            token: t.clone(),
+            worlds: discrete(1, [0; 5]),
+            ..Default::default()
+        })
+        .await
+        .expect_err("refused");
+    assert_eq!(err.code(), Code::FailedPrecondition, "{err}");
+    reset_all(&mut c, &mid, &t).await;
+    // bad action id: INVALID_ARGUMENT naming the robot and value
+    let err = c
+        .step(pb::StepRequest {
+            match_id: mid.clone(),
+            token: t.clone(),
+            worlds: discrete(1, [0, 0, 0, 0, 99]),
+            ..Default::default()
+        })
+        .await
+        .expect_err("refused");
+    assert_eq!(err.code(), Code::InvalidArgument);
+    assert!(
+        err.message().contains("home.F2") && err.message().contains("99"),
+        "{}",
+        err.message()
+    );
+    // NaN raw command
+    let raw = vec![
+        pb::RawCommand {
+            left: f32::NAN,
+            ..Default::default()
+        };
+        5
+    ];
+    let err = c
+        .step(pb::StepRequest {
+            match_id: mid.clone(),
+            token: t.clone(),
+            worlds: vec![pb::TeamActions {
+                raw,
+                ..Default::default()
+            }],
+            ..Default::default()
+        })
+        .await
+        .expect_err("refused");
+    assert_eq!(err.code(), Code::InvalidArgument);
+    assert!(err.message().contains("left"), "{}", err.message());
+    // wrong world count, wrong robot count
+    let err = c
+        .step(pb::StepRequest {
+            match_id: mid.clone(),
+            token: t.clone(),
+            worlds: discrete(3, [0; 5]),
+            ..Default::default()
+        })
+        .await
+        .expect_err("refused");
+    assert_eq!(err.code(), Code::InvalidArgument);
+    let err = c
+        .step(pb::StepRequest {
+            match_id: mid.clone(),
+            token: t.clone(),
+            worlds: vec![pb::TeamActions {
+                discrete: vec![1, 2],
+                ..Default::default()
+            }],
+            ..Default::default()
+        })
+        .await
+        .expect_err("refused");
+    assert_eq!(err.code(), Code::InvalidArgument);
+    // unknown match, wrong token, the away token cannot act for home
+    let err = c
+        .observe(pb::ObserveRequest {
+            match_id: "nope".into(),
+            token: t.clone(),
+        })
+        .await
+        .expect_err("refused");
+    assert_eq!(err.code(), Code::NotFound);
+    let err = c
+        .observe(pb::ObserveRequest {
+            match_id: mid.clone(),
+            token: "forged".into(),
+        })
+        .await
+        .expect_err("refused");
+    assert_eq!(err.code(), Code::PermissionDenied);
+    let err = c
+        .step(pb::StepRequest {
+            match_id: mid.clone(),
+            token: m.away_token.clone(),
+            other_token: m.away_token.clone(),
+            worlds: discrete(1, [0; 5]),
+            other_worlds: discrete(1, [0; 5]),
+        })
+        .await
+        .expect_err("refused");
+    assert_eq!(err.code(), Code::InvalidArgument);
+    // bad create: unknown driver, zero frame skip is the default but a broken reward is not
+    let mut req = create(1, 1, pb::Driver::Client, pb::Driver::Idle);
+    req.home = 42;
+    assert_eq!(
+        c.create_match(req).await.expect_err("refused").code(),
+        Code::InvalidArgument
+    );
+    let mut req = create(1, 1, pb::Driver::Client, pb::Driver::Idle);
+    req.reward = Some(pb::RewardCoefficients {
+        target: f32::INFINITY,
+        ..Default::default()
+    });
+    assert_eq!(
+        c.create_match(req).await.expect_err("refused").code(),
+        Code::InvalidArgument
+    );
+    // after all that, the match still plays: one client drives both teams
+    let r = c
+        .step(pb::StepRequest {
+            match_id: mid.clone(),
+            token: t.clone(),
+            worlds: discrete(1, [0; 5]),
+            other_token: m.away_token.clone(),
+            other_worlds: discrete(1, [1; 5]),
+        })
+        .await
+        .expect("both teams")
+        .into_inner();
+    assert_eq!(r.worlds[0].frame, 2);
+    assert_eq!(r.other_worlds.len(), 1);
+    c.close_match(pb::CloseMatchRequest {
+        match_id: mid.clone(),
+        token: t.clone(),
+    })
+    .await
+    .expect("close");
+    assert_eq!(
+        c.observe(pb::ObserveRequest {
+            match_id: mid,
+            token: t
+        })
+        .await
+        .expect_err("closed")
+        .code(),
+        Code::NotFound
+    );
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn limits_and_idle_reaping() {
+    let server = TestServer::start(limits(2, 4, Duration::from_millis(300))).await;
+    let mut c = server.client().await;
+    let err = c
+        .create_match(create(1, 5, pb::Driver::Client, pb::Driver::Idle))
+        .await
+        .expect_err("too many worlds");
+    assert_eq!(err.code(), Code::ResourceExhausted);
+    let a = c
+        .create_match(create(1, 4, pb::Driver::Client, pb::Driver::Idle))
+        .await
+        .expect("create")
+        .into_inner();
+    c.create_match(create(2, 1, pb::Driver::Client, pb::Driver::Idle))
+        .await
+        .expect("create");
+    let err = c
+        .create_match(create(3, 1, pb::Driver::Client, pb::Driver::Idle))
+        .await
+        .expect_err("too many matches");
+    assert_eq!(err.code(), Code::ResourceExhausted);
+    tokio::time::sleep(Duration::from_millis(700)).await;
+    let err = c
+        .observe(pb::ObserveRequest {
+            match_id: a.match_id,
+            token: a.home_token,
+        })
+        .await
+        .expect_err("reaped");
+    assert_eq!(err.code(), Code::NotFound);
+    c.create_match(create(3, 1, pb::Driver::Client, pb::Driver::Idle))
+        .await
+        .expect("room again");
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn auth_token_is_checked_on_every_call() {
+    let server = TestServer::start(ServerConfig {
+        auth_token: Some("s3cret".into()),
+        ..ServerConfig::default()
+    })
+    .await;
+    let mut c = server.client().await;
+    let err = c
+        .get_spec(pb::GetSpecRequest {})
+        .await
+        .expect_err("no token");
+    assert_eq!(err.code(), Code::Unauthenticated);
+    let mut req = tonic::Request::new(pb::GetSpecRequest {});
+    req.metadata_mut()
+        .insert("authorization", "Bearer wrong".parse().expect("ascii"));
+    assert_eq!(
+        c.get_spec(req).await.expect_err("wrong token").code(),
+        Code::Unauthenticated
+    );
+    let mut req = tonic::Request::new(pb::GetSpecRequest {});
+    req.metadata_mut()
+        .insert("authorization", "Bearer s3cret".parse().expect("ascii"));
+    c.get_spec(req).await.expect("right token");
+    server.stop().await;
+}

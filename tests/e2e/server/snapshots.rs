@@ -1,0 +1,201 @@
+//! Snapshots over the wire: restore continues bit-identically; altered or foreign snapshots are
+//! refused before decoding; servers given one snapshot key accept each other's.
+
+use env_server::server::ServerConfig;
+use rand::{Rng, SeedableRng};
+use soccer_proto::v1 as pb;
+use tonic::Code;
+
+use crate::support::*;
+
+use super::*;
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn snapshot_and_restore_over_the_wire_continue_bit_identically() {
+    let server = TestServer::default().await;
+    let mut c = server.client().await;
+    let m = c
+        .create_match(create(7, 2, pb::Driver::Client, pb::Driver::Scripted))
+        .await
+        .expect("create")
+        .into_inner();
+    let (mid, t) = (m.match_id.clone(), m.home_token.clone());
+    reset_all(&mut c, &mid, &t).await;
+    let step = |ids: [u32; 5]| pb::StepRequest {
+        match_id: mid.clone(),
+        token: t.clone(),
+        worlds: discrete(2, ids),
+        ..Default::default()
+    };
+    for k in 0..10 {
+        c.step(step([k % 20, 1, 2, 3, 4])).await.expect("step");
+    }
+    let snap = c
+        .snapshot(pb::SnapshotRequest {
+            match_id: mid.clone(),
+            token: t.clone(),
+        })
+        .await
+        .expect("snapshot")
+        .into_inner()
+        .data;
+    let mut first = Vec::new();
+    for k in 0..10 {
+        first.push(
+            c.step(step([0, k % 20, 17, 3, 16]))
+                .await
+                .expect("step")
+                .into_inner(),
+        );
+    }
+    c.restore(pb::RestoreRequest {
+        match_id: mid.clone(),
+        token: t.clone(),
+        data: snap,
+    })
+    .await
+    .expect("restore");
+    for k in 0..10 {
+        let again = c
+            .step(step([0, k % 20, 17, 3, 16]))
+            .await
+            .expect("step")
+            .into_inner();
+        assert_eq!(again, first[k as usize], "decision {k} after restore");
+    }
+    let err = c
+        .restore(pb::RestoreRequest {
+            match_id: mid.clone(),
+            token: t.clone(),
+            data: b"junk".to_vec(),
+        })
+        .await
+        .expect_err("refused");
+    assert_eq!(err.code(), Code::InvalidArgument);
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn altered_or_foreign_snapshots_are_refused_before_decoding() {
+    use tonic_health::pb::health_client::HealthClient;
+    let server = TestServer::default().await;
+    let mut c = server.client().await;
+    let mut health = HealthClient::new(
+        tonic::transport::Channel::from_shared(format!("http://{}", server.addr))
+            .expect("uri")
+            .connect()
+            .await
+            .expect("connect"),
+    );
+    let (mid, t) = client_vs_scripted(&mut c, 7).await;
+    for k in 0..30 {
+        c.step(step_req(&mid, &t, [k % 20, 1, 2, 17, 4]))
+            .await
+            .expect("step");
+    }
+    let snap = snapshot_of(&mut c, &mid, &t).await;
+    // the same match's own snapshot restores
+    c.restore(pb::RestoreRequest {
+        match_id: mid.clone(),
+        token: t.clone(),
+        data: snap.clone(),
+    })
+    .await
+    .expect("its own snapshot");
+    // a snapshot of another match of another seed, made by this server
+    let (mid2, t2) = client_vs_scripted(&mut c, 8).await;
+    let other = snapshot_of(&mut c, &mid2, &t2).await;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    for i in 0..1000 {
+        let mut b = snap.clone();
+        match i % 4 {
+            0 => {
+                for _ in 0..rng.random_range(1..=4) {
+                    let k = rng.random_range(12..b.len());
+                    b[k] ^= rng.random_range(1..=255u8);
+                }
+            }
+            1 => b.truncate(rng.random_range(12..b.len())),
+            2 => b.extend((0..rng.random_range(1..64)).map(|_| rng.random::<u8>())),
+            _ => b = other.clone(),
+        }
+        let err = c
+            .restore(pb::RestoreRequest {
+                match_id: mid.clone(),
+                token: t.clone(),
+                data: b,
+            })
+            .await
+            .expect_err("refused");
+        assert_eq!(err.code(), Code::InvalidArgument, "mutation {i}: {err:?}");
+        assert!(
+            err.message().contains("MAC") || err.message().contains("not a soccer.v1"),
+            "{}",
+            err.message()
+        );
+        // the match plays on from where it was
+        c.step(step_req(&mid, &t, [0, 1, 2, 3, 4]))
+            .await
+            .expect("the match still steps");
+        if i % 100 == 0 {
+            assert_serving(&mut health).await;
+        }
+    }
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn servers_given_one_snapshot_key_accept_each_others_snapshots() {
+    let key = env_server::server::SnapshotKey::random();
+    let keyed = || ServerConfig {
+        snapshot_key: Some(key.clone()),
+        ..ServerConfig::default()
+    };
+    let (a, b, other) = (
+        TestServer::start(keyed()).await,
+        TestServer::start(keyed()).await,
+        TestServer::default().await,
+    );
+    let (mut ca, mut cb, mut co) = (a.client().await, b.client().await, other.client().await);
+    let (mid, t) = client_vs_scripted(&mut ca, 3).await;
+    for k in 0..10 {
+        ca.step(step_req(&mid, &t, [k, 1, 2, 3, 4]))
+            .await
+            .expect("step");
+    }
+    let snap = snapshot_of(&mut ca, &mid, &t).await;
+    let want = ca
+        .step(step_req(&mid, &t, [0, 0, 0, 0, 0]))
+        .await
+        .expect("step")
+        .into_inner();
+    // the same match (seed, worlds, config) on a server of the same key continues it
+    let (mid_b, t_b) = client_vs_scripted(&mut cb, 3).await;
+    cb.restore(pb::RestoreRequest {
+        match_id: mid_b.clone(),
+        token: t_b.clone(),
+        data: snap.clone(),
+    })
+    .await
+    .expect("same key: accepted");
+    let got = cb
+        .step(step_req(&mid_b, &t_b, [0, 0, 0, 0, 0]))
+        .await
+        .expect("step")
+        .into_inner();
+    assert_eq!(got, want, "the restored match continues bit for bit");
+    // a server with a key of its own refuses it
+    let (mid_o, t_o) = client_vs_scripted(&mut co, 3).await;
+    let err = co
+        .restore(pb::RestoreRequest {
+            match_id: mid_o,
+            token: t_o,
+            data: snap,
+        })
+        .await
+        .expect_err("another key: refused");
+    assert_eq!(err.code(), Code::InvalidArgument);
+    a.stop().await;
+    b.stop().await;
+    other.stop().await;
+}
