@@ -303,8 +303,8 @@ impl SoccerEnv {
     fn recorded_frame(&self) -> RecordedFrame {
         let f = self.world.field_state();
         let r = self.world.referee();
-        let pos = |b: &super::world::BodyState| [b.pos.x, b.pos.y, b.pos.z];
-        let heading = |b: &super::world::BodyState| {
+        let pos = |b: &super::world::field_state::BodyState| [b.pos.x, b.pos.y, b.pos.z];
+        let heading = |b: &super::world::field_state::BodyState| {
             let q = b.rot;
             (2.0 * (q.w * q.z + q.x * q.y)).atan2(1.0 - 2.0 * (q.y * q.y + q.z * q.z))
         };

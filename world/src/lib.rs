@@ -29,4 +29,5 @@ pub use observation::{OBS_DIM, STATE_DIM};
 pub use referee::{Call, ResetReason};
 pub use reward::Rewards;
 pub use scripted::BuiltIn;
-pub use world::{panic_text, BodyState, FieldState, World, WorldError};
+pub use world::field_state::{BodyState, FieldState};
+pub use world::{panic_text, World, WorldError};

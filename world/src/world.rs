@@ -15,21 +15,14 @@ use super::jointed;
 use super::referee::{Call, FrameView, Placement, Referee, SetPiece};
 use super::robot::{self, ActuatorState, RoleParams};
 
+pub mod field_state;
+mod snapshot;
+
 /// Ball radius and mass (docs/world.md, field and robots).
 pub const BALL_RADIUS: f32 = 0.05;
 pub const BALL_MASS: f32 = 0.0184;
 /// Rolling resistance of the ball, as linear and angular damping.
 const BALL_DAMPING: f32 = 0.4;
-
-/// Snapshot header: magic and format version (2: a SHA-256 digest at the end).
-const SNAPSHOT_MAGIC: &[u8; 8] = b"SOCCERW\0";
-const SNAPSHOT_VERSION: u32 = 2;
-const DIGEST_BYTES: usize = 32;
-
-fn digest(bytes: &[u8]) -> [u8; DIGEST_BYTES] {
-    use sha2::Digest;
-    sha2::Sha256::digest(bytes).into()
-}
 
 /// Errors of a world's own operations.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -44,70 +37,6 @@ pub enum WorldError {
     Broken(String),
     #[error(transparent)]
     Config(#[from] ConfigError),
-}
-
-/// Pose and velocity of one body, as plain numbers (tests, mirroring, replays).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct BodyState {
-    pub pos: Vector,
-    /// Orientation quaternion with w ≥ 0.
-    pub rot: Rotation,
-    pub linvel: Vector,
-    pub angvel: Vector,
-}
-
-impl BodyState {
-    /// The state of `b` now, its quaternion with w ≥ 0.
-    pub fn of(b: &RigidBody) -> BodyState {
-        let q = *b.rotation();
-        BodyState {
-            pos: b.translation(),
-            rot: if q.w < 0.0 { -q } else { q },
-            linvel: b.linvel(),
-            angvel: b.angvel(),
-        }
-    }
-
-    /// The same body seen after turning the field by π about the centre spot. Exact in
-    /// floating point, so mirroring twice gives back the same bits.
-    pub fn mirrored(&self) -> BodyState {
-        let q = self.rot;
-        // (0,0,1,0) ⊗ q, then the sign that keeps w ≥ 0.
-        let m = Rotation::from_xyzw(-q.y, q.x, q.w, -q.z);
-        let m = if m.w < 0.0 || (m.w == 0.0 && m.z < 0.0) {
-            -m
-        } else {
-            m
-        };
-        BodyState {
-            pos: Vector::new(-self.pos.x, -self.pos.y, self.pos.z),
-            rot: m,
-            linvel: Vector::new(-self.linvel.x, -self.linvel.y, self.linvel.z),
-            angvel: Vector::new(-self.angvel.x, -self.angvel.y, self.angvel.z),
-        }
-    }
-}
-
-/// The physical state of the field: ten robots (home first) and the ball.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct FieldState {
-    pub robots: [BodyState; N_ROBOTS],
-    pub ball: BodyState,
-}
-
-impl FieldState {
-    /// The field turned by π with the teams' labels swapped: what the away team sees.
-    pub fn mirrored(&self) -> FieldState {
-        let mut robots = self.robots;
-        for (i, r) in robots.iter_mut().enumerate() {
-            let j = (i + ROBOTS_PER_TEAM) % N_ROBOTS;
-            *r = self.robots[j].mirrored();
-        }
-        FieldState {
-            robots,
-            ball: self.ball.mirrored(),
-        }
-    }
 }
 
 /// One game.
@@ -577,72 +506,6 @@ impl World {
         ball.set_angvel(Vector::ZERO, true);
     }
 
-    /// The pose and velocity of every body.
-    pub fn field_state(&self) -> FieldState {
-        let body_state = |h: RigidBodyHandle| BodyState::of(&self.physics.bodies[h]);
-        let mut robots = [body_state(self.robot_bodies[0]); N_ROBOTS];
-        for (i, r) in robots.iter_mut().enumerate() {
-            *r = body_state(self.robot_bodies[i]);
-        }
-        FieldState {
-            robots,
-            ball: body_state(self.ball_body),
-        }
-    }
-
-    /// Puts every body where `state` says (tests and scripted scenarios).
-    /// The jointed model's parts are put at rest with their chassis.
-    pub fn set_field_state(&mut self, state: &FieldState) {
-        for (i, s) in state.robots.iter().enumerate() {
-            self.set_robot_pose(i, Pose::from_parts(s.pos, s.rot), s.linvel, s.angvel);
-        }
-        let b = &mut self.physics.bodies[self.ball_body];
-        let s = &state.ball;
-        b.set_position(Pose::from_parts(s.pos, s.rot), true);
-        b.set_linvel(s.linvel, true);
-        b.set_angvel(s.angvel, true);
-    }
-
-    /// The same game with the field turned by π and the teams' labels swapped: every body
-    /// (the jointed robots' parts too), the actuators, the commands in force and the rule state.
-    /// The away team's view of this world is the home team's view of the mirrored one.
-    pub fn mirrored(&self) -> Result<World, WorldError> {
-        let mut m = World::restore(&self.snapshot())?;
-        let swap = |i: usize| (i + ROBOTS_PER_TEAM) % N_ROBOTS;
-        let mirror = |b: &RigidBody| BodyState::of(b).mirrored();
-        let mut moves = Vec::new();
-        for i in 0..N_ROBOTS {
-            let j = swap(i);
-            moves.push((self.robot_bodies[j], m.robot_bodies[i]));
-            if let (Some(from), Some(to)) = (self.parts.get(j), m.parts.get(i)) {
-                for (a, b) in [from.wheels[0], from.wheels[1], from.kick, from.jump]
-                    .into_iter()
-                    .zip([to.wheels[0], to.wheels[1], to.kick, to.jump])
-                {
-                    moves.push((a, b));
-                }
-            }
-        }
-        moves.push((self.ball_body, m.ball_body));
-        for (from, to) in moves {
-            let src = &self.physics.bodies[from];
-            let s = mirror(src);
-            let enabled = src.is_enabled();
-            let b = &mut m.physics.bodies[to];
-            b.set_position(Pose::from_parts(s.pos, s.rot), true);
-            b.set_linvel(s.linvel, true);
-            b.set_angvel(s.angvel, true);
-            b.set_enabled(enabled);
-        }
-        m.act = std::array::from_fn(|i| self.act[swap(i)]);
-        m.commands = std::array::from_fn(|i| self.commands[swap(i)]);
-        m.last_touch_frame = std::array::from_fn(|i| self.last_touch_frame[swap(i)]);
-        m.referee = self.referee.mirrored();
-        let (p, v) = self.ball_at_frame_end;
-        m.ball_at_frame_end = (Vector::new(-p.x, -p.y, p.z), Vector::new(-v.x, -v.y, v.z));
-        Ok(m)
-    }
-
     /// The body of robot `i` (world index).
     pub fn robot_body(&self, i: usize) -> &RigidBody {
         &self.physics.bodies[self.robot_bodies[i]]
@@ -673,138 +536,6 @@ impl World {
     /// Actuator state of robot `i` (kick and jump cooldowns).
     pub fn actuators(&self, i: usize) -> &ActuatorState {
         &self.act[i]
-    }
-
-    /// Serialises the whole game (physics, rules, RNG) to versioned bytes.
-    pub fn snapshot(&self) -> Vec<u8> {
-        let mut out = Vec::with_capacity(64 * 1024);
-        out.extend_from_slice(SNAPSHOT_MAGIC);
-        out.extend_from_slice(&SNAPSHOT_VERSION.to_le_bytes());
-        // A World is plain data; serialising it cannot fail.
-        if let Err(e) = bincode::serialize_into(&mut out, self) {
-            unreachable!("world serialisation failed: {e}");
-        }
-        let d = digest(&out);
-        out.extend_from_slice(&d);
-        out
-    }
-
-    /// Rebuilds a game from `snapshot`'s bytes; refuses bytes that are not a world snapshot
-    /// of this version, or whose state fails `validate_restored`. Rapier's own structures
-    /// (islands, broad and narrow phase) cannot be checked from outside: should stepping one
-    /// panic later, `step_frame` contains it and the game reports itself broken.
-    pub fn restore(bytes: &[u8]) -> Result<World, WorldError> {
-        if bytes.len() < 12 || &bytes[..8] != SNAPSHOT_MAGIC {
-            return Err(WorldError::Snapshot("not a soccer world snapshot".into()));
-        }
-        let version = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
-        if version != SNAPSHOT_VERSION {
-            return Err(WorldError::Snapshot(format!(
-                "snapshot version {version}, this build reads {SNAPSHOT_VERSION}"
-            )));
-        }
-        // a digest against torn or damaged bytes (not against forgery: the server's snapshots
-        // carry a MAC for that, server::seal)
-        let Some(body_len) = bytes.len().checked_sub(DIGEST_BYTES).filter(|n| *n >= 12) else {
-            return Err(WorldError::Snapshot("truncated snapshot".into()));
-        };
-        let (body, d) = bytes.split_at(body_len);
-        if digest(body) != d {
-            return Err(WorldError::Snapshot(
-                "the snapshot's digest does not match (torn or damaged)".into(),
-            ));
-        }
-        let world: World = bincode::deserialize(&body[12..])
-            .map_err(|e| WorldError::Snapshot(format!("corrupt snapshot: {e}")))?;
-        world.cfg.validate()?;
-        world.validate_restored()?;
-        Ok(world)
-    }
-
-    /// Checks a decoded snapshot before use: every handle the world holds exists, the sets
-    /// have the sizes this config builds, every collider's and joint's bodies exist, every
-    /// number is finite and every body near the field, and the rules' clock is in range.
-    fn validate_restored(&self) -> Result<(), WorldError> {
-        let bad = |m: String| Err(WorldError::Snapshot(m));
-        let p = &self.physics;
-        let fresh = World::new(self.cfg.clone(), 0)?;
-        let q = &fresh.physics;
-        let sizes = [
-            ("bodies", p.bodies.len(), q.bodies.len()),
-            ("colliders", p.colliders.len(), q.colliders.len()),
-            ("joints", p.impulse_joints.len(), q.impulse_joints.len()),
-            (
-                "multibody joints",
-                p.multibody_joints.iter().count(),
-                q.multibody_joints.iter().count(),
-            ),
-        ];
-        for (what, got, want) in sizes {
-            if got != want {
-                return bad(format!("{got} {what}, this config builds {want}"));
-            }
-        }
-        let bodies_ok = self
-            .robot_bodies
-            .iter()
-            .chain([&self.ball_body])
-            .all(|h| p.bodies.get(*h).is_some());
-        let colliders_ok = self
-            .robot_colliders
-            .iter()
-            .chain([&self.ball_collider])
-            .all(|h| p.colliders.get(*h).is_some());
-        let parts_ok = self.parts.len() == fresh.parts.len()
-            && self.parts.iter().all(|pt| {
-                pt.wheels
-                    .iter()
-                    .chain([&pt.kick, &pt.jump])
-                    .all(|h| p.bodies.get(*h).is_some())
-                    && p.colliders.get(pt.kick_collider).is_some()
-                    && pt
-                        .wheel_joints
-                        .iter()
-                        .chain([&pt.kick_joint, &pt.jump_joint])
-                        .all(|j| p.impulse_joints.get(*j).is_some())
-            });
-        if !bodies_ok || !colliders_ok || !parts_ok {
-            return bad("a robot or ball handle names no body or collider".into());
-        }
-        for (_, c) in p.colliders.iter() {
-            if c.parent().is_some_and(|b| p.bodies.get(b).is_none()) {
-                return bad("a collider's body does not exist".into());
-            }
-        }
-        for (_, j) in p.impulse_joints.iter() {
-            if p.bodies.get(j.body1()).is_none() || p.bodies.get(j.body2()).is_none() {
-                return bad("a joint's body does not exist".into());
-            }
-        }
-        let near = |v: Vector| {
-            v.is_finite()
-                && v.x.abs() <= field::HALF_LENGTH + 3.0
-                && v.y.abs() <= field::HALF_WIDTH + 3.0
-                && (-2.0..=10.0).contains(&v.z)
-        };
-        let bounded = |v: Vector| v.is_finite() && v.length() <= 1000.0;
-        for (_, b) in p.bodies.iter() {
-            let r = b.rotation();
-            let rot_ok = [r.x, r.y, r.z, r.w].iter().all(|c| c.is_finite())
-                && (r.length() - 1.0).abs() < 1e-3;
-            if !near(b.translation()) || !rot_ok || !bounded(b.linvel()) || !bounded(b.angvel()) {
-                return bad(
-                    "a body's pose or velocity is not finite or lies far off the field".into(),
-                );
-            }
-        }
-        let r = &self.referee;
-        if !(1..=2).contains(&r.half) || r.frame > 2 * r.half_frames + 1 {
-            return bad(format!(
-                "half {} at frame {}: out of range",
-                r.half, r.frame
-            ));
-        }
-        Ok(())
     }
 }
 
