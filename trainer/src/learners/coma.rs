@@ -12,7 +12,8 @@ use soccer_world::{N_ACTIONS, N_ROLES, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM, STOP
 use crate::config::LearnConfig;
 use crate::learners::batch::{TrainBatch, Unroll};
 use crate::learners::target::follow_map;
-use crate::learners::value_decomposition::{clip, UpdateStats};
+use crate::learners::td::clip;
+use crate::learners::value_decomposition::UpdateStats;
 use crate::nets::adam::Adam;
 use crate::nets::agents::{AgentSet, INPUT_DIM};
 use crate::nets::mixer::{copy_vars, seeded_init, sorted_vars, TensorAdam};

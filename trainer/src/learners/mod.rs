@@ -1,11 +1,14 @@
 //! `Learner`: the algorithm behind one enum (VD methods or COMA), with acting, updating and
-//! checkpointing in one place. Beside it: replay, training batches, target networks, and
-//! the learners themselves.
+//! checkpointing in one place. Beside it: replay, training batches, target networks, the
+//! target values kept between copies (`target_cache`), the TD helpers (`td`), and the learners
+//! themselves.
 
 pub mod batch;
 pub mod coma;
 pub mod replay;
 pub mod target;
+pub mod target_cache;
+pub mod td;
 pub mod value_decomposition;
 
 use candle_core::Device;

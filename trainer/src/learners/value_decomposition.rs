@@ -2,7 +2,6 @@
 //! (hypernetwork mixer over the five agents) and TSHCT (stage 1: one optimizer per role on
 //! the role target; stage 2: the mixer over the three role values on the team target).
 
-use std::collections::HashMap;
 use std::time::Instant;
 
 use candle_core::{Device, Tensor, Var};
@@ -15,6 +14,8 @@ use crate::config::{Algo, LearnConfig, Stage2, TargetUpdate};
 use crate::learners::batch::{TrainBatch, Unroll};
 use crate::learners::replay::Window;
 use crate::learners::target::{follow_map, follow_vec};
+use crate::learners::target_cache::TargetCache;
+use crate::learners::td::{clip, sum_sq, summed_td};
 use crate::nets::adam::Adam;
 use crate::nets::agents::{argmax, AgentSet, ALL_SLOTS, SLOT_ROLE};
 use crate::nets::flat_mixer::FlatMixer;
@@ -105,54 +106,6 @@ pub struct VdLearner {
     tg: Unroll,
     /// The target networks' Q values at each (b, t, slot)'s next step, b × t × 5 × A.
     tnext: Vec<f32>,
-}
-
-/// The target networks' Q values of replay windows, by window id, for as long as the target
-/// networks stay the same: under a hard copy every N updates a window is sampled ~N·batch/replay
-/// times between copies (~200 in the paper's setting) but its target values change only at a
-/// copy. Each window's values are computed alone (its three role networks over its own rows),
-/// so they are the same numbers whichever windows it was sampled with, and a run whose cache
-/// starts empty (a resumed one) gives the same numbers as one whose cache is full.
-#[derive(Debug, Default)]
-pub struct TargetCache {
-    /// The target networks the values belong to (hard copies so far).
-    version: Option<u64>,
-    /// Window id → (len + 1) × 5 × A values.
-    map: HashMap<u64, Vec<f32>>,
-    /// Windows of sampled batches found in the cache, and computed.
-    pub hits: u64,
-    pub misses: u64,
-}
-
-impl TargetCache {
-    /// Forgets every value (the target networks were replaced).
-    pub fn clear(&mut self) {
-        self.version = None;
-        self.map.clear();
-    }
-
-    /// Windows held.
-    pub fn len(&self) -> usize {
-        self.map.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.map.is_empty()
-    }
-}
-
-/// The target networks' Q values of one window computed alone: (len + 1) × 5 × A.
-pub fn window_target_q(target: &AgentSet, ep: &Window) -> Vec<f32> {
-    let batch = TrainBatch::new(&[ep], 1, 1.0);
-    let mut unroll = Unroll::values_only();
-    unroll.forward(target, &batch);
-    let mut out = Vec::with_capacity((ep.len + 1) * ROBOTS_PER_TEAM * N_ACTIONS);
-    for s in 0..=ep.len {
-        for slot in 0..ROBOTS_PER_TEAM {
-            out.extend_from_slice(unroll.q_at(&batch, 0, slot, s));
-        }
-    }
-    out
 }
 
 impl std::fmt::Debug for VdLearner {
@@ -370,7 +323,7 @@ impl VdLearner {
         let (t, a) = (batch.t, N_ACTIONS);
         self.tnext.resize(batch.b * t * ROBOTS_PER_TEAM * a, 0.0);
         for (e, (id, ep)) in eps.iter().enumerate() {
-            let q = &cache.map[id];
+            let q = cache.values(*id);
             for s in 0..ep.len {
                 let at = (e * t + s) * ROBOTS_PER_TEAM * a;
                 let from = (s + 1) * ROBOTS_PER_TEAM * a;
@@ -380,33 +333,9 @@ impl VdLearner {
         }
     }
 
-    /// Drops what is stale (other target networks, evicted windows) and computes what `eps`
-    /// lack, each window alone, the windows in parallel; returns how many were computed.
+    /// Drops what is stale and computes what `eps` lack (`TargetCache::fill`).
     fn fill_cache(&mut self, eps: &[(u64, &Window)], oldest: u64, version: u64) -> usize {
-        let cache = &mut self.target_cache;
-        if cache.version != Some(version) {
-            cache.map.clear();
-            cache.version = Some(version);
-        }
-        cache.map.retain(|id, _| *id >= oldest);
-        let mut missing: Vec<(u64, &Window)> = eps
-            .iter()
-            .filter(|(id, _)| !cache.map.contains_key(id))
-            .copied()
-            .collect();
-        missing.sort_by_key(|(id, _)| *id);
-        missing.dedup_by_key(|(id, _)| *id);
-        let target = &self.target;
-        let fresh: Vec<(u64, Vec<f32>)> = missing
-            .par_iter()
-            .with_max_len(1)
-            .map(|(id, ep)| (*id, window_target_q(target, ep)))
-            .collect();
-        let n = fresh.len();
-        cache.misses += n as u64;
-        cache.hits += (eps.len() - n) as u64;
-        cache.map.extend(fresh);
-        n
+        self.target_cache.fill(&self.target, eps, oldest, version)
     }
 
     /// The target and online networks over `batch`, together; `tnext` from the target's.
@@ -674,64 +603,6 @@ impl VdLearner {
     }
 }
 
-/// A masked TD loss over summed agent values and its gradient.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SummedTd {
-    pub loss: f32,
-    pub q_mean: f32,
-    /// ∂loss/∂chosen, rows × 5 (zero outside `slots`).
-    pub dchosen: Vec<f32>,
-}
-
-/// `Q = Σ_{slots} chosen`, `y = r + γ (1 − terminal) Σ_{slots} next`, loss = Σ mask (Q − y)² / Σ mask.
-/// `chosen` and `next` are rows × 5; `reward`, `terminal`, `mask` one value per row.
-pub fn summed_td(
-    chosen: &[f32],
-    next: &[f32],
-    slots: &[usize],
-    reward: &[f32],
-    terminal: &[f32],
-    mask: &[f32],
-    gamma: f32,
-) -> SummedTd {
-    let rows = mask.len();
-    let n_mask: f32 = mask.iter().sum::<f32>().max(1.0);
-    let mut out = SummedTd {
-        loss: 0.0,
-        q_mean: 0.0,
-        dchosen: vec![0.0; rows * ROBOTS_PER_TEAM],
-    };
-    for i in 0..rows {
-        if mask[i] == 0.0 {
-            continue;
-        }
-        let q: f32 = slots.iter().map(|s| chosen[i * ROBOTS_PER_TEAM + s]).sum();
-        let nq: f32 = slots.iter().map(|s| next[i * ROBOTS_PER_TEAM + s]).sum();
-        let delta = q - (reward[i] + gamma * (1.0 - terminal[i]) * nq);
-        out.loss += delta * delta / n_mask;
-        out.q_mean += q / n_mask;
-        for s in slots {
-            out.dchosen[i * ROBOTS_PER_TEAM + s] = 2.0 * delta / n_mask;
-        }
-    }
-    out
-}
-
-/// Σ v² in f64.
-fn sum_sq(g: &[f32]) -> f64 {
-    g.iter().map(|v| (*v as f64) * (*v as f64)).sum()
-}
-
-/// Scales `g` so that its norm is at most `max`; returns the norm before.
-pub fn clip(g: &mut [f32], max: f32) -> f32 {
-    let norm = sum_sq(g).sqrt() as f32;
-    if norm > max {
-        let s = max / norm;
-        g.iter_mut().for_each(|v| *v *= s);
-    }
-    norm
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -787,41 +658,5 @@ mod tests {
         );
         let j = (t + 1) * ROBOTS_PER_TEAM + 3;
         assert_eq!(g.next[j], tq(1, 1, 3)[argmax(l.on.q_at(&batch, 1, 3, 2))]);
-    }
-
-    // Two rows, VDN over all five slots, γ = 0.5. Row 0: Q = 5·1 = 5, y = 1 + 0.5·(5·2) = 6,
-    // δ = −1. Row 1 is terminal: Q = 5·3 = 15, y = 2, δ = 13. Row 2 is padding (mask 0).
-    // loss = (1 + 169) / 2 = 85; ∂loss/∂chosen = 2δ/2 = δ per slot.
-    #[test]
-    fn td_target_and_masked_loss_by_hand() {
-        let chosen = [[1.0f32; 5], [3.0; 5], [100.0; 5]].concat();
-        let next = [[2.0f32; 5], [7.0; 5], [100.0; 5]].concat();
-        let td = summed_td(
-            &chosen,
-            &next,
-            &ALL_SLOTS,
-            &[1.0, 2.0, 50.0],
-            &[0.0, 1.0, 0.0],
-            &[1.0, 1.0, 0.0],
-            0.5,
-        );
-        assert!((td.loss - 85.0).abs() < 1e-4, "{}", td.loss);
-        assert!(td.dchosen[..5].iter().all(|d| (*d + 1.0).abs() < 1e-6));
-        assert!(td.dchosen[5..10].iter().all(|d| (*d - 13.0).abs() < 1e-5));
-        assert!(td.dchosen[10..].iter().all(|d| *d == 0.0));
-        // a role target sums only its slots (D1, D2)
-        let td = summed_td(
-            &chosen,
-            &next,
-            &[1, 2],
-            &[1.0, 2.0, 0.0],
-            &[0.0, 1.0, 0.0],
-            &[1.0, 1.0, 0.0],
-            0.5,
-        );
-        // row 0: Q = 2, y = 1 + 0.5·4 = 3, δ = −1; row 1: Q = 6, y = 2, δ = 4 → loss (1 + 16) / 2
-        assert!((td.loss - 8.5).abs() < 1e-5);
-        assert_eq!(td.dchosen[0], 0.0);
-        assert!((td.dchosen[1] + 1.0).abs() < 1e-6);
     }
 }
