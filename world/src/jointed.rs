@@ -37,10 +37,6 @@ pub const KICK_PLATE_HALF: [f32; 3] = [0.01, 0.06, 0.03];
 pub const KICK_PLATE_Z: f32 = 0.05 - robot::HALF_HEIGHT;
 /// Jump plate: half extents; its underside is flush with the chassis' underside retracted.
 pub const JUMP_PLATE_HALF: [f32; 3] = [0.05, 0.05, 0.005];
-/// Top speed of the jump plate's motor at jump = 10 (m/s, downward).
-pub const JUMP_PLATE_SPEED: f32 = 1.2;
-/// How long a jump plate pushes before it retracts (s).
-pub const JUMP_PUSH_S: f32 = 0.1;
 /// Gain of the wheels' velocity motors (N·m per rad/s of error, capped by the role's torque).
 const WHEEL_GAIN: f32 = 5.0;
 /// Stiffness and damping of the plates' return to rest (force-based, capped at 200 N).

@@ -14,7 +14,6 @@ use serde::{Deserialize, Serialize};
 use super::action::Command;
 use super::config::RobotModel;
 use super::ids::Role;
-use super::jointed;
 
 /// Chassis half extents (0.15 m square, 0.09 m high).
 pub const HALF_SIZE: f32 = 0.075;
@@ -29,6 +28,10 @@ pub const KICK_STROKE: f32 = 0.15;
 pub const JUMP_STROKE: f32 = 0.07;
 pub const SLIDER_MAX_FORCE: f32 = 200.0;
 pub const SLIDER_MASS: f32 = 0.5;
+/// Top speed of the jump plate's motor at jump = 10 (m/s, downward).
+pub const JUMP_PLATE_SPEED: f32 = 1.2;
+/// How long a jump plate pushes before it retracts (s).
+pub const JUMP_PUSH_S: f32 = 0.1;
 /// Kick and jump cooldown: 20 frames.
 pub const COOLDOWN_FRAMES: u32 = 20;
 /// Ball speed per kick-speed unit and lift per kick-angle unit (AIWC 3D).
@@ -219,8 +222,8 @@ pub fn trigger(
             }
             RobotModel::Jointed => {
                 let dt = super::config::TimingConfig::FRAME_S / steps_per_frame as f32;
-                act.jump_steps = ((jointed::JUMP_PUSH_S / dt).round() as u32).max(1);
-                act.jump_speed = jointed::JUMP_PLATE_SPEED * cmd.jump / 10.0;
+                act.jump_steps = ((JUMP_PUSH_S / dt).round() as u32).max(1);
+                act.jump_speed = JUMP_PLATE_SPEED * cmd.jump / 10.0;
             }
         }
         act.jump_cooldown = cooldown;
