@@ -1,0 +1,495 @@
+//! The HTTP API (JSON) and the web pages, one router. Every refusal is a status with
+//! `{"error": "..."}`: 400 bad input, 401/403 tokens, 404 unknown ids, 409 a taken name, 413 an
+//! upload over the limit, 422 an upload that is not a valid policy, 429 too many requests,
+//! 507 a full ladder.
+
+use std::collections::BTreeMap;
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::Duration;
+
+use axum::body::Bytes;
+use axum::extract::{ConnectInfo, DefaultBodyLimit, Path, Query, Request, State};
+use axum::http::{header, HeaderMap, StatusCode};
+use axum::middleware::{self, Next};
+use axum::response::{Html, IntoResponse, Response};
+use axum::routing::{get, put};
+use axum::{Json, Router};
+use serde::{Deserialize, Serialize};
+
+use crate::store::{Entrant, HistoryPoint, Match, StoreError};
+use crate::{hash_token, new_token, page, Ladder};
+
+#[derive(Debug)]
+pub struct ApiError(pub StatusCode, pub String);
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        (self.0, Json(serde_json::json!({ "error": self.1 }))).into_response()
+    }
+}
+
+impl From<StoreError> for ApiError {
+    fn from(e: StoreError) -> Self {
+        let code = match e {
+            StoreError::NoEntrant(_) | StoreError::NoMatch(_) => StatusCode::NOT_FOUND,
+            StoreError::NameTaken(_) => StatusCode::CONFLICT,
+            _ => StatusCode::INTERNAL_SERVER_ERROR,
+        };
+        ApiError(code, e.to_string())
+    }
+}
+
+type ApiResult<T> = Result<T, ApiError>;
+
+fn bad(code: StatusCode, msg: impl Into<String>) -> ApiError {
+    ApiError(code, msg.into())
+}
+
+/// The ladder's router.
+pub fn router(ladder: Arc<Ladder>) -> Router {
+    let upload_limit = ladder.cfg.max_upload_bytes;
+    Router::new()
+        .route("/", get(leaderboard_page))
+        .route("/entrants/{id}", get(entrant_page))
+        .route("/matches/{id}/replay.html", get(replay_page))
+        .route("/api/status", get(status))
+        .route("/api/standings", get(standings))
+        .route("/api/entrants", get(list_entrants).post(register))
+        .route("/api/entrants/{id}", get(entrant_detail).delete(remove))
+        .route(
+            "/api/entrants/{id}/policy",
+            put(upload).layer(DefaultBodyLimit::max(upload_limit)),
+        )
+        .route("/api/matches", get(list_matches))
+        .route("/api/matches/{id}", get(match_detail))
+        .route("/api/matches/{id}/replay", get(replay_file))
+        .route("/api/live/seat", get(seat))
+        .layer(middleware::from_fn_with_state(ladder.clone(), rate_limit))
+        .with_state(ladder)
+}
+
+async fn rate_limit(
+    State(l): State<Arc<Ladder>>,
+    ConnectInfo(addr): ConnectInfo<SocketAddr>,
+    req: Request,
+    next: Next,
+) -> Response {
+    if !l.allow(addr.ip()) {
+        return bad(
+            StatusCode::TOO_MANY_REQUESTS,
+            format!(
+                "more than {} requests a minute from {}",
+                l.cfg.requests_per_minute,
+                addr.ip()
+            ),
+        )
+        .into_response();
+    }
+    next.run(req).await
+}
+
+fn bearer(h: &HeaderMap) -> ApiResult<String> {
+    h.get(header::AUTHORIZATION)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.strip_prefix("Bearer "))
+        .map(str::to_string)
+        .ok_or_else(|| {
+            bad(
+                StatusCode::UNAUTHORIZED,
+                "send `Authorization: Bearer <token>`",
+            )
+        })
+}
+
+/// The entrant `id` when the request carries its token.
+async fn owner(l: &Ladder, h: &HeaderMap, id: i64) -> ApiResult<Entrant> {
+    let token = bearer(h)?;
+    let e = l.store.entrant(id).await?;
+    match l.store.entrant_by_token(&hash_token(&token)).await? {
+        Some(me) if me.id == e.id => Ok(e),
+        _ => Err(bad(
+            StatusCode::FORBIDDEN,
+            format!("the token is not entrant {id}'s"),
+        )),
+    }
+}
+
+#[derive(Debug, Serialize)]
+pub struct Standing {
+    pub rank: usize,
+    #[serde(flatten)]
+    pub entrant: Entrant,
+    pub score_concede_rate: f64,
+}
+
+/// Active entrants by rating, highest first.
+pub async fn standings_of(l: &Ladder) -> ApiResult<Vec<Standing>> {
+    let mut es: Vec<Entrant> = l
+        .store
+        .entrants()
+        .await?
+        .into_iter()
+        .filter(|e| !e.removed)
+        .collect();
+    es.sort_by(|a, b| b.rating.total_cmp(&a.rating).then(a.id.cmp(&b.id)));
+    Ok(es
+        .into_iter()
+        .enumerate()
+        .map(|(i, e)| Standing {
+            rank: i + 1,
+            score_concede_rate: e.score_concede_rate(),
+            entrant: e,
+        })
+        .collect())
+}
+
+#[derive(Debug, Serialize)]
+struct Status {
+    /// The stopping condition holds (`--until-met`, `--max-matches`): no more matches.
+    stopped: bool,
+    matches_done: usize,
+    entrants: usize,
+    minutes: f32,
+}
+
+async fn status(State(l): State<Arc<Ladder>>) -> ApiResult<Json<Status>> {
+    let stopped = *l.done.borrow();
+    Ok(Json(Status {
+        stopped,
+        matches_done: l.store.finished().await?.len(),
+        entrants: l
+            .store
+            .entrants()
+            .await?
+            .iter()
+            .filter(|e| !e.removed)
+            .count(),
+        minutes: l.cfg.minutes,
+    }))
+}
+
+async fn standings(State(l): State<Arc<Ladder>>) -> ApiResult<Json<Vec<Standing>>> {
+    Ok(Json(standings_of(&l).await?))
+}
+
+async fn list_entrants(State(l): State<Arc<Ladder>>) -> ApiResult<Json<Vec<Entrant>>> {
+    Ok(Json(l.store.entrants().await?))
+}
+
+#[derive(Debug, Deserialize)]
+struct Register {
+    name: String,
+    kind: String,
+}
+
+#[derive(Debug, Serialize)]
+struct Registered {
+    id: i64,
+    name: String,
+    kind: String,
+    /// The entrant's secret: uploads and live seats need it. Shown once.
+    token: String,
+}
+
+fn valid_name(n: &str) -> bool {
+    (1..=40).contains(&n.len())
+        && n.chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+}
+
+async fn register(
+    State(l): State<Arc<Ladder>>,
+    body: Bytes,
+) -> ApiResult<(StatusCode, Json<Registered>)> {
+    let r: Register = serde_json::from_slice(&body).map_err(|e| {
+        bad(
+            StatusCode::BAD_REQUEST,
+            format!(
+                "the body must be JSON {{\"name\": ..., \"kind\": \"policy\" | \"live\"}}: {e}"
+            ),
+        )
+    })?;
+    if !valid_name(&r.name) {
+        return Err(bad(
+            StatusCode::BAD_REQUEST,
+            format!(
+                "name {:?}: 1 to 40 letters, digits, '-', '_' or '.'",
+                r.name
+            ),
+        ));
+    }
+    if r.kind != "policy" && r.kind != "live" {
+        return Err(bad(
+            StatusCode::BAD_REQUEST,
+            format!("kind {:?}: \"policy\" (then upload it) or \"live\"", r.kind),
+        ));
+    }
+    let count = l
+        .store
+        .entrants()
+        .await?
+        .iter()
+        .filter(|e| !e.removed)
+        .count();
+    if count >= l.cfg.max_entrants {
+        return Err(bad(
+            StatusCode::INSUFFICIENT_STORAGE,
+            format!("the ladder is full ({} entrants)", l.cfg.max_entrants),
+        ));
+    }
+    let token = new_token();
+    // a policy plays once uploaded; a live agent whenever it waits for a seat
+    let e = l
+        .store
+        .add_entrant(
+            &r.name,
+            &r.kind,
+            None,
+            &hash_token(&token),
+            r.kind == "live",
+        )
+        .await?;
+    tracing::info!(id = e.id, name = %e.name, kind = %e.kind, "registered");
+    Ok((
+        StatusCode::CREATED,
+        Json(Registered {
+            id: e.id,
+            name: e.name,
+            kind: e.kind,
+            token,
+        }),
+    ))
+}
+
+async fn upload(
+    State(l): State<Arc<Ladder>>,
+    Path(id): Path<i64>,
+    headers: HeaderMap,
+    body: Bytes,
+) -> ApiResult<Json<Entrant>> {
+    let e = owner(&l, &headers, id).await?;
+    if e.kind != "policy" {
+        return Err(bad(
+            StatusCode::BAD_REQUEST,
+            format!(
+                "entrant {id} is a {} entrant: only policy entrants upload",
+                e.kind
+            ),
+        ));
+    }
+    let dest = l.policy_dir(id);
+    let scratch = l
+        .cfg
+        .data
+        .join("uploads")
+        .join(format!("{id}-{}", crate::store::now_ms()));
+    let world = l.cfg.world.clone();
+    tokio::task::spawn_blocking(move || crate::upload::accept(&body, &scratch, &dest, &world))
+        .await
+        .map_err(|e| bad(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?
+        .map_err(|r| {
+            bad(
+                StatusCode::UNPROCESSABLE_ENTITY,
+                format!("upload refused: {r}"),
+            )
+        })?;
+    l.store.set_active(id, true).await?;
+    tracing::info!(id, "policy uploaded and accepted");
+    Ok(Json(l.store.entrant(id).await?))
+}
+
+async fn remove(
+    State(l): State<Arc<Ladder>>,
+    Path(id): Path<i64>,
+    headers: HeaderMap,
+) -> ApiResult<StatusCode> {
+    let token = bearer(&headers)?;
+    if hash_token(&token) != l.cfg.admin_hash {
+        return Err(bad(
+            StatusCode::FORBIDDEN,
+            "removing an entrant needs the admin token",
+        ));
+    }
+    l.store.remove(id).await?;
+    Ok(StatusCode::NO_CONTENT)
+}
+
+/// One opponent's record against an entrant.
+#[derive(Debug, Default, Serialize)]
+pub struct HeadToHead {
+    pub opponent: i64,
+    pub name: String,
+    pub games: u32,
+    pub wins: u32,
+    pub draws: u32,
+    pub losses: u32,
+    pub goals_for: i64,
+    pub goals_against: i64,
+}
+
+#[derive(Debug, Serialize)]
+pub struct Detail {
+    pub entrant: Entrant,
+    pub history: Vec<HistoryPoint>,
+    pub head_to_head: Vec<HeadToHead>,
+}
+
+pub async fn detail_of(l: &Ladder, id: i64) -> ApiResult<Detail> {
+    let entrant = l.store.entrant(id).await?;
+    let names: BTreeMap<i64, String> = l
+        .store
+        .entrants()
+        .await?
+        .into_iter()
+        .map(|e| (e.id, e.name))
+        .collect();
+    let mut h2h: BTreeMap<i64, HeadToHead> = BTreeMap::new();
+    for m in l.store.finished().await? {
+        let (other, home) = if m.home == id {
+            (m.away, true)
+        } else if m.away == id {
+            (m.home, false)
+        } else {
+            continue;
+        };
+        let r = h2h.entry(other).or_insert_with(|| HeadToHead {
+            opponent: other,
+            name: names.get(&other).cloned().unwrap_or_default(),
+            ..Default::default()
+        });
+        let s = m.home_score().unwrap_or(0.5);
+        let s = if home { s } else { 1.0 - s };
+        r.games += 1;
+        r.wins += (s == 1.0) as u32;
+        r.draws += (s == 0.5) as u32;
+        r.losses += (s == 0.0) as u32;
+        let (gf, ga) = (m.home_goals.unwrap_or(0), m.away_goals.unwrap_or(0));
+        let (gf, ga) = if home { (gf, ga) } else { (ga, gf) };
+        r.goals_for += gf;
+        r.goals_against += ga;
+    }
+    Ok(Detail {
+        entrant,
+        history: l.store.history(id).await?,
+        head_to_head: h2h.into_values().collect(),
+    })
+}
+
+async fn entrant_detail(
+    State(l): State<Arc<Ladder>>,
+    Path(id): Path<i64>,
+) -> ApiResult<Json<Detail>> {
+    Ok(Json(detail_of(&l, id).await?))
+}
+
+#[derive(Debug, Deserialize)]
+struct MatchQuery {
+    entrant: Option<i64>,
+    limit: Option<i64>,
+}
+
+async fn list_matches(
+    State(l): State<Arc<Ladder>>,
+    Query(q): Query<MatchQuery>,
+) -> ApiResult<Json<Vec<Match>>> {
+    let limit = q.limit.unwrap_or(100).clamp(1, 10_000);
+    Ok(Json(l.store.matches(q.entrant, limit).await?))
+}
+
+async fn match_detail(State(l): State<Arc<Ladder>>, Path(id): Path<i64>) -> ApiResult<Json<Match>> {
+    Ok(Json(l.store.get_match(id).await?))
+}
+
+async fn replay_bytes(l: &Ladder, id: i64) -> ApiResult<Vec<u8>> {
+    let m = l.store.get_match(id).await?;
+    let Some(name) = m.replay else {
+        return Err(bad(
+            StatusCode::NOT_FOUND,
+            format!(
+                "match {id} has no replay ({})",
+                m.note.unwrap_or_else(|| m.state.clone())
+            ),
+        ));
+    };
+    tokio::fs::read(l.replays_dir().join(&name))
+        .await
+        .map_err(|e| {
+            bad(
+                StatusCode::NOT_FOUND,
+                format!("match {id}'s replay {name}: {e}"),
+            )
+        })
+}
+
+async fn replay_file(State(l): State<Arc<Ladder>>, Path(id): Path<i64>) -> ApiResult<Response> {
+    let bytes = replay_bytes(&l, id).await?;
+    Ok(([(header::CONTENT_TYPE, "application/octet-stream")], bytes).into_response())
+}
+
+#[derive(Debug, Deserialize)]
+struct SeatQuery {
+    wait: Option<u64>,
+}
+
+async fn seat(
+    State(l): State<Arc<Ladder>>,
+    headers: HeaderMap,
+    Query(q): Query<SeatQuery>,
+) -> ApiResult<Response> {
+    let token = bearer(&headers)?;
+    let Some(me) = l.store.entrant_by_token(&hash_token(&token)).await? else {
+        return Err(bad(StatusCode::FORBIDDEN, "no entrant has this token"));
+    };
+    if me.kind != "live" {
+        return Err(bad(
+            StatusCode::BAD_REQUEST,
+            format!("entrant {} is a {} entrant, not live", me.id, me.kind),
+        ));
+    }
+    let wait = Duration::from_secs(q.wait.unwrap_or(25).min(60));
+    Ok(match l.live.poll(me.id, wait).await {
+        Some(s) => Json(s).into_response(),
+        None => StatusCode::NO_CONTENT.into_response(),
+    })
+}
+
+async fn leaderboard_page(State(l): State<Arc<Ladder>>) -> ApiResult<Html<String>> {
+    let s = standings_of(&l).await?;
+    let recent = l.store.matches(None, 30).await?;
+    let names: BTreeMap<i64, String> = s
+        .iter()
+        .map(|x| (x.entrant.id, x.entrant.name.clone()))
+        .collect();
+    Ok(Html(page::leaderboard(&s, &recent, &names)))
+}
+
+async fn entrant_page(
+    State(l): State<Arc<Ladder>>,
+    Path(id): Path<i64>,
+) -> ApiResult<Html<String>> {
+    let d = detail_of(&l, id).await?;
+    let names: BTreeMap<i64, String> = l
+        .store
+        .entrants()
+        .await?
+        .into_iter()
+        .map(|e| (e.id, e.name))
+        .collect();
+    let ms = l.store.matches(Some(id), 50).await?;
+    Ok(Html(page::entrant(&d, &ms, &names)))
+}
+
+async fn replay_page(State(l): State<Arc<Ladder>>, Path(id): Path<i64>) -> ApiResult<Html<String>> {
+    let bytes = replay_bytes(&l, id).await?;
+    let replay = eval::replay::Replay::from_bytes(&bytes).map_err(|e| {
+        bad(
+            StatusCode::INTERNAL_SERVER_ERROR,
+            format!("match {id}'s replay: {e}"),
+        )
+    })?;
+    let html = replay
+        .html(0)
+        .map_err(|e| bad(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?;
+    Ok(Html(html))
+}

@@ -1,0 +1,387 @@
+//! An open ladder (docs/ladder.md): entrants (built-in teams, uploaded trainer policies, live
+//! agents in any language) play rated full games around the clock; a scheduler pairs them by
+//! rating; Glicko-2 rates them; SQLite or PostgreSQL keeps everything; an HTTP API and web
+//! pages show the standings, each entrant's record and every match's replay.
+
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+
+pub mod api;
+pub mod arena;
+pub mod glicko;
+pub mod live;
+pub mod page;
+pub mod schedule;
+pub mod store;
+pub mod upload;
+
+use std::collections::{HashMap, HashSet};
+use std::net::IpAddr;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use sha2::{Digest, Sha256};
+use soccer_world::{derive_seed, BuiltIn, WorldConfig};
+
+use crate::arena::{Game, Side};
+use crate::live::LiveHub;
+use crate::schedule::Candidate;
+use crate::store::{Entrant, Store};
+
+/// How the ladder runs (the command line's flags).
+#[derive(Debug, Clone)]
+pub struct Config {
+    /// Uploaded policies and replays live here.
+    pub data: PathBuf,
+    /// Minutes of a game (two halves).
+    pub minutes: f32,
+    /// Matches played at once.
+    pub workers: usize,
+    pub seed: u64,
+    pub world: WorldConfig,
+    pub max_upload_bytes: usize,
+    pub max_entrants: usize,
+    /// Requests a client address may make a minute.
+    pub requests_per_minute: u32,
+    /// The admin token's hash (removals).
+    pub admin_hash: String,
+    /// Stop scheduling once every pair of active entrants has met this often.
+    pub until_met: Option<u32>,
+    /// Stop scheduling after this many finished matches.
+    pub max_matches: Option<u64>,
+    pub pairing: schedule::Pairing,
+}
+
+/// The running ladder, shared by the scheduler and the HTTP handlers.
+#[derive(Debug)]
+pub struct Ladder {
+    pub store: Store,
+    pub cfg: Config,
+    pub live: LiveHub,
+    /// The env server of live matches (the embedded one by default).
+    pub server: Option<String>,
+    busy: Mutex<HashSet<i64>>,
+    rate: Mutex<HashMap<IpAddr, (Instant, u32)>>,
+    /// Set when the scheduler has met its stopping condition.
+    pub done: tokio::sync::watch::Sender<bool>,
+}
+
+/// The SHA-256 of a token, as stored.
+pub fn hash_token(token: &str) -> String {
+    Sha256::digest(token.as_bytes())
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// A fresh secret token (the operating system's randomness: tokens are secrets, not part of
+/// any experiment, so no seed makes them).
+pub fn new_token() -> String {
+    use rand::RngCore;
+    let mut b = [0u8; 24];
+    rand::rng().fill_bytes(&mut b);
+    b.iter().map(|x| format!("{x:02x}")).collect()
+}
+
+/// Writes `bytes` to `path` whole or not at all (a temporary file renamed over it).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    if let Some(p) = path.parent() {
+        std::fs::create_dir_all(p)?;
+    }
+    let tmp = path.with_extension("tmp");
+    {
+        use std::io::Write;
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path)
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    match m.lock() {
+        Ok(g) => g,
+        Err(p) => p.into_inner(),
+    }
+}
+
+impl Ladder {
+    pub fn new(store: Store, cfg: Config, server: Option<String>) -> Ladder {
+        Ladder {
+            store,
+            cfg,
+            live: LiveHub::default(),
+            server,
+            busy: Mutex::new(HashSet::new()),
+            rate: Mutex::new(HashMap::new()),
+            done: tokio::sync::watch::channel(false).0,
+        }
+    }
+
+    pub fn policy_dir(&self, entrant: i64) -> PathBuf {
+        self.cfg.data.join("policies").join(entrant.to_string())
+    }
+
+    pub fn replays_dir(&self) -> PathBuf {
+        self.cfg.data.join("replays")
+    }
+
+    /// Counts a request from `ip`; false when it is over the minute's limit.
+    pub fn allow(&self, ip: IpAddr) -> bool {
+        let mut r = lock(&self.rate);
+        let now = Instant::now();
+        let e = r.entry(ip).or_insert((now, 0));
+        if now.duration_since(e.0) >= Duration::from_secs(60) {
+            *e = (now, 0);
+        }
+        e.1 += 1;
+        e.1 <= self.cfg.requests_per_minute
+    }
+
+    /// Who plays an entrant's side.
+    fn side(&self, e: &Entrant) -> Option<Side> {
+        match e.kind.as_str() {
+            "builtin" => match e.builtin.as_deref() {
+                Some("scripted") => Some(Side::BuiltIn(BuiltIn::Scripted)),
+                Some("random") => Some(Side::BuiltIn(BuiltIn::Random)),
+                Some("idle") => Some(Side::BuiltIn(BuiltIn::Idle)),
+                _ => None,
+            },
+            "policy" => Some(Side::Policy(self.policy_dir(e.id))),
+            "live" => Some(Side::Live(e.id)),
+            _ => None,
+        }
+    }
+
+    /// Whether `e` can be seated now: active, and a live agent only when it waits on a poll
+    /// and plays no other match.
+    fn available(&self, e: &Entrant) -> bool {
+        if !e.active || e.removed {
+            return false;
+        }
+        e.kind != "live" || (self.live.waiting(e.id) && !lock(&self.busy).contains(&e.id))
+    }
+
+    /// Whether the stopping condition holds.
+    async fn finished(&self) -> store::Result<bool> {
+        if let Some(n) = self.cfg.max_matches {
+            if self.store.finished().await?.len() as u64 >= n {
+                return Ok(true);
+            }
+        }
+        if let Some(k) = self.cfg.until_met {
+            let met = self.store.meetings().await?;
+            let act: Vec<i64> = self
+                .store
+                .entrants()
+                .await?
+                .into_iter()
+                .filter(|e| e.active && !e.removed)
+                .map(|e| e.id)
+                .collect();
+            let all = act.iter().enumerate().all(|(i, a)| {
+                act[i + 1..].iter().all(|b| {
+                    met.get(&(*a, *b)).unwrap_or(&0) + met.get(&(*b, *a)).unwrap_or(&0) >= k
+                })
+            });
+            if act.len() >= 2 && all {
+                return Ok(true);
+            }
+        }
+        Ok(false)
+    }
+
+    /// The next match to play: a queued one (a void match played again) whose sides can play,
+    /// else a new pairing. Returns the started match.
+    async fn next_game(&self, rng: &mut ChaCha8Rng) -> store::Result<Option<Game>> {
+        let entrants: HashMap<i64, Entrant> = self
+            .store
+            .entrants()
+            .await?
+            .into_iter()
+            .map(|e| (e.id, e))
+            .collect();
+        let ok = |id: i64| entrants.get(&id).is_some_and(|e| self.available(e));
+        let queued = self.store.next_queued().await?;
+        let m = match queued {
+            Some(q) if ok(q.home) && ok(q.away) => q,
+            _ => {
+                let cands: Vec<Candidate> = entrants
+                    .values()
+                    .filter(|e| self.available(e))
+                    .map(|e| Candidate {
+                        id: e.id,
+                        rating: e.rating,
+                        rd: e.rd,
+                        games: e.games,
+                        home_games: e.home_games,
+                    })
+                    .collect();
+                let mut cands = cands;
+                cands.sort_by_key(|c| c.id);
+                let met = self.store.meetings().await?;
+                let Some((h, a)) = schedule::next(&cands, &met, self.cfg.pairing, rng) else {
+                    return Ok(None);
+                };
+                let n = self
+                    .store
+                    .matches(None, 1)
+                    .await?
+                    .first()
+                    .map_or(0, |m| m.id)
+                    + 1;
+                let seed = derive_seed(self.cfg.seed, n as u64);
+                let id = self
+                    .store
+                    .queue(h, a, seed, self.cfg.minutes as f64, None)
+                    .await?;
+                self.store.get_match(id).await?
+            }
+        };
+        if !self.store.start(m.id).await? {
+            return Ok(None);
+        }
+        let (Some(h), Some(a)) = (entrants.get(&m.home), entrants.get(&m.away)) else {
+            self.store.void(m.id, "an entrant is gone").await?;
+            return Ok(None);
+        };
+        let (Some(hs), Some(as_)) = (self.side(h), self.side(a)) else {
+            self.store.void(m.id, "an entrant of unknown kind").await?;
+            return Ok(None);
+        };
+        for s in [&hs, &as_] {
+            if let Side::Live(e) = s {
+                lock(&self.busy).insert(*e);
+            }
+        }
+        Ok(Some(Game {
+            id: m.id,
+            seed: m.seed as u64,
+            minutes: m.minutes as f32,
+            home: (h.name.clone(), hs),
+            away: (a.name.clone(), as_),
+        }))
+    }
+
+    /// Plays matches until the stopping condition holds (forever without one), `workers` at a
+    /// time.
+    pub async fn schedule(self: Arc<Self>) -> store::Result<()> {
+        let voided = self.store.void_unfinished().await?;
+        for m in &voided {
+            tracing::info!(
+                match_id = m.id,
+                "an unfinished match is void and queued again"
+            );
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(self.cfg.seed, u64::MAX));
+        let permits = Arc::new(tokio::sync::Semaphore::new(self.cfg.workers.max(1)));
+        loop {
+            if self.finished().await? {
+                // wait for the matches in play, then say so
+                let _all = permits.acquire_many(self.cfg.workers.max(1) as u32).await;
+                if self.finished().await? {
+                    let _ = self.done.send(true);
+                    tracing::info!("the ladder's stopping condition holds: no more matches");
+                    return Ok(());
+                }
+                continue;
+            }
+            let Ok(permit) = permits.clone().acquire_owned().await else {
+                return Ok(());
+            };
+            let Some(game) = self.next_game(&mut rng).await? else {
+                drop(permit);
+                tokio::time::sleep(Duration::from_millis(200)).await;
+                continue;
+            };
+            let me = self.clone();
+            tokio::spawn(async move {
+                let _permit = permit;
+                me.run(game).await;
+            });
+        }
+    }
+
+    async fn run(self: Arc<Self>, game: Game) {
+        let id = game.id;
+        tracing::info!(match_id = id, home = %game.home.0, away = %game.away.0, "match starts");
+        let me = self.clone();
+        let g = game.clone();
+        let played = tokio::task::spawn_blocking(move || {
+            arena::play(
+                &g,
+                &me.cfg.world,
+                me.server.as_deref(),
+                &me.live,
+                &me.replays_dir(),
+            )
+        })
+        .await;
+        for s in [&game.home.1, &game.away.1] {
+            if let Side::Live(e) = s {
+                lock(&self.busy).remove(e);
+            }
+        }
+        let r = match played {
+            Ok(Ok(outcome)) => self.store.finish(id, &outcome).await.map(|m| {
+                tracing::info!(match_id = id, home_goals = ?m.home_goals, away_goals = ?m.away_goals,
+                    forfeit = ?m.forfeit, "match finished");
+            }),
+            Ok(Err(void)) => {
+                tracing::warn!(match_id = id, reason = %void, "match void");
+                self.store.void(id, &void.0).await
+            }
+            Err(e) => self.store.void(id, &format!("the match's thread failed: {e}")).await,
+        };
+        if let Err(e) = r {
+            tracing::error!(match_id = id, error = %e, "recording the match failed");
+        }
+    }
+
+    /// Registers the built-in team `kind` under its own name when it is not there yet.
+    pub async fn ensure_builtin(&self, kind: &str) -> store::Result<()> {
+        if self.store.entrant_by_name(kind).await?.is_none() {
+            self.store
+                .add_entrant(kind, "builtin", Some(kind), &hash_token(&new_token()), true)
+                .await?;
+        }
+        Ok(())
+    }
+}
+
+impl Ladder {
+    /// Enters the policy folder `dir` under `name` (validated as an upload is), unless an
+    /// entrant of that name exists.
+    pub async fn enter_policy(&self, name: &str, dir: &Path) -> anyhow::Result<()> {
+        if self.store.entrant_by_name(name).await?.is_some() {
+            return Ok(());
+        }
+        let world = self.cfg.world.clone();
+        let d = dir.to_path_buf();
+        tokio::task::spawn_blocking(move || upload::validate(&d, &world)).await??;
+        let e = self
+            .store
+            .add_entrant(name, "policy", None, &hash_token(&new_token()), false)
+            .await?;
+        let dest = self.policy_dir(e.id);
+        copy_dir(dir, &dest)?;
+        self.store.set_active(e.id, true).await?;
+        Ok(())
+    }
+}
+
+/// Copies the files of `from` into a new folder `to` (whole: a temporary folder renamed).
+fn copy_dir(from: &Path, to: &Path) -> std::io::Result<()> {
+    let tmp = to.with_extension("tmp");
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp)?;
+    for e in std::fs::read_dir(from)? {
+        let e = e?;
+        if e.file_type()?.is_file() {
+            std::fs::copy(e.path(), tmp.join(e.file_name()))?;
+        }
+    }
+    std::fs::rename(&tmp, to)
+}
