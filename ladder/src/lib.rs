@@ -267,14 +267,8 @@ impl Ladder {
 
     /// Plays matches until the stopping condition holds (forever without one), `workers` at a
     /// time.
+    /// Call `recover` first (matches a killed ladder left running).
     pub async fn schedule(self: Arc<Self>) -> store::Result<()> {
-        let voided = self.store.void_unfinished().await?;
-        for m in &voided {
-            tracing::info!(
-                match_id = m.id,
-                "an unfinished match is void and queued again"
-            );
-        }
         let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(self.cfg.seed, u64::MAX));
         let permits = Arc::new(tokio::sync::Semaphore::new(self.cfg.workers.max(1)));
         loop {
@@ -338,6 +332,18 @@ impl Ladder {
         if let Err(e) = r {
             tracing::error!(match_id = id, error = %e, "recording the match failed");
         }
+    }
+
+    /// After a start: every match a stopped ladder left running is void and queued again
+    /// (before any request is served or match scheduled).
+    pub async fn recover(&self) -> store::Result<()> {
+        for m in self.store.void_unfinished().await? {
+            tracing::info!(
+                match_id = m.id,
+                "an unfinished match is void and queued again"
+            );
+        }
+        Ok(())
     }
 
     /// Registers the built-in team `kind` under its own name when it is not there yet.

@@ -183,6 +183,7 @@ async fn main() -> anyhow::Result<()> {
             .with_context(|| format!("--policy {p}"))?;
     }
 
+    ladder.recover().await?;
     let listener = tokio::net::TcpListener::bind(a.bind)
         .await
         .with_context(|| format!("--bind {}", a.bind))?;
