@@ -17,7 +17,8 @@ use axum::routing::{get, put};
 use axum::{Json, Router};
 use serde::{Deserialize, Serialize};
 
-use crate::store::{Entrant, HistoryPoint, Match, StoreError};
+use crate::store::{Entrant, Match, StoreError};
+use crate::views::{self, Detail, Standing};
 use crate::{hash_token, new_token, page, Ladder};
 
 #[derive(Debug)]
@@ -116,35 +117,6 @@ async fn owner(l: &Ladder, h: &HeaderMap, id: i64) -> ApiResult<Entrant> {
 }
 
 #[derive(Debug, Serialize)]
-pub struct Standing {
-    pub rank: usize,
-    #[serde(flatten)]
-    pub entrant: Entrant,
-    pub score_concede_rate: f64,
-}
-
-/// Active entrants by rating, highest first.
-pub async fn standings_of(l: &Ladder) -> ApiResult<Vec<Standing>> {
-    let mut es: Vec<Entrant> = l
-        .store
-        .entrants()
-        .await?
-        .into_iter()
-        .filter(|e| !e.removed)
-        .collect();
-    es.sort_by(|a, b| b.rating.total_cmp(&a.rating).then(a.id.cmp(&b.id)));
-    Ok(es
-        .into_iter()
-        .enumerate()
-        .map(|(i, e)| Standing {
-            rank: i + 1,
-            score_concede_rate: e.score_concede_rate(),
-            entrant: e,
-        })
-        .collect())
-}
-
-#[derive(Debug, Serialize)]
 struct Status {
     /// The stopping condition holds (`--until-met`, `--max-matches`): no more matches.
     stopped: bool,
@@ -170,7 +142,7 @@ async fn status(State(l): State<Arc<Ladder>>) -> ApiResult<Json<Status>> {
 }
 
 async fn standings(State(l): State<Arc<Ladder>>) -> ApiResult<Json<Vec<Standing>>> {
-    Ok(Json(standings_of(&l).await?))
+    Ok(Json(views::standings(&l.store).await?))
 }
 
 async fn list_entrants(State(l): State<Arc<Ladder>>) -> ApiResult<Json<Vec<Entrant>>> {
@@ -315,72 +287,11 @@ async fn remove(
     Ok(StatusCode::NO_CONTENT)
 }
 
-/// One opponent's record against an entrant.
-#[derive(Debug, Default, Serialize)]
-pub struct HeadToHead {
-    pub opponent: i64,
-    pub name: String,
-    pub games: u32,
-    pub wins: u32,
-    pub draws: u32,
-    pub losses: u32,
-    pub goals_for: i64,
-    pub goals_against: i64,
-}
-
-#[derive(Debug, Serialize)]
-pub struct Detail {
-    pub entrant: Entrant,
-    pub history: Vec<HistoryPoint>,
-    pub head_to_head: Vec<HeadToHead>,
-}
-
-pub async fn detail_of(l: &Ladder, id: i64) -> ApiResult<Detail> {
-    let entrant = l.store.entrant(id).await?;
-    let names: BTreeMap<i64, String> = l
-        .store
-        .entrants()
-        .await?
-        .into_iter()
-        .map(|e| (e.id, e.name))
-        .collect();
-    let mut h2h: BTreeMap<i64, HeadToHead> = BTreeMap::new();
-    for m in l.store.finished().await? {
-        let (other, home) = if m.home == id {
-            (m.away, true)
-        } else if m.away == id {
-            (m.home, false)
-        } else {
-            continue;
-        };
-        let r = h2h.entry(other).or_insert_with(|| HeadToHead {
-            opponent: other,
-            name: names.get(&other).cloned().unwrap_or_default(),
-            ..Default::default()
-        });
-        let s = m.home_score().unwrap_or(0.5);
-        let s = if home { s } else { 1.0 - s };
-        r.games += 1;
-        r.wins += (s == 1.0) as u32;
-        r.draws += (s == 0.5) as u32;
-        r.losses += (s == 0.0) as u32;
-        let (gf, ga) = (m.home_goals.unwrap_or(0), m.away_goals.unwrap_or(0));
-        let (gf, ga) = if home { (gf, ga) } else { (ga, gf) };
-        r.goals_for += gf;
-        r.goals_against += ga;
-    }
-    Ok(Detail {
-        entrant,
-        history: l.store.history(id).await?,
-        head_to_head: h2h.into_values().collect(),
-    })
-}
-
 async fn entrant_detail(
     State(l): State<Arc<Ladder>>,
     Path(id): Path<i64>,
 ) -> ApiResult<Json<Detail>> {
-    Ok(Json(detail_of(&l, id).await?))
+    Ok(Json(views::detail(&l.store, id).await?))
 }
 
 #[derive(Debug, Deserialize)]
@@ -455,7 +366,7 @@ async fn seat(
 }
 
 async fn leaderboard_page(State(l): State<Arc<Ladder>>) -> ApiResult<Html<String>> {
-    let s = standings_of(&l).await?;
+    let s = views::standings(&l.store).await?;
     let recent = l.store.matches(None, 30).await?;
     let names: BTreeMap<i64, String> = s
         .iter()
@@ -468,7 +379,7 @@ async fn entrant_page(
     State(l): State<Arc<Ladder>>,
     Path(id): Path<i64>,
 ) -> ApiResult<Html<String>> {
-    let d = detail_of(&l, id).await?;
+    let d = views::detail(&l.store, id).await?;
     let names: BTreeMap<i64, String> = l
         .store
         .entrants()

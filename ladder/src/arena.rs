@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use eval::replay::{Header, Replay};
 use eval::Spec;
 use soccer_world::{BuiltIn, WorldConfig};
-use trainer::running::evaluate::play_games_recorded;
+use trainer::play_games_recorded;
 
 use crate::live::{LiveHub, SeatOffer};
 use crate::store::Outcome;
@@ -134,7 +134,7 @@ fn in_process(game: &Game, world: &WorldConfig, replays: &Path) -> Result<Outcom
     };
     let name = format!("{}.socrepl", game.id);
     let bytes = replay.to_bytes().map_err(|e| Void(e.to_string()))?;
-    crate::write_atomic(&replays.join(&name), &bytes).map_err(|e| Void(e.to_string()))?;
+    crate::files::write_atomic(&replays.join(&name), &bytes).map_err(|e| Void(e.to_string()))?;
     Ok(Outcome {
         home_goals: hg,
         away_goals: ag,

@@ -7,12 +7,14 @@
 
 pub mod api;
 pub mod arena;
+pub mod files;
 pub mod glicko;
 pub mod live;
 pub mod page;
 pub mod schedule;
 pub mod store;
 pub mod upload;
+pub mod views;
 
 use std::collections::{HashMap, HashSet};
 use std::net::IpAddr;
@@ -83,21 +85,6 @@ pub fn new_token() -> String {
     let mut b = [0u8; 24];
     rand::rng().fill_bytes(&mut b);
     b.iter().map(|x| format!("{x:02x}")).collect()
-}
-
-/// Writes `bytes` to `path` whole or not at all (a temporary file renamed over it).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    if let Some(p) = path.parent() {
-        std::fs::create_dir_all(p)?;
-    }
-    let tmp = path.with_extension("tmp");
-    {
-        use std::io::Write;
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-    }
-    std::fs::rename(&tmp, path)
 }
 
 fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
@@ -372,22 +359,8 @@ impl Ladder {
             .add_entrant(name, "policy", None, &hash_token(&new_token()), false)
             .await?;
         let dest = self.policy_dir(e.id);
-        copy_dir(dir, &dest)?;
+        files::copy_dir(dir, &dest)?;
         self.store.set_active(e.id, true).await?;
         Ok(())
     }
-}
-
-/// Copies the files of `from` into a new folder `to` (whole: a temporary folder renamed).
-fn copy_dir(from: &Path, to: &Path) -> std::io::Result<()> {
-    let tmp = to.with_extension("tmp");
-    let _ = std::fs::remove_dir_all(&tmp);
-    std::fs::create_dir_all(&tmp)?;
-    for e in std::fs::read_dir(from)? {
-        let e = e?;
-        if e.file_type()?.is_file() {
-            std::fs::copy(e.path(), tmp.join(e.file_name()))?;
-        }
-    }
-    std::fs::rename(&tmp, to)
 }

@@ -7,7 +7,7 @@ use std::io::{Cursor, Read};
 use std::path::{Component, Path, PathBuf};
 
 use soccer_world::{BuiltIn, WorldConfig};
-use trainer::running::evaluate::{play_games, Policy};
+use trainer::{play_games, Policy};
 
 /// Files an archive may hold, and bytes unpacked in all.
 const MAX_FILES: usize = 64;
@@ -123,7 +123,7 @@ pub fn unpack(bytes: &[u8], dir: &Path) -> Result<(), Refused> {
 
 /// The policy folder inside an unpacked archive: `dir` itself or its one sub-folder.
 pub fn policy_dir(dir: &Path) -> Result<PathBuf, Refused> {
-    if trainer::store::policy::is_policy(dir) {
+    if trainer::is_policy(dir) {
         return Ok(dir.to_path_buf());
     }
     let subs: Vec<PathBuf> = std::fs::read_dir(dir)
@@ -132,7 +132,7 @@ pub fn policy_dir(dir: &Path) -> Result<PathBuf, Refused> {
         .filter(|p| p.is_dir())
         .collect();
     match subs.as_slice() {
-        [one] if trainer::store::policy::is_policy(one) => Ok(one.clone()),
+        [one] if trainer::is_policy(one) => Ok(one.clone()),
         _ => Err(refuse(
             "no policy.json at the archive's top or in its one folder: upload the folder \
              `eval match` loads (a run's policy/ or policies/<windows>/)",

@@ -18,7 +18,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use soccer_world::{derive_seed, BuiltIn, WorldConfig};
-use trainer::running::evaluate::{play_games_recorded, Policy};
+use trainer::{play_games_recorded, Policy};
 
 #[derive(Debug, Parser)]
 struct Args {
