@@ -388,25 +388,9 @@ impl Store {
         replaces: Option<i64>,
     ) -> Result<i64> {
         let mut tx = self.pool.begin().await?;
-        let id: i64 = sqlx::query("SELECT COALESCE(MAX(id), 0) AS m FROM matches")
-            .fetch_one(&mut *tx)
-            .await?
-            .try_get("m")?;
-        sqlx::query(
-            "INSERT INTO matches (id, home, away, state, seed, minutes, created_ms, replaces) \
-             VALUES ($1, $2, $3, 'queued', $4, $5, $6, $7)",
-        )
-        .bind(id + 1)
-        .bind(home)
-        .bind(away)
-        .bind(seed as i64)
-        .bind(minutes)
-        .bind(now_ms())
-        .bind(replaces)
-        .execute(&mut *tx)
-        .await?;
+        let id = insert_queued(&mut tx, home, away, seed as i64, minutes, replaces).await?;
         tx.commit().await?;
-        Ok(id + 1)
+        Ok(id)
     }
 
     /// The oldest queued match, if any.
@@ -559,10 +543,6 @@ impl Store {
         .fetch_all(&mut *tx)
         .await?;
         let running: Vec<Match> = rows.iter().map(Match::from_row).collect::<Result<_>>()?;
-        let mut next: i64 = sqlx::query("SELECT COALESCE(MAX(id), 0) AS m FROM matches")
-            .fetch_one(&mut *tx)
-            .await?
-            .try_get("m")?;
         for m in &running {
             sqlx::query(
                 "UPDATE matches SET state = 'void', finished_ms = $1, \
@@ -572,20 +552,7 @@ impl Store {
             .bind(m.id)
             .execute(&mut *tx)
             .await?;
-            next += 1;
-            sqlx::query(
-                "INSERT INTO matches (id, home, away, state, seed, minutes, created_ms, replaces) \
-                 VALUES ($1, $2, $3, 'queued', $4, $5, $6, $7)",
-            )
-            .bind(next)
-            .bind(m.home)
-            .bind(m.away)
-            .bind(m.seed)
-            .bind(m.minutes)
-            .bind(now_ms())
-            .bind(m.id)
-            .execute(&mut *tx)
-            .await?;
+            insert_queued(&mut tx, m.home, m.away, m.seed, m.minutes, Some(m.id)).await?;
         }
         tx.commit().await?;
         Ok(running)
@@ -664,6 +631,35 @@ impl Store {
             })
             .collect()
     }
+}
+
+/// Queues a match inside `tx` under the next free id; returns the id.
+async fn insert_queued(
+    tx: &mut sqlx::Transaction<'_, sqlx::Any>,
+    home: i64,
+    away: i64,
+    seed: i64,
+    minutes: f64,
+    replaces: Option<i64>,
+) -> Result<i64> {
+    let id: i64 = sqlx::query("SELECT COALESCE(MAX(id), 0) AS m FROM matches")
+        .fetch_one(&mut **tx)
+        .await?
+        .try_get("m")?;
+    sqlx::query(
+        "INSERT INTO matches (id, home, away, state, seed, minutes, created_ms, replaces) \
+         VALUES ($1, $2, $3, 'queued', $4, $5, $6, $7)",
+    )
+    .bind(id + 1)
+    .bind(home)
+    .bind(away)
+    .bind(seed)
+    .bind(minutes)
+    .bind(now_ms())
+    .bind(replaces)
+    .execute(&mut **tx)
+    .await?;
+    Ok(id + 1)
 }
 
 /// The statements of a migration file (split at `;` ending a line; comments dropped).
