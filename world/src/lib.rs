@@ -15,6 +15,7 @@ pub mod referee;
 pub mod reward;
 pub mod robot;
 pub mod scripted;
+pub mod testing;
 #[allow(clippy::module_inception)]
 pub mod world;
 

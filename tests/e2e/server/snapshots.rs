@@ -2,7 +2,7 @@
 //! refused before decoding; servers given one snapshot key accept each other's.
 
 use env_server::server::ServerConfig;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use soccer_proto::v1 as pb;
 use tonic::Code;
 
@@ -107,18 +107,7 @@ async fn altered_or_foreign_snapshots_are_refused_before_decoding() {
     let other = snapshot_of(&mut c, &mid2, &t2).await;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     for i in 0..1000 {
-        let mut b = snap.clone();
-        match i % 4 {
-            0 => {
-                for _ in 0..rng.random_range(1..=4) {
-                    let k = rng.random_range(12..b.len());
-                    b[k] ^= rng.random_range(1..=255u8);
-                }
-            }
-            1 => b.truncate(rng.random_range(12..b.len())),
-            2 => b.extend((0..rng.random_range(1..64)).map(|_| rng.random::<u8>())),
-            _ => b = other.clone(),
-        }
+        let b = soccer_world::testing::damaged_snapshot(&snap, &other, &mut rng);
         let err = c
             .restore(pb::RestoreRequest {
                 match_id: mid.clone(),

@@ -193,24 +193,6 @@ fn scoring_pays_the_team_reward_and_truncates_the_window() {
     assert!((home.rewards.role[1] - (home.rewards.robot[1] + home.rewards.robot[2])).abs() < 1e-5);
 }
 
-/// `bytes` altered one of four ways, as a client could send them: a few bytes flipped past
-/// the header, truncated, extended, or (`other`) another game's snapshot.
-pub fn mutate(bytes: &[u8], other: &[u8], rng: &mut impl Rng) -> Vec<u8> {
-    let mut b = bytes.to_vec();
-    match rng.random_range(0..4) {
-        0 => {
-            for _ in 0..rng.random_range(1..=4) {
-                let k = rng.random_range(12..b.len());
-                b[k] ^= rng.random_range(1..=255u8);
-            }
-        }
-        1 => b.truncate(rng.random_range(12..b.len())),
-        2 => b.extend((0..rng.random_range(1..64)).map(|_| rng.random::<u8>())),
-        _ => b = other.to_vec(),
-    }
-    b
-}
-
 /// Past the MAC (the server refuses all of these before decoding, tests/e2e/server.rs): the
 /// world's digest refuses damaged bytes, another game's snapshot plays on, and a state that
 /// decodes but is wrong (numbers not finite, bodies far off the field) is refused by the
@@ -226,7 +208,7 @@ fn mutated_snapshots_are_refused_or_play_on_without_a_panic() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
     let (mut refused, mut played, mut broke) = (0, 0, 0);
     for _ in 0..1000 {
-        let b = mutate(&bytes, &other, &mut rng);
+        let b = testing::damaged_snapshot(&bytes, &other, &mut rng);
         match World::restore(&b) {
             Err(WorldError::Snapshot(_) | WorldError::Config(_)) => refused += 1,
             Err(e) => panic!("refused as {e:?}"),
