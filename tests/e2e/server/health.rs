@@ -4,13 +4,43 @@ use crate::support::*;
 
 use super::*;
 
+/// Asks the reflection service of generated module `$pb` (tonic_reflection's `v1` or
+/// `v1alpha`: the same messages, one module each) over `$channel` to list its services, and
+/// checks that soccer.v1.Soccer is among them; `$what` names that service in the failures.
+macro_rules! assert_reflection_lists_soccer {
+    ($($pb:ident)::+, $channel:expr, $what:literal) => {{
+        use $($pb)::+ as refl;
+        let req = refl::ServerReflectionRequest {
+            host: String::new(),
+            message_request: Some(refl::server_reflection_request::MessageRequest::ListServices(
+                String::new(),
+            )),
+        };
+        let resp = refl::server_reflection_client::ServerReflectionClient::new($channel)
+            .server_reflection_info(tokio_stream::iter(vec![req]))
+            .await
+            .expect($what)
+            .into_inner()
+            .message()
+            .await
+            .expect("answer")
+            .expect("one message");
+        match resp.message_response {
+            Some(refl::server_reflection_response::MessageResponse::ListServicesResponse(l)) => {
+                assert!(
+                    l.service.iter().any(|s| s.name == "soccer.v1.Soccer"),
+                    "{:?}",
+                    l.service
+                );
+            }
+            other => panic!("unexpected {} answer {other:?}", $what),
+        }
+    }};
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn health_checking_and_reflection_answer() {
     use tonic_health::pb::health_client::HealthClient;
-    use tonic_reflection::pb::v1::server_reflection_client::ServerReflectionClient;
-    use tonic_reflection::pb::v1::server_reflection_request::MessageRequest;
-    use tonic_reflection::pb::v1::server_reflection_response::MessageResponse;
-    use tonic_reflection::pb::v1::ServerReflectionRequest;
     let server = TestServer::default().await;
     let channel = tonic::transport::Channel::from_shared(format!("http://{}", server.addr))
         .expect("uri")
@@ -18,61 +48,8 @@ async fn health_checking_and_reflection_answer() {
         .await
         .expect("connect");
     assert_serving(&mut HealthClient::new(channel.clone())).await;
-    let mut refl = ServerReflectionClient::new(channel);
-    let req = ServerReflectionRequest {
-        host: String::new(),
-        message_request: Some(MessageRequest::ListServices(String::new())),
-    };
-    let mut stream = refl
-        .server_reflection_info(tokio_stream::iter(vec![req]))
-        .await
-        .expect("reflection")
-        .into_inner();
-    let resp = stream
-        .message()
-        .await
-        .expect("answer")
-        .expect("one message");
-    match resp.message_response {
-        Some(MessageResponse::ListServicesResponse(l)) => {
-            assert!(
-                l.service.iter().any(|s| s.name == "soccer.v1.Soccer"),
-                "{:?}",
-                l.service
-            );
-        }
-        other => panic!("unexpected reflection answer {other:?}"),
-    }
+    assert_reflection_lists_soccer!(tonic_reflection::pb::v1, channel.clone(), "reflection");
     // the older v1alpha service too (grpcurl, Python's grpcio-reflection speak it)
-    {
-        use tonic_reflection::pb::v1alpha::server_reflection_client::ServerReflectionClient;
-        use tonic_reflection::pb::v1alpha::server_reflection_request::MessageRequest;
-        use tonic_reflection::pb::v1alpha::server_reflection_response::MessageResponse;
-        use tonic_reflection::pb::v1alpha::ServerReflectionRequest;
-        let channel = tonic::transport::Channel::from_shared(format!("http://{}", server.addr))
-            .expect("uri")
-            .connect()
-            .await
-            .expect("connect");
-        let req = ServerReflectionRequest {
-            host: String::new(),
-            message_request: Some(MessageRequest::ListServices(String::new())),
-        };
-        let resp = ServerReflectionClient::new(channel)
-            .server_reflection_info(tokio_stream::iter(vec![req]))
-            .await
-            .expect("v1alpha reflection")
-            .into_inner()
-            .message()
-            .await
-            .expect("answer")
-            .expect("one message");
-        match resp.message_response {
-            Some(MessageResponse::ListServicesResponse(l)) => {
-                assert!(l.service.iter().any(|s| s.name == "soccer.v1.Soccer"));
-            }
-            other => panic!("unexpected v1alpha answer {other:?}"),
-        }
-    }
+    assert_reflection_lists_soccer!(tonic_reflection::pb::v1alpha, channel, "v1alpha reflection");
     server.stop().await;
 }
