@@ -24,7 +24,7 @@ async fn a_full_game_over_grpc_matches_the_in_process_world_bit_for_bit() {
     assert_eq!(spec.observation.len() as u32, spec.obs_dim);
     let mut req = create(11, 2, pb::Driver::Client, pb::Driver::Idle);
     req.half_frames = 100;
-    let m = c.create_match(req).await.expect("create").into_inner();
+    let m = new_match(&mut c, req).await;
     let first = reset_all(&mut c, &m.match_id, &m.home_token).await;
     let mut cfg = WorldConfig::default();
     cfg.timing.half_frames = 100;
@@ -49,12 +49,7 @@ async fn a_full_game_over_grpc_matches_the_in_process_world_bit_for_bit() {
             })
             .collect();
         let r = c
-            .step(pb::StepRequest {
-                match_id: m.match_id.clone(),
-                token: m.home_token.clone(),
-                worlds,
-                ..Default::default()
-            })
+            .step(step_worlds(&m.match_id, &m.home_token, worlds))
             .await
             .expect("step")
             .into_inner();
@@ -86,12 +81,7 @@ async fn a_full_game_over_grpc_matches_the_in_process_world_bit_for_bit() {
         .collect();
     assert!(!over.is_empty());
     let after = c
-        .step(pb::StepRequest {
-            match_id: m.match_id.clone(),
-            token: m.home_token.clone(),
-            worlds: discrete(2, [0; 5]),
-            ..Default::default()
-        })
+        .step(step_worlds(&m.match_id, &m.home_token, discrete(2, [0; 5])))
         .await
         .expect("a step after the game")
         .into_inner();
@@ -204,44 +194,35 @@ async fn a_client_team_may_have_the_server_play_a_built_in_team() {
         .collect();
     let mut games = Vec::new();
     for kind in [pb::Driver::Idle, pb::Driver::Random, pb::Driver::Scripted] {
-        let built_in = c
-            .create_match(with(pb::Driver::Client, kind))
-            .await
-            .expect("create")
-            .into_inner();
-        let asked = c
-            .create_match(with(pb::Driver::Client, pb::Driver::Client))
-            .await
-            .expect("create")
-            .into_inner();
+        let built_in = new_match(&mut c, with(pb::Driver::Client, kind)).await;
+        let asked = new_match(&mut c, with(pb::Driver::Client, pb::Driver::Client)).await;
         reset_all(&mut c, &built_in.match_id, &built_in.home_token).await;
         reset_all(&mut c, &asked.match_id, &asked.home_token).await;
         let mut game = Vec::new();
         for ids in &plan {
             let want = c
-                .step(pb::StepRequest {
-                    match_id: built_in.match_id.clone(),
-                    token: built_in.home_token.clone(),
-                    worlds: discrete(2, *ids),
-                    ..Default::default()
-                })
+                .step(step_worlds(
+                    &built_in.match_id,
+                    &built_in.home_token,
+                    discrete(2, *ids),
+                ))
                 .await
                 .expect("step")
                 .into_inner();
             let got = c
-                .step(pb::StepRequest {
-                    match_id: asked.match_id.clone(),
-                    token: asked.home_token.clone(),
-                    worlds: discrete(2, *ids),
-                    other_token: asked.away_token.clone(),
-                    other_worlds: vec![
+                .step(step_both(
+                    &asked.match_id,
+                    &asked.home_token,
+                    discrete(2, *ids),
+                    &asked.away_token,
+                    vec![
                         pb::TeamActions {
                             driver: kind as i32,
                             ..Default::default()
                         };
                         2
                     ],
-                })
+                ))
                 .await
                 .expect("step with a built-in away team")
                 .into_inner();
@@ -258,18 +239,15 @@ async fn a_client_team_may_have_the_server_play_a_built_in_team() {
     assert_ne!(games[1], games[0], "random is not idle");
     assert_ne!(games[2], games[0], "scripted is not idle");
 
-    let m = c
-        .create_match(create(1, 2, pb::Driver::Client, pb::Driver::Client))
-        .await
-        .expect("create")
-        .into_inner();
-    reset_all(&mut c, &m.match_id, &m.home_token).await;
-    let step = |worlds: Vec<pb::TeamActions>| pb::StepRequest {
-        match_id: m.match_id.clone(),
-        token: m.home_token.clone(),
-        worlds: discrete(2, [0; 5]),
-        other_token: m.away_token.clone(),
-        other_worlds: worlds,
+    let m = started_match(&mut c, create(1, 2, pb::Driver::Client, pb::Driver::Client)).await;
+    let step = |worlds: Vec<pb::TeamActions>| {
+        step_both(
+            &m.match_id,
+            &m.home_token,
+            discrete(2, [0; 5]),
+            &m.away_token,
+            worlds,
+        )
     };
     let scripted = pb::TeamActions {
         driver: pb::Driver::Scripted as i32,

@@ -23,8 +23,7 @@ async fn two_clients_in_lockstep_and_a_late_client_plays_stop() {
         kickoff: false,
         ..Default::default()
     });
-    let m = home.create_match(req).await.expect("create").into_inner();
-    reset_all(&mut home, &m.match_id, &m.home_token).await;
+    let m = started_match(&mut home, req).await;
     // both send: one decision, both get it
     let (mid, ht, at) = (
         m.match_id.clone(),
@@ -34,24 +33,11 @@ async fn two_clients_in_lockstep_and_a_late_client_plays_stop() {
     let h = tokio::spawn({
         let mut c = home.clone();
         let (mid, t) = (mid.clone(), ht.clone());
-        async move {
-            c.step(pb::StepRequest {
-                match_id: mid,
-                token: t,
-                worlds: discrete(1, [0; 5]),
-                ..Default::default()
-            })
-            .await
-        }
+        async move { c.step(step_req(&mid, &t, [0; 5])).await }
     });
     tokio::time::sleep(Duration::from_millis(50)).await;
     let a = away
-        .step(pb::StepRequest {
-            match_id: mid.clone(),
-            token: at.clone(),
-            worlds: discrete(1, [0; 5]),
-            ..Default::default()
-        })
+        .step(step_req(&mid, &at, [0; 5]))
         .await
         .expect("away step")
         .into_inner();
@@ -62,12 +48,7 @@ async fn two_clients_in_lockstep_and_a_late_client_plays_stop() {
     // only home sends: after the deadline the away team plays stop and is counted late
     let before = std::time::Instant::now();
     let h = home
-        .step(pb::StepRequest {
-            match_id: mid.clone(),
-            token: ht.clone(),
-            worlds: discrete(1, [0; 5]),
-            ..Default::default()
-        })
+        .step(step_req(&mid, &ht, [0; 5]))
         .await
         .expect("home step")
         .into_inner();
@@ -102,39 +83,27 @@ async fn two_clients_in_lockstep_and_a_late_client_plays_stop() {
 async fn a_client_that_disconnects_mid_match_leaves_other_matches_alone() {
     let server = TestServer::default().await;
     let mut steady = server.client().await;
-    let m2 = steady
-        .create_match(create(9, 1, pb::Driver::Client, pb::Driver::Random))
-        .await
-        .expect("create")
-        .into_inner();
-    reset_all(&mut steady, &m2.match_id, &m2.home_token).await;
+    let m2 = started_match(
+        &mut steady,
+        create(9, 1, pb::Driver::Client, pb::Driver::Random),
+    )
+    .await;
     {
         // a client creates a lockstep match, steps once (it waits on the other team) and vanishes
         let mut gone = server.client().await;
         let mut req = create(8, 1, pb::Driver::Client, pb::Driver::Client);
         req.deadline_ms = 5000;
-        let m1 = gone.create_match(req).await.expect("create").into_inner();
-        reset_all(&mut gone, &m1.match_id, &m1.home_token).await;
+        let m1 = started_match(&mut gone, req).await;
         let pending = tokio::spawn(async move {
-            gone.step(pb::StepRequest {
-                match_id: m1.match_id,
-                token: m1.home_token,
-                worlds: discrete(1, [0; 5]),
-                ..Default::default()
-            })
-            .await
+            gone.step(step_req(&m1.match_id, &m1.home_token, [0; 5]))
+                .await
         });
         tokio::time::sleep(Duration::from_millis(50)).await;
         pending.abort();
     }
     for k in 0..20 {
         let r = steady
-            .step(pb::StepRequest {
-                match_id: m2.match_id.clone(),
-                token: m2.home_token.clone(),
-                worlds: discrete(1, [k % 20, 0, 0, 0, 0]),
-                ..Default::default()
-            })
+            .step(step_req(&m2.match_id, &m2.home_token, [k % 20, 0, 0, 0, 0]))
             .await
             .expect("steady step")
             .into_inner();

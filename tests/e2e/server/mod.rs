@@ -34,26 +34,78 @@ async fn assert_serving(
     );
 }
 
+/// The match `req` creates on `c`, as the server answers it (its id and both tokens).
+async fn new_match(
+    c: &mut soccer_proto::v1::soccer_client::SoccerClient<tonic::transport::Channel>,
+    req: pb::CreateMatchRequest,
+) -> pb::CreateMatchResponse {
+    c.create_match(req).await.expect("create").into_inner()
+}
+
+/// The match `req` creates on `c`, reset by its home team: ready for the first decision.
+async fn started_match(
+    c: &mut soccer_proto::v1::soccer_client::SoccerClient<tonic::transport::Channel>,
+    req: pb::CreateMatchRequest,
+) -> pb::CreateMatchResponse {
+    let m = new_match(c, req).await;
+    reset_all(c, &m.match_id, &m.home_token).await;
+    m
+}
+
 /// A match of `seed` with one client team against the scripted team, reset; its id and token.
 async fn client_vs_scripted(
     c: &mut soccer_proto::v1::soccer_client::SoccerClient<tonic::transport::Channel>,
     seed: u64,
 ) -> (String, String) {
-    let m = c
-        .create_match(create(seed, 1, pb::Driver::Client, pb::Driver::Scripted))
-        .await
-        .expect("create")
-        .into_inner();
-    reset_all(c, &m.match_id, &m.home_token).await;
+    let m = started_match(c, create(seed, 1, pb::Driver::Client, pb::Driver::Scripted)).await;
     (m.match_id, m.home_token)
 }
 
-fn step_req(mid: &str, t: &str, ids: [u32; 5]) -> pb::StepRequest {
+/// One team's decision in match `mid` (token `t`): its orders for each world, in order.
+fn step_worlds(mid: &str, t: &str, worlds: Vec<pb::TeamActions>) -> pb::StepRequest {
     pb::StepRequest {
         match_id: mid.into(),
         token: t.into(),
-        worlds: discrete(1, ids),
+        worlds,
         ..Default::default()
+    }
+}
+
+/// One client's decision for both teams of match `mid`: `worlds` with token `t`, and
+/// `other_worlds` with `other_t` for the other team.
+fn step_both(
+    mid: &str,
+    t: &str,
+    worlds: Vec<pb::TeamActions>,
+    other_t: &str,
+    other_worlds: Vec<pb::TeamActions>,
+) -> pb::StepRequest {
+    pb::StepRequest {
+        other_token: other_t.into(),
+        other_worlds,
+        ..step_worlds(mid, t, worlds)
+    }
+}
+
+/// One team's decision in a match of one world: the action ids of its five robots.
+fn step_req(mid: &str, t: &str, ids: [u32; 5]) -> pb::StepRequest {
+    step_worlds(mid, t, discrete(1, ids))
+}
+
+/// The status with which `c` refuses the step `req`.
+async fn step_refused(
+    c: &mut soccer_proto::v1::soccer_client::SoccerClient<tonic::transport::Channel>,
+    req: pb::StepRequest,
+) -> tonic::Status {
+    c.step(req).await.expect_err("refused")
+}
+
+/// Restore `data` into match `mid` with token `t`.
+fn restore_req(mid: &str, t: &str, data: Vec<u8>) -> pb::RestoreRequest {
+    pb::RestoreRequest {
+        match_id: mid.into(),
+        token: t.into(),
+        data,
     }
 }
 

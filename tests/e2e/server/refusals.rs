@@ -9,38 +9,20 @@ use tonic::Code;
 
 use crate::support::*;
 
+use super::*;
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn every_bad_request_gets_its_status() {
     let server = TestServer::default().await;
     let mut c = server.client().await;
-    let m = c
-        .create_match(create(1, 1, pb::Driver::Client, pb::Driver::Client))
-        .await
-        .expect("create")
-        .into_inner();
+    let m = new_match(&mut c, create(1, 1, pb::Driver::Client, pb::Driver::Client)).await;
     let (mid, t) = (m.match_id.clone(), m.home_token.clone());
     // step before reset
-    let err = c
-        .step(pb::StepRequest {
-            match_id: mid.clone(),
-            token: t.clone(),
-            worlds: discrete(1, [0; 5]),
-            ..Default::default()
-        })
-        .await
-        .expect_err("refused");
+    let err = step_refused(&mut c, step_req(&mid, &t, [0; 5])).await;
     assert_eq!(err.code(), Code::FailedPrecondition, "{err}");
     reset_all(&mut c, &mid, &t).await;
     // bad action id: INVALID_ARGUMENT naming the robot and value
-    let err = c
-        .step(pb::StepRequest {
-            match_id: mid.clone(),
-            token: t.clone(),
-            worlds: discrete(1, [0, 0, 0, 0, 99]),
-            ..Default::default()
-        })
-        .await
-        .expect_err("refused");
+    let err = step_refused(&mut c, step_req(&mid, &t, [0, 0, 0, 0, 99])).await;
     assert_eq!(err.code(), Code::InvalidArgument);
     assert!(
         err.message().contains("home.F2") && err.message().contains("99"),
@@ -48,50 +30,27 @@ async fn every_bad_request_gets_its_status() {
         err.message()
     );
     // NaN raw command
-    let raw = vec![
-        pb::RawCommand {
-            left: f32::NAN,
-            ..Default::default()
-        };
-        5
-    ];
-    let err = c
-        .step(pb::StepRequest {
-            match_id: mid.clone(),
-            token: t.clone(),
-            worlds: vec![pb::TeamActions {
-                raw,
+    let nan = pb::TeamActions {
+        raw: vec![
+            pb::RawCommand {
+                left: f32::NAN,
                 ..Default::default()
-            }],
-            ..Default::default()
-        })
-        .await
-        .expect_err("refused");
+            };
+            5
+        ],
+        ..Default::default()
+    };
+    let err = step_refused(&mut c, step_worlds(&mid, &t, vec![nan])).await;
     assert_eq!(err.code(), Code::InvalidArgument);
     assert!(err.message().contains("left"), "{}", err.message());
     // wrong world count, wrong robot count
-    let err = c
-        .step(pb::StepRequest {
-            match_id: mid.clone(),
-            token: t.clone(),
-            worlds: discrete(3, [0; 5]),
-            ..Default::default()
-        })
-        .await
-        .expect_err("refused");
+    let err = step_refused(&mut c, step_worlds(&mid, &t, discrete(3, [0; 5]))).await;
     assert_eq!(err.code(), Code::InvalidArgument);
-    let err = c
-        .step(pb::StepRequest {
-            match_id: mid.clone(),
-            token: t.clone(),
-            worlds: vec![pb::TeamActions {
-                discrete: vec![1, 2],
-                ..Default::default()
-            }],
-            ..Default::default()
-        })
-        .await
-        .expect_err("refused");
+    let two_robots = pb::TeamActions {
+        discrete: vec![1, 2],
+        ..Default::default()
+    };
+    let err = step_refused(&mut c, step_worlds(&mid, &t, vec![two_robots])).await;
     assert_eq!(err.code(), Code::InvalidArgument);
     // unknown match, wrong token, the away token cannot act for home
     let err = c
@@ -110,16 +69,17 @@ async fn every_bad_request_gets_its_status() {
         .await
         .expect_err("refused");
     assert_eq!(err.code(), Code::PermissionDenied);
-    let err = c
-        .step(pb::StepRequest {
-            match_id: mid.clone(),
-            token: m.away_token.clone(),
-            other_token: m.away_token.clone(),
-            worlds: discrete(1, [0; 5]),
-            other_worlds: discrete(1, [0; 5]),
-        })
-        .await
-        .expect_err("refused");
+    let err = step_refused(
+        &mut c,
+        step_both(
+            &mid,
+            &m.away_token,
+            discrete(1, [0; 5]),
+            &m.away_token,
+            discrete(1, [0; 5]),
+        ),
+    )
+    .await;
     assert_eq!(err.code(), Code::InvalidArgument);
     // bad create: unknown driver, zero frame skip is the default but a broken reward is not
     let mut req = create(1, 1, pb::Driver::Client, pb::Driver::Idle);
@@ -139,13 +99,13 @@ async fn every_bad_request_gets_its_status() {
     );
     // after all that, the match still plays: one client drives both teams
     let r = c
-        .step(pb::StepRequest {
-            match_id: mid.clone(),
-            token: t.clone(),
-            worlds: discrete(1, [0; 5]),
-            other_token: m.away_token.clone(),
-            other_worlds: discrete(1, [1; 5]),
-        })
+        .step(step_both(
+            &mid,
+            &t,
+            discrete(1, [0; 5]),
+            &m.away_token,
+            discrete(1, [1; 5]),
+        ))
         .await
         .expect("both teams")
         .into_inner();
@@ -179,14 +139,8 @@ async fn limits_and_idle_reaping() {
         .await
         .expect_err("too many worlds");
     assert_eq!(err.code(), Code::ResourceExhausted);
-    let a = c
-        .create_match(create(1, 4, pb::Driver::Client, pb::Driver::Idle))
-        .await
-        .expect("create")
-        .into_inner();
-    c.create_match(create(2, 1, pb::Driver::Client, pb::Driver::Idle))
-        .await
-        .expect("create");
+    let a = new_match(&mut c, create(1, 4, pb::Driver::Client, pb::Driver::Idle)).await;
+    new_match(&mut c, create(2, 1, pb::Driver::Client, pb::Driver::Idle)).await;
     let err = c
         .create_match(create(3, 1, pb::Driver::Client, pb::Driver::Idle))
         .await

@@ -14,31 +14,17 @@ use super::*;
 async fn snapshot_and_restore_over_the_wire_continue_bit_identically() {
     let server = TestServer::default().await;
     let mut c = server.client().await;
-    let m = c
-        .create_match(create(7, 2, pb::Driver::Client, pb::Driver::Scripted))
-        .await
-        .expect("create")
-        .into_inner();
-    let (mid, t) = (m.match_id.clone(), m.home_token.clone());
-    reset_all(&mut c, &mid, &t).await;
-    let step = |ids: [u32; 5]| pb::StepRequest {
-        match_id: mid.clone(),
-        token: t.clone(),
-        worlds: discrete(2, ids),
-        ..Default::default()
-    };
+    let m = started_match(
+        &mut c,
+        create(7, 2, pb::Driver::Client, pb::Driver::Scripted),
+    )
+    .await;
+    let (mid, t) = (m.match_id, m.home_token);
+    let step = |ids: [u32; 5]| step_worlds(&mid, &t, discrete(2, ids));
     for k in 0..10 {
         c.step(step([k % 20, 1, 2, 3, 4])).await.expect("step");
     }
-    let snap = c
-        .snapshot(pb::SnapshotRequest {
-            match_id: mid.clone(),
-            token: t.clone(),
-        })
-        .await
-        .expect("snapshot")
-        .into_inner()
-        .data;
+    let snap = snapshot_of(&mut c, &mid, &t).await;
     let mut first = Vec::new();
     for k in 0..10 {
         first.push(
@@ -48,13 +34,9 @@ async fn snapshot_and_restore_over_the_wire_continue_bit_identically() {
                 .into_inner(),
         );
     }
-    c.restore(pb::RestoreRequest {
-        match_id: mid.clone(),
-        token: t.clone(),
-        data: snap,
-    })
-    .await
-    .expect("restore");
+    c.restore(restore_req(&mid, &t, snap))
+        .await
+        .expect("restore");
     for k in 0..10 {
         let again = c
             .step(step([0, k % 20, 17, 3, 16]))
@@ -64,11 +46,7 @@ async fn snapshot_and_restore_over_the_wire_continue_bit_identically() {
         assert_eq!(again, first[k as usize], "decision {k} after restore");
     }
     let err = c
-        .restore(pb::RestoreRequest {
-            match_id: mid.clone(),
-            token: t.clone(),
-            data: b"junk".to_vec(),
-        })
+        .restore(restore_req(&mid, &t, b"junk".to_vec()))
         .await
         .expect_err("refused");
     assert_eq!(err.code(), Code::InvalidArgument);
@@ -95,13 +73,9 @@ async fn altered_or_foreign_snapshots_are_refused_before_decoding() {
     }
     let snap = snapshot_of(&mut c, &mid, &t).await;
     // the same match's own snapshot restores
-    c.restore(pb::RestoreRequest {
-        match_id: mid.clone(),
-        token: t.clone(),
-        data: snap.clone(),
-    })
-    .await
-    .expect("its own snapshot");
+    c.restore(restore_req(&mid, &t, snap.clone()))
+        .await
+        .expect("its own snapshot");
     // a snapshot of another match of another seed, made by this server
     let (mid2, t2) = client_vs_scripted(&mut c, 8).await;
     let other = snapshot_of(&mut c, &mid2, &t2).await;
@@ -109,11 +83,7 @@ async fn altered_or_foreign_snapshots_are_refused_before_decoding() {
     for i in 0..1000 {
         let b = soccer_world::testing::damaged_snapshot(&snap, &other, &mut rng);
         let err = c
-            .restore(pb::RestoreRequest {
-                match_id: mid.clone(),
-                token: t.clone(),
-                data: b,
-            })
+            .restore(restore_req(&mid, &t, b))
             .await
             .expect_err("refused");
         assert_eq!(err.code(), Code::InvalidArgument, "mutation {i}: {err:?}");
@@ -160,13 +130,9 @@ async fn servers_given_one_snapshot_key_accept_each_others_snapshots() {
         .into_inner();
     // the same match (seed, worlds, config) on a server of the same key continues it
     let (mid_b, t_b) = client_vs_scripted(&mut cb, 3).await;
-    cb.restore(pb::RestoreRequest {
-        match_id: mid_b.clone(),
-        token: t_b.clone(),
-        data: snap.clone(),
-    })
-    .await
-    .expect("same key: accepted");
+    cb.restore(restore_req(&mid_b, &t_b, snap.clone()))
+        .await
+        .expect("same key: accepted");
     let got = cb
         .step(step_req(&mid_b, &t_b, [0, 0, 0, 0, 0]))
         .await
@@ -176,11 +142,7 @@ async fn servers_given_one_snapshot_key_accept_each_others_snapshots() {
     // a server with a key of its own refuses it
     let (mid_o, t_o) = client_vs_scripted(&mut co, 3).await;
     let err = co
-        .restore(pb::RestoreRequest {
-            match_id: mid_o,
-            token: t_o,
-            data: snap,
-        })
+        .restore(restore_req(&mid_o, &t_o, snap))
         .await
         .expect_err("another key: refused");
     assert_eq!(err.code(), Code::InvalidArgument);
