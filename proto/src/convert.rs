@@ -5,8 +5,9 @@
 //! trainer's error types take it with `From`.
 
 use soccer_world::{
-    BuiltIn, Command, EnvStep, KickoffGoalRule, ResetReason, RewardConfig, Rewards, RobotModel,
-    RuleSwitches, TeamAction, TeamStep, WorldConfig, N_ROLES, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM,
+    BuiltIn, Command, EnvStep, KickoffGoalRule, RecordedFrame, ResetReason, RewardConfig, Rewards,
+    RobotModel, RuleSwitches, TeamAction, TeamStep, WorldConfig, N_ROBOTS, N_ROLES, OBS_DIM,
+    ROBOTS_PER_TEAM, STATE_DIM,
 };
 
 use crate::v1 as pb;
@@ -51,6 +52,9 @@ pub enum ConvertError {
     /// A `WorldStep` with fewer robot (`robot`) or role (`role`) rewards than the team has.
     #[error("too few {0} rewards")]
     TooFewRewards(&'static str),
+    /// A `RecordedFrame` whose ball, robots or active list is not the length the world's is.
+    #[error("a recorded frame holds {0} values, not {1}")]
+    FrameSize(&'static str, usize),
 }
 
 /// The world's value of wire enum `P`'s number `v`; `unknown(v)` for a number `P` has no value
@@ -435,6 +439,47 @@ pub fn team_obs(w: &pb::WorldStep) -> Result<TeamObs, ConvertError> {
     Ok((obs, state, active))
 }
 
+impl From<&RecordedFrame> for pb::RecordedFrame {
+    fn from(f: &RecordedFrame) -> Self {
+        pb::RecordedFrame {
+            frame: f.frame,
+            half: f.half,
+            score_home: f.score[0],
+            score_away: f.score[1],
+            ball: f.ball.to_vec(),
+            robots: f.robots.iter().flatten().copied().collect(),
+            active: f.active.to_vec(),
+        }
+    }
+}
+
+impl TryFrom<&pb::RecordedFrame> for RecordedFrame {
+    type Error = ConvertError;
+
+    fn try_from(f: &pb::RecordedFrame) -> Result<Self, Self::Error> {
+        let size = |what, n: usize, want: usize| {
+            if n == want {
+                Ok(())
+            } else {
+                Err(ConvertError::FrameSize(what, n))
+            }
+        };
+        size("ball", f.ball.len(), 3)?;
+        size("robots", f.robots.len(), 3 * N_ROBOTS)?;
+        size("active", f.active.len(), N_ROBOTS)?;
+        Ok(RecordedFrame {
+            frame: f.frame,
+            half: f.half,
+            score: [f.score_home, f.score_away],
+            ball: [f.ball[0], f.ball[1], f.ball[2]],
+            robots: std::array::from_fn(|i| {
+                [f.robots[3 * i], f.robots[3 * i + 1], f.robots[3 * i + 2]]
+            }),
+            active: std::array::from_fn(|i| f.active[i]),
+        })
+    }
+}
+
 /// The CreateMatch request that plays `worlds` games of `cfg` as in process (world `i` seeded
 /// with `derive_seed(seed, i)`), `drivers` home and away, with the global state.
 pub fn create_request(
@@ -458,6 +503,7 @@ pub fn create_request(
         deadline_ms: 0,
         join_timeout_ms: 0,
         robot_model: pb::RobotModel::from(cfg.robot_model) as i32,
+        record: false,
     }
 }
 

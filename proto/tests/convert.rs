@@ -9,9 +9,9 @@ use soccer_proto::convert::{
 };
 use soccer_proto::v1 as pb;
 use soccer_world::{
-    BuiltIn, Call, Command, EnvStep, KickoffGoalRule, ResetReason, RewardConfig, Rewards,
-    RobotModel, RuleSwitches, TeamAction, TeamStep, WorldConfig, N_ROLES, OBS_DIM, ROBOTS_PER_TEAM,
-    STATE_DIM,
+    BuiltIn, Call, Command, EnvStep, KickoffGoalRule, RecordedFrame, ResetReason, RewardConfig,
+    Rewards, RobotModel, RuleSwitches, TeamAction, TeamStep, WorldConfig, N_ROBOTS, N_ROLES,
+    OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM,
 };
 
 const REASONS: [ResetReason; 11] = [
@@ -55,6 +55,23 @@ fn reason() -> impl Strategy<Value = ResetReason> {
 
 fn driver() -> impl Strategy<Value = Driver> {
     prop::sample::select(DRIVERS.to_vec())
+}
+
+fn recorded_frame() -> impl Strategy<Value = RecordedFrame> {
+    (
+        any::<[u32; 4]>(),
+        prop::array::uniform3(num()),
+        prop::collection::vec(num(), 3 * N_ROBOTS),
+        any::<[bool; N_ROBOTS]>(),
+    )
+        .prop_map(|(n, ball, r, active)| RecordedFrame {
+            frame: n[0],
+            half: n[1],
+            score: [n[2], n[3]],
+            ball,
+            robots: std::array::from_fn(|i| [r[3 * i], r[3 * i + 1], r[3 * i + 2]]),
+            active,
+        })
 }
 
 fn rules() -> impl Strategy<Value = RuleSwitches> {
@@ -378,6 +395,21 @@ proptest! {
         let w = world_step(&t, Some(&step), frame, game_over, true);
         prop_assert_eq!((w.terminated, w.truncated), ends);
         prop_assert_eq!(TeamStep::try_from(&w), Ok(t));
+    }
+
+    #[test]
+    fn recorded_frames_go_there_and_back(f in recorded_frame(), cut in 0usize..3) {
+        let p = pb::RecordedFrame::from(&f);
+        prop_assert_eq!(RecordedFrame::try_from(&p), Ok(f));
+        prop_assert_eq!(pb::RecordedFrame::from(&RecordedFrame::try_from(&p).expect("valid")), p.clone());
+        // a frame short of a value is refused, naming what
+        let mut short = p;
+        let what = match cut {
+            0 => { short.ball.pop(); "ball" }
+            1 => { short.robots.pop(); "robots" }
+            _ => { short.active.pop(); "active" }
+        };
+        prop_assert!(matches!(RecordedFrame::try_from(&short), Err(ConvertError::FrameSize(w, _)) if w == what));
     }
 
     #[test]

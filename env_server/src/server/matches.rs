@@ -13,7 +13,8 @@ use tokio::sync::{watch, Mutex};
 use soccer_proto::convert::{self, Driver, Order};
 use soccer_proto::v1 as pb;
 use soccer_world::{
-    derive_seed, BuiltIn, Command, EnvStep, SoccerEnv, TeamId, WorldConfig, ROBOTS_PER_TEAM,
+    derive_seed, BuiltIn, Command, EnvStep, RecordedFrame, SoccerEnv, TeamId, WorldConfig,
+    ROBOTS_PER_TEAM,
 };
 
 use super::error::ServerError;
@@ -60,6 +61,8 @@ pub struct Match {
     pub(super) drivers: [Driver; 2],
     pub envs: Vec<SoccerEnv>,
     pub global_state: bool,
+    /// Every world keeps its game's frames for Recording.
+    record: bool,
     started: bool,
     pub(super) pending: [Option<TeamPlays>; 2],
     pub(super) generation: u64,
@@ -100,7 +103,12 @@ pub struct MatchOptions {
     pub join_timeout: Option<Duration>,
     /// Created over dm_env_rpc (`Match::open`).
     pub open: bool,
+    /// Keep every world's frames for Recording.
+    pub record: bool,
 }
+
+/// The longest game a recording match may have, in frames (two hours: ~20 MB a world).
+pub const MAX_RECORDED_FRAMES: u32 = 144_000;
 
 /// The world configuration a CreateMatch (or a dm_env_rpc CreateWorld) asks for, validated.
 pub fn world_config(req: &pb::CreateMatchRequest) -> Result<WorldConfig, ServerError> {
@@ -225,10 +233,14 @@ impl Match {
                 self.envs.len()
             )));
         }
-        if self.started {
-            for (i, e) in self.envs.iter_mut().enumerate() {
-                if worlds.is_empty() || worlds.contains(&(i as u32)) {
+        for (i, e) in self.envs.iter_mut().enumerate() {
+            if worlds.is_empty() || worlds.contains(&(i as u32)) || !self.started {
+                if self.started {
                     e.reset()?;
+                }
+                // a recording holds one game: from this reset on
+                if self.record {
+                    e.record();
                 }
             }
         }
@@ -239,6 +251,24 @@ impl Match {
         self.last = None;
         self.last_used = Instant::now();
         Ok(())
+    }
+
+    /// Every frame of world `world`'s game since its last Reset or Restore.
+    pub fn recording(&self, world: u32) -> Result<Vec<RecordedFrame>, ServerError> {
+        if !self.record {
+            return Err(ServerError::FailedPrecondition(format!(
+                "match {}: Recording of a match created without record",
+                self.id
+            )));
+        }
+        let e = self.envs.get(world as usize).ok_or_else(|| {
+            ServerError::InvalidArgument(format!(
+                "match {}: Recording of world {world}, the match has {}",
+                self.id,
+                self.envs.len()
+            ))
+        })?;
+        Ok(e.recorded().to_vec())
     }
 
     /// Validates one team's orders for every world.
@@ -328,6 +358,12 @@ impl Match {
             .collect::<Result<Vec<_>, _>>()
             .map_err(|e| bad(e.to_string()))?;
         self.envs = envs;
+        if self.record {
+            // the recording goes on from the restored frame
+            for e in self.envs.iter_mut() {
+                e.record();
+            }
+        }
         self.started = st.started;
         self.late = st.late;
         self.rng = st.rng;
@@ -423,6 +459,7 @@ impl Registry {
             drivers: opts.drivers,
             envs,
             global_state: opts.global_state,
+            record: opts.record,
             started: false,
             pending: [None, None],
             generation: 0,

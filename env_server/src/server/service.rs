@@ -12,8 +12,11 @@ use soccer_world::{EnvStep, TeamId};
 
 use super::error::ServerError;
 use super::lockstep::{decide, on_match};
-use super::matches::{drivers, world_config, Match, MatchOptions, Registry};
+use super::matches::{drivers, world_config, Match, MatchOptions, Registry, MAX_RECORDED_FRAMES};
 use super::spec::spec;
+
+/// Frames in one message of a Recording stream.
+const RECORDING_CHUNK: usize = 1000;
 
 /// The soccer.v1 service.
 #[derive(Clone)]
@@ -88,7 +91,16 @@ impl Soccer for SoccerService {
             deadline: ms(r.deadline_ms),
             join_timeout: ms(r.join_timeout_ms),
             open: false,
+            record: r.record,
         };
+        let game = 2 * cfg.timing.half_frames;
+        if r.record && game > MAX_RECORDED_FRAMES {
+            return Err(ServerError::InvalidArgument(format!(
+                "CreateMatch: record with games of {game} frames; a recorded game may have at \
+                 most {MAX_RECORDED_FRAMES}"
+            ))
+            .into());
+        }
         let registry = self.registry.clone();
         let (id, tokens) = tokio::task::spawn_blocking(move || registry.create(cfg, worlds, opts))
             .await
@@ -202,6 +214,32 @@ impl Soccer for SoccerService {
         })
         .await?;
         Ok(Response::new(pb::RestoreResponse {}))
+    }
+
+    type RecordingStream = std::pin::Pin<
+        Box<dyn tokio_stream::Stream<Item = Result<pb::RecordingChunk, Status>> + Send + 'static>,
+    >;
+
+    async fn recording(
+        &self,
+        req: Request<pb::RecordingRequest>,
+    ) -> Result<Response<Self::RecordingStream>, Status> {
+        let r = req.into_inner();
+        let arc = self.registry.get(&r.match_id)?;
+        let frames = on_match(&arc, move |m| {
+            m.team_of(&r.token)?;
+            m.recording(r.world)
+        })
+        .await?;
+        let chunks: Vec<Result<pb::RecordingChunk, Status>> = frames
+            .chunks(RECORDING_CHUNK)
+            .map(|c| {
+                Ok(pb::RecordingChunk {
+                    frames: c.iter().map(pb::RecordedFrame::from).collect(),
+                })
+            })
+            .collect();
+        Ok(Response::new(Box::pin(tokio_stream::iter(chunks))))
     }
 
     async fn close_match(

@@ -97,6 +97,41 @@ async fn every_bad_request_gets_its_status() {
         c.create_match(req).await.expect_err("refused").code(),
         Code::InvalidArgument
     );
+    // Recording: of a match created without record, with a forged token, of a world the
+    // match lacks; record with games too long to keep
+    let rec = |token: &str, world: u32| pb::RecordingRequest {
+        match_id: mid.clone(),
+        token: token.into(),
+        world,
+    };
+    let code = |r: Result<_, tonic::Status>| r.map(|_| ()).expect_err("refused").code();
+    assert_eq!(
+        code(c.recording(rec(&t, 0)).await),
+        Code::FailedPrecondition
+    );
+    assert_eq!(
+        code(c.recording(rec("forged", 0)).await),
+        Code::PermissionDenied
+    );
+    let mut req = create(1, 1, pb::Driver::Client, pb::Driver::Idle);
+    req.record = true;
+    let rm = new_match(&mut c, req).await;
+    reset_all(&mut c, &rm.match_id, &rm.home_token).await;
+    let err = c
+        .recording(pb::RecordingRequest {
+            match_id: rm.match_id.clone(),
+            token: rm.home_token.clone(),
+            world: 1,
+        })
+        .await
+        .map(|_| ())
+        .expect_err("no world 1");
+    assert_eq!(err.code(), Code::InvalidArgument);
+    assert!(err.message().contains("world 1"), "{}", err.message());
+    req.half_frames = 100_000;
+    let err = c.create_match(req).await.expect_err("too long to record");
+    assert_eq!(err.code(), Code::InvalidArgument);
+    assert!(err.message().contains("record"), "{}", err.message());
     // after all that, the match still plays: one client drives both teams
     let r = c
         .step(step_both(

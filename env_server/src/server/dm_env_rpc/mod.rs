@@ -267,6 +267,7 @@ impl Connection {
             deadline: ms(req.deadline_ms),
             join_timeout: ms(req.join_timeout_ms),
             open: true,
+            record: false,
         };
         let registry = self.registry.clone();
         let (id, _) = tokio::task::spawn_blocking(move || registry.create(cfg, 1, opts))
