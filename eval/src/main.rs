@@ -5,8 +5,8 @@ use std::process::Child;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use eval::remote::play_remote;
-use eval::replay::{Header, Replay};
+use eval::remote::play_remote_recorded;
+use eval::replay::Replay;
 use eval::tournament;
 use eval::{table_csv, table_markdown, Spec};
 use soccer_world::WorldConfig;
@@ -43,7 +43,8 @@ enum Cmd {
         /// Where match.md, match.csv and match.json go.
         #[arg(long, default_value = "results")]
         out: PathBuf,
-        /// Store every frame of every game in this replay file (both sides in process).
+        /// Store every frame of every game in this replay file (a remote match's as its server
+        /// recorded them).
         #[arg(long)]
         record: Option<PathBuf>,
         /// A command that starts the remote client, run with `sh -c` once the match is open;
@@ -220,12 +221,9 @@ fn run_match(a: &MatchArgs, out: &Path) -> anyhow::Result<()> {
         r.extend(swapped.into_iter().map(|[x, y]| [y, x]));
         r
     } else if remote {
-        anyhow::ensure!(
-            a.record.is_none(),
-            "--record needs both sides in this process (a remote match is played on its server)"
-        );
         let mut children: Vec<Child> = Vec::new();
-        let r = play_remote(&h, &w, a.games, a.minutes, &world, a.seed, |seat| {
+        let record = a.record.is_some();
+        let r = play_remote_recorded(&h, &w, a.games, a.minutes, &world, a.seed, record, |seat| {
             eprintln!(
                 "{} seat: --server {} --match {} --team {} --token {}",
                 seat.team, seat.addr, seat.match_id, seat.team, seat.token
@@ -238,7 +236,9 @@ fn run_match(a: &MatchArgs, out: &Path) -> anyhow::Result<()> {
         for c in children {
             trainer::finish_join(c);
         }
-        r?
+        let played = r?;
+        save_replay(a, &h, &w, &world, &played.scores, played.frames)?;
+        played.scores
     } else {
         let (results, frames) = play_games_recorded(
             &h.policy()?,
@@ -249,22 +249,7 @@ fn run_match(a: &MatchArgs, out: &Path) -> anyhow::Result<()> {
             a.seed,
             a.record.is_some(),
         )?;
-        if let Some(path) = &a.record {
-            let replay = Replay {
-                header: Header {
-                    home: h.name(),
-                    away: w.name(),
-                    seed: a.seed,
-                    minutes: a.minutes,
-                    fps: 1.0 / soccer_world::TimingConfig::FRAME_S,
-                    scores: results.clone(),
-                    halves: world.rules.halves,
-                },
-                games: frames,
-            };
-            write_atomic(path, &replay.to_bytes()?)?;
-            eprintln!("replay: {}", path.display());
-        }
+        save_replay(a, &h, &w, &world, &results, frames)?;
         results
     };
     let s = Summary::of(&results);
@@ -286,6 +271,32 @@ fn run_match(a: &MatchArgs, out: &Path) -> anyhow::Result<()> {
 }
 
 /// `NAME=SPEC` or `SPEC` (named after its last path component).
+/// With `--record`, the match's replay (both sides in process, or recorded by the server).
+fn save_replay(
+    a: &MatchArgs,
+    h: &Spec,
+    w: &Spec,
+    world: &WorldConfig,
+    scores: &[[u32; 2]],
+    frames: Vec<Vec<soccer_world::RecordedFrame>>,
+) -> anyhow::Result<()> {
+    let Some(path) = &a.record else {
+        return Ok(());
+    };
+    let replay = Replay::of_match(
+        h.name(),
+        w.name(),
+        a.seed,
+        a.minutes,
+        world,
+        scores.to_vec(),
+        frames,
+    );
+    write_atomic(path, &replay.to_bytes()?)?;
+    eprintln!("replay: {}", path.display());
+    Ok(())
+}
+
 fn entrant(s: &str) -> anyhow::Result<(String, Spec)> {
     if let Some((name, spec)) = s.split_once('=') {
         if !name.is_empty() && !name.contains(['/', ':']) {

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use soccer_proto::convert::{create_request, team_obs, Driver};
 use soccer_proto::v1 as pb;
 use soccer_proto::v1::soccer_client::SoccerClient;
-use soccer_world::{TeamAction, TeamId, WorldConfig, ROBOTS_PER_TEAM, STOP_ACTION};
+use soccer_world::{RecordedFrame, TeamAction, TeamId, WorldConfig, ROBOTS_PER_TEAM, STOP_ACTION};
 use tonic::transport::Channel;
 pub use trainer::Seat;
 use trainer::{argmax, connect_client, game_config, Actor, AgentSet, IoContext};
@@ -42,13 +42,39 @@ pub fn play_remote(
     seed: u64,
     joined: impl FnMut(&Seat) -> crate::Result<()>,
 ) -> crate::Result<Vec<[u32; 2]>> {
+    let p = play_remote_recorded(home, away, games, minutes, world, seed, false, joined)?;
+    Ok(p.scores)
+}
+
+/// What a remote match gave.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RemotePlayed {
+    /// `[home goals, away goals]` per game.
+    pub scores: Vec<[u32; 2]>,
+    /// Every frame of each game, as the server recorded it (empty when not recording).
+    pub frames: Vec<Vec<RecordedFrame>>,
+}
+
+/// [`play_remote`], and with `record` every frame of every game as the server recorded it
+/// (soccer.v1 `Recording`), read before the match is closed.
+#[allow(clippy::too_many_arguments)]
+pub fn play_remote_recorded(
+    home: &Spec,
+    away: &Spec,
+    games: usize,
+    minutes: f32,
+    world: &WorldConfig,
+    seed: u64,
+    record: bool,
+    joined: impl FnMut(&Seat) -> crate::Result<()>,
+) -> crate::Result<RemotePlayed> {
     let addr = server_of(home, away)?;
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
         .io("starting", "the gRPC client's runtime")?;
     let cfg = game_config(world, minutes);
-    rt.block_on(play(home, away, games, &cfg, seed, &addr, joined))
+    rt.block_on(play(home, away, games, &cfg, seed, record, &addr, joined))
 }
 
 /// A side's server driver, and the agents when this process plays it.
@@ -61,20 +87,26 @@ fn side(spec: &Spec) -> crate::Result<(Driver, Option<AgentSet>)> {
 }
 
 /// `play_remote` on its runtime, with the games' config `cfg`.
+#[allow(clippy::too_many_arguments)]
 async fn play(
     home: &Spec,
     away: &Spec,
     games: usize,
     cfg: &WorldConfig,
     seed: u64,
+    record: bool,
     addr: &str,
     mut joined: impl FnMut(&Seat) -> crate::Result<()>,
-) -> crate::Result<Vec<[u32; 2]>> {
+) -> crate::Result<RemotePlayed> {
     let (hd, h_agents) = side(home)?;
     let (ad, a_agents) = side(away)?;
     let (url, mut client) = connect_client(addr).await?;
+    let req = pb::CreateMatchRequest {
+        record,
+        ..create_request(cfg, seed, games, [hd, ad])
+    };
     let m = client
-        .create_match(create_request(cfg, seed, games, [hd, ad]))
+        .create_match(req)
         .await
         .map_err(Error::refused(format!("CreateMatch on {url}")))?
         .into_inner();
@@ -112,7 +144,17 @@ async fn play(
         (None, None) => game.watch(any).await,
     };
     let scores = match played {
-        Ok(()) => game.scores(any).await,
+        Ok(()) => match game.scores(any).await {
+            Ok(scores) if record => game
+                .recordings(any, games)
+                .await
+                .map(|frames| RemotePlayed { scores, frames }),
+            Ok(scores) => Ok(RemotePlayed {
+                scores,
+                frames: Vec::new(),
+            }),
+            Err(e) => Err(e),
+        },
         Err(e) => Err(e),
     };
     // the match is closed whatever happened, so that the server does not keep it
@@ -229,6 +271,42 @@ impl Game {
             }
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
+    }
+
+    /// Every frame of each of the `games` worlds, read with `team`'s token.
+    async fn recordings(
+        &mut self,
+        team: TeamId,
+        games: usize,
+    ) -> crate::Result<Vec<Vec<RecordedFrame>>> {
+        let mut out = Vec::with_capacity(games);
+        for world in 0..games as u32 {
+            let mut stream = self
+                .client
+                .recording(pb::RecordingRequest {
+                    match_id: self.match_id.clone(),
+                    token: self.tokens[team.index()].clone(),
+                    world,
+                })
+                .await
+                .map_err(Error::refused("Recording"))?
+                .into_inner();
+            let mut frames = Vec::new();
+            while let Some(chunk) = stream
+                .message()
+                .await
+                .map_err(Error::refused("Recording"))?
+            {
+                for f in &chunk.frames {
+                    frames.push(
+                        RecordedFrame::try_from(f)
+                            .map_err(|e| Error::Remote(format!("Recording: {e}")))?,
+                    );
+                }
+            }
+            out.push(frames);
+        }
+        Ok(out)
     }
 
     /// `[home goals, away goals]` per game, read with `team`'s token.

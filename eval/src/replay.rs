@@ -44,6 +44,33 @@ pub struct Replay {
     pub games: Vec<Vec<RecordedFrame>>,
 }
 
+impl Replay {
+    /// The replay of a match of `home` against `away`: games of `minutes` in `world`, seeded
+    /// from `seed`, with their scores and frames.
+    pub fn of_match(
+        home: String,
+        away: String,
+        seed: u64,
+        minutes: f32,
+        world: &soccer_world::WorldConfig,
+        scores: Vec<[u32; 2]>,
+        games: Vec<Vec<RecordedFrame>>,
+    ) -> Replay {
+        Replay {
+            header: Header {
+                home,
+                away,
+                seed,
+                minutes,
+                fps: 1.0 / soccer_world::TimingConfig::FRAME_S,
+                scores,
+                halves: world.rules.halves,
+            },
+            games,
+        }
+    }
+}
+
 fn mm(v: f32) -> i16 {
     (v * 1000.0).round().clamp(i16::MIN as f32, i16::MAX as f32) as i16
 }

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use eval::remote::play_remote;
+use eval::remote::{play_remote, play_remote_recorded};
 use eval::replay::{Header, Replay};
 use eval::{tournament, Spec};
 use soccer_world::{BuiltIn, WorldConfig};
@@ -19,13 +19,14 @@ fn remote_vs_in_process(home: Spec, home_policy: Policy, addr: String) {
     let (games, minutes, seed) = REMOTE_GAMES;
     let world = WorldConfig::default();
     let mut client = None;
-    let remote = play_remote(
+    let remote = play_remote_recorded(
         &home,
         &Spec::Remote(addr),
         games,
         minutes,
         &world,
         seed,
+        true,
         |seat| {
             assert_eq!(seat.team, "away");
             client = Some(stopping_client(seat, false));
@@ -35,19 +36,27 @@ fn remote_vs_in_process(home: Spec, home_policy: Policy, addr: String) {
     .expect("remote match");
     let decisions = client.expect("joined").join().expect("client thread");
     assert!(decisions >= 300, "the client played the games: {decisions}");
-    let local = play_games(
+    let (local, frames) = play_games_recorded(
         &home_policy,
         &Policy::BuiltIn(BuiltIn::Idle),
         games,
         minutes,
         &world,
         seed,
+        true,
     )
     .expect("in process");
     assert_eq!(
-        remote, local,
+        remote.scores, local,
         "a client that stops every robot plays as the idle team"
     );
+    // the server's recording (soccer.v1 Recording) is the in-process one, frame for frame
+    assert_eq!(remote.frames.len(), games);
+    for (g, (r, l)) in remote.frames.iter().zip(&frames).enumerate() {
+        assert!(r.len() > 1000, "game {g}: {} frames", r.len());
+        assert_eq!(r.len(), l.len(), "game {g}");
+        assert!(r == l, "game {g}: the recorded frames differ");
+    }
 }
 
 #[test]
