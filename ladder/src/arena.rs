@@ -1,10 +1,11 @@
 //! Playing one ladder match: both sides in this process (a built-in team or an uploaded
-//! policy; every frame recorded for the replay), or with a live side on the env server, where
-//! this process drives its own side and the live agent its seat.
+//! policy), or with a live side on the env server, where this process drives its own side and
+//! the live agent its seat. Either way every frame is recorded for the replay (in process, or
+//! by the env server and read with soccer.v1 `Recording`).
 
 use std::path::{Path, PathBuf};
 
-use eval::replay::{Header, Replay};
+use eval::replay::Replay;
 use eval::Spec;
 use soccer_world::{BuiltIn, WorldConfig};
 use trainer::play_games_recorded;
@@ -65,35 +66,50 @@ pub fn play(
     }
     let server = server.ok_or_else(|| Void("no env server for a live side".into()))?;
     let (h, a) = (spec(&game.home.1, server), spec(&game.away.1, server));
-    let r = eval::remote::play_remote(&h, &a, 1, game.minutes, world, game.seed, |seat| {
-        let entrant = lives.iter().find(|(_, t)| *t == seat.team).map(|(e, _)| *e);
-        if let Some(e) = entrant {
-            live.offer(
-                e,
-                SeatOffer {
-                    ladder_match: game.id,
-                    server: seat.addr.clone(),
-                    match_id: seat.match_id.clone(),
-                    team: seat.team.to_string(),
-                    token: seat.token.clone(),
-                    minutes: game.minutes as f64,
-                },
-            );
-        }
-        Ok(())
-    });
+    let r = eval::remote::play_remote_recorded(
+        &h,
+        &a,
+        1,
+        game.minutes,
+        world,
+        game.seed,
+        true,
+        |seat| {
+            let entrant = lives.iter().find(|(_, t)| *t == seat.team).map(|(e, _)| *e);
+            if let Some(e) = entrant {
+                live.offer(
+                    e,
+                    SeatOffer {
+                        ladder_match: game.id,
+                        server: seat.addr.clone(),
+                        match_id: seat.match_id.clone(),
+                        team: seat.team.to_string(),
+                        token: seat.token.clone(),
+                        minutes: game.minutes as f64,
+                    },
+                );
+            }
+            Ok(())
+        },
+    );
     for (e, _) in &lives {
         live.withdraw(*e, game.id);
     }
     match r {
-        Ok(scores) => {
-            let [hg, ag] = scores.first().copied().unwrap_or([0, 0]);
+        Ok(played) => {
+            let [hg, ag] = played.scores.first().copied().unwrap_or([0, 0]);
             Ok(Outcome {
                 home_goals: hg,
                 away_goals: ag,
                 forfeit: None,
-                replay: None,
-                note: Some("played on the env server: no replay recorded".into()),
+                replay: Some(save_replay(
+                    game,
+                    world,
+                    played.scores,
+                    played.frames,
+                    replays,
+                )?),
+                note: Some("played on the env server, recorded there".into()),
             })
         }
         // the live side did not play: it forfeits (with two live sides nobody can tell which)
@@ -120,26 +136,35 @@ fn in_process(game: &Game, world: &WorldConfig, replays: &Path) -> Result<Outcom
     let (scores, frames) = play_games_recorded(&h, &a, 1, game.minutes, world, game.seed, true)
         .map_err(|e| Void(e.to_string()))?;
     let [hg, ag] = scores.first().copied().unwrap_or([0, 0]);
-    let replay = Replay {
-        header: Header {
-            home: game.home.0.clone(),
-            away: game.away.0.clone(),
-            seed: game.seed,
-            minutes: game.minutes,
-            fps: 1.0 / soccer_world::TimingConfig::FRAME_S,
-            scores: scores.clone(),
-            halves: world.rules.halves,
-        },
-        games: frames,
-    };
-    let name = format!("{}.socrepl", game.id);
-    let bytes = replay.to_bytes().map_err(|e| Void(e.to_string()))?;
-    crate::files::write_atomic(&replays.join(&name), &bytes).map_err(|e| Void(e.to_string()))?;
     Ok(Outcome {
         home_goals: hg,
         away_goals: ag,
         forfeit: None,
-        replay: Some(name),
+        replay: Some(save_replay(game, world, scores, frames, replays)?),
         note: None,
     })
+}
+
+/// Writes `game`'s replay (its scores and every frame) to `replays/<id>.socrepl`
+/// atomically; its file name.
+fn save_replay(
+    game: &Game,
+    world: &WorldConfig,
+    scores: Vec<[u32; 2]>,
+    frames: Vec<Vec<soccer_world::RecordedFrame>>,
+    replays: &Path,
+) -> Result<String, Void> {
+    let replay = Replay::of_match(
+        game.home.0.clone(),
+        game.away.0.clone(),
+        game.seed,
+        game.minutes,
+        world,
+        scores,
+        frames,
+    );
+    let name = format!("{}.socrepl", game.id);
+    let bytes = replay.to_bytes().map_err(|e| Void(e.to_string()))?;
+    crate::files::write_atomic(&replays.join(&name), &bytes).map_err(|e| Void(e.to_string()))?;
+    Ok(name)
 }

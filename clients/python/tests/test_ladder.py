@@ -7,6 +7,7 @@ headless Chromium."""
 import itertools
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -112,6 +113,18 @@ def test_a_ladder_with_live_agents_plays_every_pair_and_orders_them_as_a_tournam
         assert s["games"] >= MET * (len(standings) - 1), s
     forfeits = [m for m in matches if m["forfeit"]]
     assert not forfeits, f"live agents that played forfeited: {forfeits}"
+    # a match with a live side has the env server's recording as its replay, every frame
+    live_ids = {s["id"] for s in standings if s["kind"] == "live"}
+    live_matches = [m for m in matches if m["home"] in live_ids or m["away"] in live_ids]
+    missing = [m["id"] for m in live_matches if not m["replay"]]
+    assert live_matches and not missing, f"live matches without a replay: {missing}"
+    replay = tmp_path / "live.socrepl"
+    with urllib.request.urlopen(f"{ladder}/api/matches/{live_matches[0]['id']}/replay", timeout=60) as r:
+        replay.write_bytes(r.read())
+    shown = subprocess.run([str(binary("eval")), "replay", str(replay), "--html", str(tmp_path / "live.html")],
+                           capture_output=True, text=True, check=True, timeout=120)
+    frames = int(re.search(r"(\d+) frames", shown.stderr).group(1))
+    assert frames >= MINUTES * 60 * 20, shown.stderr
 
     # eval tournament over the same in-process entrants
     out = tmp_path / "tournament"
