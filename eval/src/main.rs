@@ -5,7 +5,7 @@ use std::process::Child;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use eval::remote::play_remote_recorded;
+use eval::remote::play_remote;
 use eval::replay::Replay;
 use eval::tournament;
 use eval::{table_csv, table_markdown, Spec};
@@ -223,7 +223,7 @@ fn run_match(a: &MatchArgs, out: &Path) -> anyhow::Result<()> {
     } else if remote {
         let mut children: Vec<Child> = Vec::new();
         let record = a.record.is_some();
-        let r = play_remote_recorded(&h, &w, a.games, a.minutes, &world, a.seed, record, |seat| {
+        let r = play_remote(&h, &w, a.games, a.minutes, &world, a.seed, record, |seat| {
             eprintln!(
                 "{} seat: --server {} --match {} --team {} --token {}",
                 seat.team, seat.addr, seat.match_id, seat.team, seat.token

@@ -30,22 +30,6 @@ fn server_of(home: &Spec, away: &Spec) -> crate::Result<String> {
     }
 }
 
-/// Plays `games` full games of `minutes` on the server of the remote side(s); `joined` is
-/// called once per remote seat after the games start (print the seat, start the client).
-/// Returns `[home goals, away goals]` per game.
-pub fn play_remote(
-    home: &Spec,
-    away: &Spec,
-    games: usize,
-    minutes: f32,
-    world: &WorldConfig,
-    seed: u64,
-    joined: impl FnMut(&Seat) -> crate::Result<()>,
-) -> crate::Result<Vec<[u32; 2]>> {
-    let p = play_remote_recorded(home, away, games, minutes, world, seed, false, joined)?;
-    Ok(p.scores)
-}
-
 /// What a remote match gave.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RemotePlayed {
@@ -55,10 +39,12 @@ pub struct RemotePlayed {
     pub frames: Vec<Vec<RecordedFrame>>,
 }
 
-/// [`play_remote`], and with `record` every frame of every game as the server recorded it
-/// (soccer.v1 `Recording`), read before the match is closed.
+/// Plays `games` full games of `minutes` on the server of the remote side(s); `joined` is
+/// called once per remote seat after the games start (print the seat, start the client).
+/// Returns each game's score and, with `record`, every frame of every game as the server
+/// recorded it (soccer.v1 `Recording`, read before the match is closed).
 #[allow(clippy::too_many_arguments)]
-pub fn play_remote_recorded(
+pub fn play_remote(
     home: &Spec,
     away: &Spec,
     games: usize,

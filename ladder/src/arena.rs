@@ -66,32 +66,23 @@ pub fn play(
     }
     let server = server.ok_or_else(|| Void("no env server for a live side".into()))?;
     let (h, a) = (spec(&game.home.1, server), spec(&game.away.1, server));
-    let r = eval::remote::play_remote_recorded(
-        &h,
-        &a,
-        1,
-        game.minutes,
-        world,
-        game.seed,
-        true,
-        |seat| {
-            let entrant = lives.iter().find(|(_, t)| *t == seat.team).map(|(e, _)| *e);
-            if let Some(e) = entrant {
-                live.offer(
-                    e,
-                    SeatOffer {
-                        ladder_match: game.id,
-                        server: seat.addr.clone(),
-                        match_id: seat.match_id.clone(),
-                        team: seat.team.to_string(),
-                        token: seat.token.clone(),
-                        minutes: game.minutes as f64,
-                    },
-                );
-            }
-            Ok(())
-        },
-    );
+    let r = eval::remote::play_remote(&h, &a, 1, game.minutes, world, game.seed, true, |seat| {
+        let entrant = lives.iter().find(|(_, t)| *t == seat.team).map(|(e, _)| *e);
+        if let Some(e) = entrant {
+            live.offer(
+                e,
+                SeatOffer {
+                    ladder_match: game.id,
+                    server: seat.addr.clone(),
+                    match_id: seat.match_id.clone(),
+                    team: seat.team.to_string(),
+                    token: seat.token.clone(),
+                    minutes: game.minutes as f64,
+                },
+            );
+        }
+        Ok(())
+    });
     for (e, _) in &lives {
         live.withdraw(*e, game.id);
     }

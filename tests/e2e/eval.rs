@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use eval::remote::{play_remote, play_remote_recorded};
+use eval::remote::play_remote;
 use eval::replay::{Header, Replay};
 use eval::{tournament, Spec};
 use soccer_world::{BuiltIn, WorldConfig};
@@ -19,7 +19,7 @@ fn remote_vs_in_process(home: Spec, home_policy: Policy, addr: String) {
     let (games, minutes, seed) = REMOTE_GAMES;
     let world = WorldConfig::default();
     let mut client = None;
-    let remote = play_remote_recorded(
+    let remote = play_remote(
         &home,
         &Spec::Remote(addr),
         games,
@@ -313,6 +313,7 @@ async fn a_remote_client_that_stops_playing_is_given_up() {
             1.0,
             &WorldConfig::default(),
             1,
+            false,
             |s| {
                 seat = Some(s.clone());
                 Ok(())
