@@ -144,6 +144,24 @@ pub fn collect(seed_dirs: &[PathBuf]) -> crate::Result<Vec<Figure>> {
                         put(format!("curve vs {opp}, {label}: {run}"), &seed, v);
                     }
                 }
+                // the paper's reward figure: the best snapshot's mean total reward per decision
+                let best = r["cells"]
+                    .as_array()
+                    .into_iter()
+                    .flatten()
+                    .filter_map(|c| {
+                        let v: Vec<f64> =
+                            serde_json::from_value(c["reward_per_decision"].clone()).ok()?;
+                        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+                    })
+                    .reduce(f64::max);
+                if let Some(v) = best {
+                    put(
+                        format!("curve vs {opp}, best reward per decision: {run}"),
+                        &seed,
+                        v,
+                    );
+                }
             }
         }
         let tables = dir.join("tables");
@@ -210,6 +228,11 @@ pub fn write(
             f.name, vals, f.mean, f.lo, f.hi, f.iqm
         );
     }
+    let claims = crate::claims::claims(figs);
+    if !claims.is_empty() {
+        md += "\nThe paper's claims, judged on the 95% intervals (supported: the intervals do not overlap in the claim's direction):\n\n";
+        md += &crate::claims::markdown(&claims);
+    }
     let pngs: Vec<String> = plots
         .iter()
         .filter(|p| p.extension().is_some_and(|e| e == "png"))
@@ -222,7 +245,9 @@ pub fn write(
         }
     }
     write_atomic(&out.join("aggregate.md"), md.as_bytes())?;
-    let json = serde_json::json!({ "seeds": seed_dirs, "resamples": RESAMPLES, "figures": figs });
+    let json = serde_json::json!({
+        "seeds": seed_dirs, "resamples": RESAMPLES, "figures": figs, "claims": claims
+    });
     write_atomic(
         &out.join("aggregate.json"),
         serde_json::to_string_pretty(&json)
@@ -471,6 +496,12 @@ mod tests {
         std::fs::create_dir_all(root.join("agg")).unwrap();
         let plots = write_bands(&dirs, &root.join("agg")).expect("draws");
         write(&figs, &dirs, &plots, &root.join("agg")).expect("writes");
+        // Table 1's claim from the two seeds' rates (0.6, 0.8)
+        let md = std::fs::read_to_string(root.join("agg/aggregate.md")).unwrap();
+        assert!(
+            md.contains("| Table 1 | TSHCT at full budget beats the final qmix team"),
+            "{md}"
+        );
         assert!(plots.iter().any(|p| p.ends_with("curves_vs_qmix.png")));
         assert!(
             std::fs::metadata(root.join("agg/curves_vs_qmix.png"))

@@ -2,6 +2,7 @@
 //! matches, tournaments with Elo ratings, the paper's tables and plots, and replays.
 
 pub mod aggregate;
+pub mod claims;
 pub mod curve;
 pub mod error;
 pub mod remote;
