@@ -27,6 +27,8 @@ POLICIES = {
 }
 MINUTES = float(os.environ.get("LADDER_TEST_MINUTES", "0.5"))
 MET = int(os.environ.get("LADDER_TEST_MET", "2"))
+# how long the ladder may take until every pair has met MET times
+WAIT_S = float(os.environ.get("LADDER_TEST_WAIT_S", "1500"))
 
 
 def get(url, token=None):
@@ -90,7 +92,7 @@ def test_a_ladder_with_live_agents_plays_every_pair_and_orders_them_as_a_tournam
     t0 = time.time()
     try:
         while not get(f"{ladder}/api/status")["stopped"]:
-            assert time.time() - t0 < 1500, "every pair did not meet in 25 minutes"
+            assert time.time() - t0 < WAIT_S, f"every pair did not meet {MET} times in {WAIT_S:.0f} s"
             for a in agents:
                 assert a.poll() is None, f"a live agent exited: {a.stderr.read()}"
             time.sleep(1)
