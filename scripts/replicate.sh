@@ -50,6 +50,8 @@ if [ -n "${SEEDS:-}" ]; then
     if [ "$SMOKE" = 1 ]; then
         rows=$(grep -c '^| table1/' "$base_out/aggregate/aggregate.md" || true)
         if [ "$rows" -lt 24 ]; then echo "smoke: aggregate.md has $rows Table 1 rows, want 24" >&2; exit 1; fi
+        claims=$(grep -c '^| Table 1 | ' "$base_out/aggregate/aggregate.md" || true)
+        if [ "$claims" -lt 6 ]; then echo "smoke: aggregate.md judges $claims Table 1 claims, want 6" >&2; exit 1; fi
         echo "smoke: the seeds aggregate"
     fi
     exit 0
