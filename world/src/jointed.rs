@@ -38,10 +38,10 @@ pub const KICK_PLATE_Z: f32 = 0.05 - robot::HALF_HEIGHT;
 /// Jump plate: half extents; its underside is flush with the chassis' underside retracted.
 pub const JUMP_PLATE_HALF: [f32; 3] = [0.05, 0.05, 0.005];
 /// Gain of the wheels' velocity motors (N·m per rad/s of error, capped by the role's torque).
-const WHEEL_GAIN: f32 = 5.0;
+pub const WHEEL_GAIN: f32 = 5.0;
 /// Stiffness and damping of the plates' return to rest (force-based, capped at 200 N).
-const RETURN_STIFFNESS: f32 = 400.0;
-const RETURN_DAMPING: f32 = 20.0;
+pub const RETURN_STIFFNESS: f32 = 400.0;
+pub const RETURN_DAMPING: f32 = 20.0;
 
 /// The handles of one robot's parts.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -21,6 +21,8 @@ mod snapshot;
 /// Ball radius and mass (docs/world.md, field and robots).
 pub const BALL_RADIUS: f32 = 0.05;
 pub const BALL_MASS: f32 = 0.0184;
+/// Linear damping of a jointed robot's chassis that is not upright (1/s).
+pub const TOPPLED_DAMPING: f32 = 3.0;
 /// Rolling resistance of the ball, as linear and angular damping.
 const BALL_DAMPING: f32 = 0.4;
 
@@ -297,7 +299,7 @@ impl World {
                     body.set_linear_damping(if robot::upright(body.rotation()) {
                         0.0
                     } else {
-                        3.0
+                        TOPPLED_DAMPING
                     });
                     jointed::drive(
                         &mut self.physics,
