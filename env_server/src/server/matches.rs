@@ -233,15 +233,18 @@ impl Match {
                 self.envs.len()
             )));
         }
+        // the first Reset starts every world's first game, made with the match
+        let every = worlds.is_empty() || !self.started;
         for (i, e) in self.envs.iter_mut().enumerate() {
-            if worlds.is_empty() || worlds.contains(&(i as u32)) || !self.started {
-                if self.started {
-                    e.reset()?;
-                }
-                // a recording holds one game: from this reset on
-                if self.record {
-                    e.record();
-                }
+            if !every && !worlds.contains(&(i as u32)) {
+                continue;
+            }
+            if self.started {
+                e.reset()?;
+            }
+            // a recording holds one game: from this reset on
+            if self.record {
+                e.record();
             }
         }
         self.started = true;
