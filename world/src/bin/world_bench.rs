@@ -2,7 +2,9 @@
 //! included; random discrete actions with kicks, and random jumps) on one thread for a fixed
 //! time, then a batch of worlds on all cores. Prints a final JSON line.
 //!
-//! `cargo run --release -p soccer-world --bin world_bench [-- --seconds S --worlds N]`
+//! `cargo run --release -p soccer-world --bin world_bench [-- --seconds S --worlds N
+//! --steps-per-frame N --solver-iterations N]` (the last two change the default world's timing,
+//! to compare variants side by side)
 
 use std::time::{Duration, Instant};
 
@@ -90,17 +92,21 @@ fn main() {
     let mut worlds = 2 * std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1);
+    // the default world's model first (the JSON's top-level keys), then the other model on one
+    // thread beside it, with the ratio of their real-time factors
+    let mut cfg = WorldConfig::default();
     let args: Vec<String> = std::env::args().collect();
     for w in args.windows(2) {
+        let whole = || w[1].parse().expect("a whole number");
         match w[0].as_str() {
             "--seconds" => seconds = w[1].parse().expect("--seconds takes a number"),
             "--worlds" => worlds = w[1].parse().expect("--worlds takes a number"),
+            "--steps-per-frame" => cfg.timing.physics_steps_per_frame = whole(),
+            "--solver-iterations" => cfg.timing.solver_iterations = whole(),
             _ => {}
         }
     }
-    // the default world's model first (the JSON's top-level keys), then the other model on one
-    // thread beside it, with the ratio of their real-time factors
-    let cfg = WorldConfig::default();
+    cfg.validate().expect("a valid timing");
     let other_model = RobotModel::ALL
         .into_iter()
         .find(|m| *m != cfg.robot_model)
