@@ -92,11 +92,13 @@ TIMINGS="$OUT/timings.tsv"
 [ -f "$TIMINGS" ] || printf 'stage\tseconds\n' > "$TIMINGS"
 
 has_stage() { [[ " $STAGES " == *" $1 "* ]]; }
-timed() {  # timed NAME CMD...: runs CMD, appends its wall time
+SKIPPED=0
+timed() {  # timed NAME CMD...: runs CMD, appends its wall time unless CMD found it done (SKIPPED=1)
     local name="$1"; shift
     local t0; t0=$(date +%s)
+    SKIPPED=0
     "$@"
-    printf '%s\t%s\n' "$name" "$(( $(date +%s) - t0 ))" >> "$TIMINGS"
+    [ "$SKIPPED" = 1 ] || printf '%s\t%s\n' "$name" "$(( $(date +%s) - t0 ))" >> "$TIMINGS"
 }
 
 # The first snapshot of a run taken at or after `at` windows.
@@ -110,8 +112,17 @@ snapshot_at() {
 }
 
 train_one() {
-    local r="$1" dir="$RUNS_DIR/$1"
-    if [ -f "$dir/done" ]; then echo "== $r: trained (skipped)"; return; fi
+    local r="$1" dir="$RUNS_DIR/$1" pub="$OUT/$1"
+    if [ -f "$dir/done" ]; then echo "== $r: trained (skipped)"; SKIPPED=1; return; fi
+    if [ -d "$pub/policies" ] && [ -f "$pub/metrics.jsonl" ]; then
+        # published with its snapshots (publish_run): what the later stages need comes back from
+        # the results, so a lost run directory is not trained again
+        echo "== $r: trained (restored from $pub)"
+        rm -rf "$dir"; mkdir -p "$dir"
+        cp "$pub/metrics.jsonl" "$pub/metrics.png" "$pub/metrics.svg" "$dir/"
+        cp -r "$pub/policies" "$dir/policies"
+        touch "$dir/done"; SKIPPED=1; return
+    fi
     if [ -f "$dir/checkpoint/manifest.json" ]; then
         echo "== $r: resuming from its checkpoint"
         "$TRAINER" train --out "$dir" --resume
@@ -123,11 +134,15 @@ train_one() {
     touch "$dir/done"
 }
 
-# What is committed of a run: its metrics, plot, final and half-budget policies.
+# What is committed of a run: its metrics, plot, every policy snapshot (what the curves are
+# drawn from) and, by name, the final and half-budget policies.
 publish_run() {
     local r="$1" dir="$RUNS_DIR/$1" dst="$OUT/$1"
     mkdir -p "$dst"
     cp "$dir/metrics.jsonl" "$dir/metrics.png" "$dir/metrics.svg" "$dst/"
+    rm -rf "$dst/policies.tmp"
+    cp -r "$dir/policies" "$dst/policies.tmp"
+    rm -rf "$dst/policies"; mv "$dst/policies.tmp" "$dst/policies"
     local last; last=$(ls -d "$dir"/policies/*/ | tail -1)
     local total; total=$((10#$(basename "$last")))
     local half; half=$(snapshot_at "$r" $((total / 2)))
@@ -143,6 +158,13 @@ if has_stage train; then
     done
 fi
 
+curve_one() {  # curve_one OPPONENT OUTDIR RUN=DIR...: eval curve (resumes from its cells)
+    local spec="$1" out="$2"; shift 2
+    local had=0; [ -f "$out/curve.json" ] && had=1
+    "$EVAL" curve "$@" --opponent "$spec" \
+        --games "$CURVE_GAMES" --minutes "$CURVE_MIN" --seed "$SEED" --out "$out"
+    SKIPPED=$had
+}
 if has_stage curves; then
     args=()
     for r in "${RUNS[@]}"; do args+=("$r=$RUNS_DIR/$r"); done
@@ -150,20 +172,21 @@ if has_stage curves; then
         spec="$OUT/$opp/policy"
         [ "$opp" = scripted ] && spec=scripted
         echo "== curves against $opp"
-        timed "curves vs $opp" "$EVAL" curve "${args[@]}" --opponent "$spec" \
-            --games "$CURVE_GAMES" --minutes "$CURVE_MIN" --seed "$SEED" --out "$OUT/curves/vs_$opp"
+        timed "curves vs $opp" curve_one "$spec" "$OUT/curves/vs_$opp" "${args[@]}"
     done
 fi
 
 match() {  # match OUTDIR HOME AWAY GAMES
     local out="$1" home="$2" away="$3" games="$4"
-    if [ -f "$out/match.json" ]; then return; fi
+    if [ -f "$out/match.json" ]; then SKIPPED=1; return; fi
+    PLAYED=1
     "$EVAL" match --home "$home" --away "$away" --games "$games" --minutes "$MATCH_MIN" \
         --seed "$SEED" --both-ways --out "$out" >/dev/null
 }
 
 tables() {
     local t="$OUT/tables"
+    PLAYED=0
     for opp in qmix vdn coma; do
         match "$t/table1/tshct_half_vs_$opp" "$OUT/tshct/policy_half" "$OUT/$opp/policy" "$MATCH_GAMES"
         match "$t/table1/tshct_full_vs_$opp" "$OUT/tshct/policy" "$OUT/$opp/policy" "$MATCH_GAMES"
@@ -178,6 +201,7 @@ tables() {
         done
         match "$t/table2/drqn_${b}_vs_dueling_${b}" "$OUT/tshct/$p" "$OUT/tshct_dueling/$p" "$MATCH_GAMES"
     done
+    [ "$PLAYED" = 1 ] || SKIPPED=1
 }
 if has_stage tables; then
     echo "== tables"
@@ -202,7 +226,7 @@ if has_stage summary; then
     # the training curves of every run, overlaid (total reward, and the training-time games
     # against the scripted team)
     plot_args=()
-    for r in "${RUNS[@]}"; do plot_args+=("$RUNS_DIR/$r"); done
+    for r in "${RUNS[@]}"; do plot_args+=("$OUT/$r"); done   # the published metrics.jsonl
     "$EVAL" plot "${plot_args[@]}" --out "$OUT/plots"
     s="$OUT/summary.md"
     {

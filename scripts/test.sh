@@ -80,6 +80,21 @@ stage "Rust tests (cargo nextest, 2 at a time)" \
 rm -rf target/replication_smoke
 stage "replication smoke" env TRAINER=target/debug/trainer EVAL=target/debug/eval SEEDS="0 1" \
     bash scripts/replicate.sh --smoke
+# a run directory lost after its run was published comes back from the results (its snapshots
+# are published with it): nothing is trained or played again, no stage is timed again
+replication_restore() {
+    local out=target/replication_smoke/seed1
+    local before; before=$(md5sum < "$out/timings.tsv")
+    rm -rf target/replication_smoke/runs/seed1
+    local log; log=$(env TRAINER=target/debug/trainer EVAL=target/debug/eval SEEDS="1" \
+        bash scripts/replicate.sh --smoke) || return
+    local restored; restored=$(grep -c ': trained (restored from' <<< "$log" || true)
+    if [ "$restored" -ne 5 ]; then echo "restore: $restored of 5 runs restored" >&2; return 1; fi
+    if [ "$(md5sum < "$out/timings.tsv")" != "$before" ]; then
+        echo "restore: timings.tsv changed on a rerun that had nothing to do" >&2; return 1
+    fi
+}
+stage "replication smoke: a lost run directory restored" replication_restore
 
 VENV=target/pyenv
 python_env() {
