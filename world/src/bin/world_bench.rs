@@ -97,7 +97,10 @@ fn main() {
     let mut cfg = WorldConfig::default();
     let args: Vec<String> = std::env::args().collect();
     for w in args.windows(2) {
-        let whole = || w[1].parse().expect("a whole number");
+        let whole = || {
+            w[1].parse()
+                .unwrap_or_else(|_| panic!("{} takes a whole number, not {:?}", w[0], w[1]))
+        };
         match w[0].as_str() {
             "--seconds" => seconds = w[1].parse().expect("--seconds takes a number"),
             "--worlds" => worlds = w[1].parse().expect("--worlds takes a number"),
