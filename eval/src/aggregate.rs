@@ -208,7 +208,7 @@ pub fn write(
         reason: e.to_string(),
     })?;
     let mut md = format!(
-        "Over {} seeds ({}): mean, 95% bootstrap interval of the mean ({RESAMPLES} resamples), interquartile mean.\n\n| figure | seeds | mean [95% interval] | IQM |\n|---|---|---|---|\n",
+        "Over {} seeds ({}): mean, 95% bootstrap interval of the mean ({RESAMPLES} resamples), interquartile mean.\n",
         seed_dirs.len(),
         seed_dirs
             .iter()
@@ -216,6 +216,9 @@ pub fn write(
             .collect::<Vec<_>>()
             .join(", ")
     );
+    md += "\n";
+    md += &crate::claims::paper_tables(figs);
+    md += "\nEvery figure:\n\n| figure | seeds | mean [95% interval] | IQM |\n|---|---|---|---|\n";
     for f in figs {
         let vals = f
             .values

@@ -11,6 +11,25 @@ use crate::aggregate::Figure;
 /// The final teams the paper's curves and Table 1 play against.
 const BASELINES: [&str; 3] = ["qmix", "vdn", "coma"];
 
+/// The paper's Table 1: TSHCT's score-concede rate at half and full budget against each final
+/// team (half: 45.6%, 48.1%, 68.4%; full: 53.5%, 63.9%, 71.8%).
+const TABLE1: [(&str, &str, f64); 6] = [
+    ("half", "qmix", 0.456),
+    ("half", "vdn", 0.481),
+    ("half", "coma", 0.684),
+    ("full", "qmix", 0.535),
+    ("full", "vdn", 0.639),
+    ("full", "coma", 0.718),
+];
+
+/// The paper's Table 2: TSHCT-Dueling's rate against TSHCT-DRQN, (Dueling's budget, DRQN's).
+const TABLE2: [(&str, &str, f64); 4] = [
+    ("half", "half", 0.571),
+    ("half", "full", 0.457),
+    ("full", "half", 0.844),
+    ("full", "full", 0.719),
+];
+
 /// How the seeds answer one claim.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -63,8 +82,9 @@ pub fn higher(a: (f64, f64), b: (f64, f64)) -> Verdict {
 
 /// Every claim of the paper that `figs` hold both sides of: TSHCT (DRQN) ahead of QMIX, VDN
 /// and COMA on the best reward per decision and on the best score-concede rate against each
-/// final team (Figures 5–10); TSHCT at half and full budget beating each final team (Table 1);
-/// TSHCT-Dueling beating TSHCT-DRQN (Table 2).
+/// final team (Figures 5–10); every cell of Tables 1 and 2 in the direction the paper
+/// reports it (TSHCT at half budget loses to QMIX and VDN there, Dueling at half budget to DRQN
+/// at full). Every match is played both ways, so each pairing has one row.
 pub fn claims(figs: &[Figure]) -> Vec<Claim> {
     let find = |name: &str| figs.iter().find(|f| f.name == name).cloned();
     let mut out = Vec::new();
@@ -108,43 +128,117 @@ pub fn claims(figs: &[Figure]) -> Vec<Claim> {
             });
         }
     };
-    for budget in ["half", "full"] {
-        for opp in BASELINES {
-            even(
+    // Table 1 and Table 2 as the paper reports them: each cell's claim is the direction of the
+    // paper's score-concede rate (below 0.5 where its TSHCT or Dueling team lost the pairing)
+    let cells = TABLE1
+        .iter()
+        .map(|&(budget, opp, paper)| {
+            let who = format!("TSHCT at {budget} budget");
+            let whom = format!("the final {opp} team");
+            (
                 "Table 1",
-                format!("TSHCT at {budget} budget beats the final {opp} team (rate above 0.5)"),
-                &format!("table1/tshct_{budget}_vs_{opp}: rate"),
-                false,
-                &mut out,
-            );
-        }
-    }
-    for (pairing, claim, below) in [
-        (
-            "dueling_half_vs_drqn_half",
-            "TSHCT-Dueling beats TSHCT-DRQN, both at half budget (rate above 0.5)",
-            false,
-        ),
-        (
-            "dueling_half_vs_drqn_full",
-            "TSHCT-Dueling at half budget beats TSHCT-DRQN at full (rate above 0.5)",
-            false,
-        ),
-        (
-            "drqn_half_vs_dueling_half",
-            "TSHCT-DRQN loses to TSHCT-Dueling, both at half budget (rate below 0.5)",
-            true,
-        ),
-    ] {
-        even(
-            "Table 2",
-            claim.to_string(),
-            &format!("table2/{pairing}: rate"),
-            below,
-            &mut out,
+                who,
+                whom,
+                format!("table1/tshct_{budget}_vs_{opp}"),
+                paper,
+            )
+        })
+        .chain(TABLE2.iter().map(|&(dueling, drqn, paper)| {
+            let who = format!("TSHCT-Dueling at {dueling} budget");
+            let whom = format!("TSHCT-DRQN at {drqn}");
+            (
+                "Table 2",
+                who,
+                whom,
+                format!("table2/dueling_{dueling}_vs_drqn_{drqn}"),
+                paper,
+            )
+        }));
+    for (group, who, whom, pairing, paper) in cells {
+        let below = paper < 0.5;
+        let (verb, side) = if below {
+            ("loses to", "below")
+        } else {
+            ("beats", "above")
+        };
+        let claim = format!(
+            "{who} {verb} {whom} (paper {:.1}%: rate {side} 0.5)",
+            paper * 100.0
         );
+        even(group, claim, &format!("{pairing}: rate"), below, &mut out);
     }
     out
+}
+
+/// The paper's best score-concede rate of 10 consecutive games (Figures 5–10) against each
+/// final team, for TSHCT, TSHCT-Dueling, QMIX, VDN and COMA (the order of [`RUNS`]).
+const PAPER_CURVES: [(&str, [f64; 5]); 3] = [
+    ("coma", [0.790, 0.815, 0.673, 0.642, 0.504]),
+    ("vdn", [0.629, 0.815, 0.609, 0.510, 0.323]),
+    ("qmix", [0.521, 0.647, 0.466, 0.488, 0.300]),
+];
+
+/// The runs of the experiment, in the paper's column order.
+const RUNS: [&str; 5] = ["tshct", "tshct_dueling", "qmix", "vdn", "coma"];
+
+/// The paper's tables laid out as the paper has them, each cell the seeds' mean and 95%
+/// interval (`—` where no seed has it), the paper's figure beside ours: the best rates against
+/// each final team and the scripted team, Table 1, Table 2 (Dueling's view) and every final
+/// team against the scripted team.
+pub fn paper_tables(figs: &[Figure]) -> String {
+    let cell = |name: String| {
+        figs.iter()
+            .find(|f| f.name == name)
+            .map_or("—".to_string(), |f| {
+                format!("{:.3} [{:.3}, {:.3}]", f.mean, f.lo, f.hi)
+            })
+    };
+    let pct = |v: f64| format!("{:.1}%", v * 100.0);
+    let mut md = String::from(
+        "Best rate of 10 consecutive games over the snapshots (the paper's Figures 5–10):\n\n\
+         | against | | TSHCT | TSHCT-Dueling | QMIX | VDN | COMA |\n|---|---|---|---|---|---|---|\n",
+    );
+    for opp in ["coma", "vdn", "qmix", "scripted"] {
+        // the paper's row first where it has one; ours below it, named only when alone
+        let mut label = format!("the {opp} team");
+        if let Some((_, paper)) = PAPER_CURVES.iter().find(|(o, _)| *o == opp) {
+            let p: Vec<String> = paper.iter().map(|&v| pct(v)).collect();
+            md += &format!("| final {opp} | paper | {} |\n", p.join(" | "));
+            label.clear();
+        }
+        let ours: Vec<String> = RUNS
+            .iter()
+            .map(|r| cell(format!("curve vs {opp}, best rate: {r}")))
+            .collect();
+        md += &format!("| {label} | ours | {} |\n", ours.join(" | "));
+    }
+    let stats = ["score", "concede", "rate", "win rate"];
+    let head = "| score | concede | score-concede rate | win rate |";
+    md += &format!(
+        "\nTable 1, TSHCT against the final teams:\n\n| TSHCT | against | paper's rate {head}\n|---|---|---|---|---|---|---|\n"
+    );
+    let row = |key: String| -> String {
+        let v: Vec<String> = stats.iter().map(|s| cell(format!("{key}: {s}"))).collect();
+        v.join(" | ")
+    };
+    for (budget, opp, paper) in TABLE1 {
+        let r = row(format!("table1/tshct_{budget}_vs_{opp}"));
+        md += &format!("| {budget} | {opp} | {} | {r} |\n", pct(paper));
+    }
+    md += &format!(
+        "\nTable 2, TSHCT-Dueling against TSHCT-DRQN (Dueling's view):\n\n| Dueling | DRQN | paper's rate {head}\n|---|---|---|---|---|---|---|\n"
+    );
+    for (dueling, drqn, paper) in TABLE2 {
+        let r = row(format!("table2/dueling_{dueling}_vs_drqn_{drqn}"));
+        md += &format!("| {dueling} | {drqn} | {} | {r} |\n", pct(paper));
+    }
+    md += &format!(
+        "\nEvery final team against the scripted team:\n\n| final team {head}\n|---|---|---|---|---|\n"
+    );
+    for r in RUNS {
+        md += &format!("| {r} | {} |\n", row(format!("vs_scripted/{r}")));
+    }
+    md
 }
 
 /// The claims as a markdown table.
@@ -199,7 +293,9 @@ mod tests {
             fig("curve vs qmix, best rate: vdn", 0.4, 0.5),
             fig("curve vs qmix, best rate: coma", 0.65, 0.9),
             fig("table1/tshct_full_vs_vdn: rate", 0.3, 0.45),
-            fig("table2/drqn_half_vs_dueling_half: rate", 0.2, 0.4),
+            fig("table1/tshct_half_vs_qmix: rate", 0.3, 0.45),
+            fig("table2/dueling_half_vs_drqn_full: rate", 0.2, 0.4),
+            fig("table2/dueling_full_vs_drqn_full: rate", 0.2, 0.4),
         ];
         let c = claims(&figs);
         let verdict = |needle: &str| {
@@ -215,11 +311,40 @@ mod tests {
             verdict("full budget beats the final vdn"),
             Some(Verdict::TheOtherWay)
         );
-        assert_eq!(verdict("TSHCT-DRQN loses"), Some(Verdict::Supported));
+        // the paper's direction: its half-budget TSHCT lost to QMIX (45.6%), so a rate below
+        // 0.5 supports that cell, and the same figures contradict a cell it won
+        assert_eq!(
+            verdict("half budget loses to the final qmix team (paper 45.6%"),
+            Some(Verdict::Supported)
+        );
+        assert_eq!(
+            verdict("Dueling at half budget loses to TSHCT-DRQN at full"),
+            Some(Verdict::Supported)
+        );
+        assert_eq!(
+            verdict("Dueling at full budget beats TSHCT-DRQN at full"),
+            Some(Verdict::TheOtherWay)
+        );
         // a figure no seed holds makes no row
         assert_eq!(verdict("reward"), None);
         let md = markdown(&c);
         assert_eq!(md.lines().count(), 2 + c.len());
+        // the paper's layout: ours beside the paper's, a dash where no seed has the figure
+        let t = paper_tables(&figs);
+        assert!(
+            t.contains("| final qmix | paper | 52.1% | 64.7% | 46.6% | 48.8% | 30.0% |"),
+            "{t}"
+        );
+        let qmix = "|  | ours | 0.650 [0.600, 0.700] | — | — | 0.450 [0.400, 0.500] | 0.775 [0.650, 0.900] |";
+        assert!(t.contains(qmix), "{t}");
+        assert!(
+            t.contains("| the scripted team | ours | — | — | — | — | — |"),
+            "{t}"
+        );
+        assert!(
+            t.contains("| half | qmix | 45.6% | — | — | 0.375 [0.300, 0.450] | — |"),
+            "{t}"
+        );
         assert!(md.contains("| Table 1 |") && md.contains("the other way"));
     }
 }
