@@ -191,17 +191,17 @@ tables() {
         match "$t/table1/tshct_half_vs_$opp" "$OUT/tshct/policy_half" "$OUT/$opp/policy" "$MATCH_GAMES"
         match "$t/table1/tshct_full_vs_$opp" "$OUT/tshct/policy" "$OUT/$opp/policy" "$MATCH_GAMES"
     done
-    # the paper's 2 × 2 (Dueling at half and full budget against DRQN at half and full), and
-    # the same-budget pairings the other way round
+    # the paper's 2 × 2 (Dueling at half and full budget against DRQN at half and full); every
+    # match is played both ways, so DRQN at home is in each of them already
     for b in half full; do
         local p=policy; [ "$b" = half ] && p=policy_half
         for c in half full; do
             local q=policy; [ "$c" = half ] && q=policy_half
             match "$t/table2/dueling_${b}_vs_drqn_${c}" "$OUT/tshct_dueling/$p" "$OUT/tshct/$q" "$MATCH_GAMES"
         done
-        match "$t/table2/drqn_${b}_vs_dueling_${b}" "$OUT/tshct/$p" "$OUT/tshct_dueling/$p" "$MATCH_GAMES"
     done
-    [ "$PLAYED" = 1 ] || SKIPPED=1
+    # a match found done sets SKIPPED; the stage is skipped only if none was played
+    SKIPPED=0; [ "$PLAYED" = 1 ] || SKIPPED=1
 }
 if has_stage tables; then
     echo "== tables"
@@ -240,7 +240,7 @@ if has_stage summary; then
         echo
         echo "## Table 2: TSHCT-Dueling DRQN against TSHCT-DRQN"
         echo
-        table_of "$OUT"/tables/table2/{dueling_half_vs_drqn_half,dueling_half_vs_drqn_full,dueling_full_vs_drqn_half,dueling_full_vs_drqn_full,drqn_half_vs_dueling_half,drqn_full_vs_dueling_full}
+        table_of "$OUT"/tables/table2/{dueling_half_vs_drqn_half,dueling_half_vs_drqn_full,dueling_full_vs_drqn_half,dueling_full_vs_drqn_full}
         echo
         echo "## Every final team against the scripted team"
         echo
@@ -290,7 +290,7 @@ if [ "$SMOKE" = 1 ] && [ "$STAGES" = "$ALL_STAGES" ]; then
         if [ ! -s "$f" ]; then echo "smoke: missing $f" >&2; missing=1; fi
     done
     rows=$(grep -c '^| [^|]*policy' "$OUT/summary.md" || true)
-    if [ "$rows" -ne 17 ]; then echo "smoke: summary.md has $rows match rows, want 17" >&2; missing=1; fi
+    if [ "$rows" -ne 15 ]; then echo "smoke: summary.md has $rows match rows, want 15" >&2; missing=1; fi
     [ -s "$OUT/plots/total_reward.png" ] || { echo "smoke: no training plot" >&2; missing=1; }
     [ "$missing" = 0 ] && echo "smoke: every stage's output is there"
     exit "$missing"
