@@ -266,30 +266,38 @@ pub fn write(
 /// Resamples for the bands of the curves (each point's interval over the seeds).
 pub const BAND_RESAMPLES: usize = 2_000;
 
-/// One run's curve over the seeds: at each x where any seed has a value, the seeds' mean and
-/// its 95% bootstrap interval as the band. `by_seed` holds one (x, y) list per seed.
+/// One run's curve over the seeds: the seeds' points grouped by where they fall (a snapshot or
+/// log row lands a few windows apart from seed to seed, as windows end early at goals: points
+/// closer than 0.5% of the curve's span are one point, at their mean x), and at each the
+/// seeds' mean and its 95% bootstrap interval as the band. `by_seed` holds one (x, y) list per
+/// seed.
 pub fn band_series(label: &str, by_seed: &[Vec<(f64, f64)>]) -> Series {
-    let mut at: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
-    for pts in by_seed {
-        for &(x, y) in pts {
-            if y.is_finite() {
-                at.entry(x.to_bits()).or_default().push(y);
-            }
+    let mut pts: Vec<(f64, f64)> = by_seed
+        .iter()
+        .flatten()
+        .copied()
+        .filter(|(x, y)| x.is_finite() && y.is_finite())
+        .collect();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let span = pts.last().map_or(0.0, |p| p.0) - pts.first().map_or(0.0, |p| p.0);
+    let near = 0.005 * span;
+    let mut groups: Vec<Vec<(f64, f64)>> = Vec::new();
+    for p in pts {
+        match groups.last_mut() {
+            Some(g) if p.0 - g[0].0 <= near => g.push(p),
+            _ => groups.push(vec![p]),
         }
     }
-    let mut xs: Vec<(f64, Vec<f64>)> = at
-        .into_iter()
-        .map(|(b, v)| (f64::from_bits(b), v))
-        .collect();
-    xs.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut s = Series {
         label: format!("{label} ({} seeds)", by_seed.len()),
         ..Series::default()
     };
-    for (x, v) in xs {
-        let mean = v.iter().sum::<f64>() / v.len() as f64;
+    for g in groups {
+        let n = g.len() as f64;
+        let x = g.iter().map(|p| p.0).sum::<f64>() / n;
+        let v: Vec<f64> = g.iter().map(|p| p.1).collect();
         let (lo, hi) = bootstrap_ci(&v, BAND_RESAMPLES, 0);
-        s.points.push((x, mean));
+        s.points.push((x, v.iter().sum::<f64>() / n));
         s.band.push((x, lo, hi));
     }
     s
@@ -446,12 +454,14 @@ mod tests {
             &[
                 vec![(100.0, 0.4), (200.0, 0.6)],
                 vec![(100.0, 0.6), (200.0, 0.8)],
-                vec![(100.0, 0.5)],
+                // a seed whose snapshot came a window later is the same point
+                vec![(100.25, 0.5)],
             ],
         );
         assert_eq!(s.label, "tshct (3 seeds)");
         assert_eq!(s.points.len(), 2);
         assert!((s.points[0].1 - 0.5).abs() < 1e-12 && (s.points[1].1 - 0.7).abs() < 1e-12);
+        assert!((s.points[0].0 - (100.0 + 100.0 + 100.25) / 3.0).abs() < 1e-9);
         for (&(x, m), &(bx, lo, hi)) in s.points.iter().zip(&s.band) {
             assert_eq!(x, bx);
             assert!(lo <= m && m <= hi && lo < hi, "{lo} {m} {hi}");
