@@ -85,6 +85,7 @@ stage "replication smoke" env TRAINER=target/debug/trainer EVAL=target/debug/eva
 replication_restore() {
     local out=target/replication_smoke/seed1
     local before; before=$(md5sum < "$out/timings.tsv")
+    local before_n; before_n=$(wc -l < "$out/timings.tsv")
     rm -rf target/replication_smoke/runs/seed1
     local log; log=$(env TRAINER=target/debug/trainer EVAL=target/debug/eval SEEDS="1" \
         bash scripts/replicate.sh --smoke) || return
@@ -93,6 +94,13 @@ replication_restore() {
     if [ "$(md5sum < "$out/timings.tsv")" != "$before" ]; then
         echo "restore: timings.tsv changed on a rerun that had nothing to do" >&2; return 1
     fi
+    # a tables stage resumed after its first matches were done is timed when it plays one
+    rm -rf "$out/tables/table2/dueling_full_vs_drqn_full"
+    env TRAINER=target/debug/trainer EVAL=target/debug/eval SEEDS="1" STAGES=tables \
+        bash scripts/replicate.sh --smoke > /dev/null || return
+    [ -s "$out/tables/table2/dueling_full_vs_drqn_full/match.json" ] || { echo "restore: the match was not played again" >&2; return 1; }
+    local added; added=$(tail -n +"$(( before_n + 1 ))" "$out/timings.tsv" | cut -f1)
+    if [ "$added" != "tables" ]; then echo "restore: the resumed tables stage added '$added' to timings.tsv, want one 'tables' row" >&2; return 1; fi
 }
 stage "replication smoke: a lost run directory restored" replication_restore
 
