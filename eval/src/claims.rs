@@ -30,6 +30,16 @@ const TABLE2: [(&str, &str, f64); 4] = [
     ("full", "full", 0.719),
 ];
 
+/// The results folder of a Table 1 match (`tables/` of a seed, as `scripts/replicate.sh` names it).
+fn table1_key(budget: &str, opp: &str) -> String {
+    format!("table1/tshct_{budget}_vs_{opp}")
+}
+
+/// The results folder of a Table 2 match, Dueling at home first.
+fn table2_key(dueling: &str, drqn: &str) -> String {
+    format!("table2/dueling_{dueling}_vs_drqn_{drqn}")
+}
+
 /// How the seeds answer one claim.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -130,31 +140,21 @@ pub fn claims(figs: &[Figure]) -> Vec<Claim> {
     };
     // Table 1 and Table 2 as the paper reports them: each cell's claim is the direction of the
     // paper's score-concede rate (below 0.5 where its TSHCT or Dueling team lost the pairing)
-    let cells = TABLE1
-        .iter()
-        .map(|&(budget, opp, paper)| {
-            let who = format!("TSHCT at {budget} budget");
-            let whom = format!("the final {opp} team");
-            (
-                "Table 1",
-                who,
-                whom,
-                format!("table1/tshct_{budget}_vs_{opp}"),
-                paper,
-            )
-        })
-        .chain(TABLE2.iter().map(|&(dueling, drqn, paper)| {
-            let who = format!("TSHCT-Dueling at {dueling} budget");
-            let whom = format!("TSHCT-DRQN at {drqn}");
-            (
-                "Table 2",
-                who,
-                whom,
-                format!("table2/dueling_{dueling}_vs_drqn_{drqn}"),
-                paper,
-            )
-        }));
-    for (group, who, whom, pairing, paper) in cells {
+    let t1 = TABLE1.iter().map(|&(b, o, p)| {
+        let (who, whom) = (
+            format!("TSHCT at {b} budget"),
+            format!("the final {o} team"),
+        );
+        ("Table 1", who, whom, table1_key(b, o), p)
+    });
+    let t2 = TABLE2.iter().map(|&(d, q, p)| {
+        let (who, whom) = (
+            format!("TSHCT-Dueling at {d} budget"),
+            format!("TSHCT-DRQN at {q}"),
+        );
+        ("Table 2", who, whom, table2_key(d, q), p)
+    });
+    for (group, who, whom, pairing, paper) in t1.chain(t2) {
         let below = paper < 0.5;
         let (verb, side) = if below {
             ("loses to", "below")
@@ -222,14 +222,14 @@ pub fn paper_tables(figs: &[Figure]) -> String {
         v.join(" | ")
     };
     for (budget, opp, paper) in TABLE1 {
-        let r = row(format!("table1/tshct_{budget}_vs_{opp}"));
+        let r = row(table1_key(budget, opp));
         md += &format!("| {budget} | {opp} | {} | {r} |\n", pct(paper));
     }
     md += &format!(
         "\nTable 2, TSHCT-Dueling against TSHCT-DRQN (Dueling's view):\n\n| Dueling | DRQN | paper's rate {head}\n|---|---|---|---|---|---|---|\n"
     );
     for (dueling, drqn, paper) in TABLE2 {
-        let r = row(format!("table2/dueling_{dueling}_vs_drqn_{drqn}"));
+        let r = row(table2_key(dueling, drqn));
         md += &format!("| {dueling} | {drqn} | {} | {r} |\n", pct(paper));
     }
     md += &format!(
