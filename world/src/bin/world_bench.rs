@@ -5,6 +5,11 @@
 //! `cargo run --release -p soccer-world --bin world_bench [-- --seconds S --worlds N
 //! --steps-per-frame N --solver-iterations N]` (the last two change the default world's timing,
 //! to compare variants side by side)
+//!
+//! Before timing, each model plays a fixed 1,000 decisions of seeded random commands and the
+//! JSON gives the SHA-256 of every body's pose and velocity bits at the end (`jointed_digest`,
+//! `simple_digest`): two builds (other compiler flags, another profile) whose digests agree play
+//! the same game bit for bit on this machine.
 
 use std::time::{Duration, Instant};
 
@@ -32,6 +37,37 @@ fn random_commands(rng: &mut ChaCha8Rng) -> [Command; N_ROBOTS] {
         }
         c
     })
+}
+
+/// The SHA-256 of every robot's and the ball's pose and velocity bits after `decisions` fixed
+/// decisions of seeded random commands.
+fn state_digest(cfg: &WorldConfig, decisions: u32) -> String {
+    use sha2::Digest;
+    let mut env = SoccerEnv::new(cfg.clone(), 5).expect("default config is valid");
+    let mut rng = ChaCha8Rng::seed_from_u64(13);
+    for _ in 0..decisions {
+        if env.game_over() {
+            env.reset().expect("reset");
+        }
+        env.step(&random_commands(&mut rng)).expect("step");
+    }
+    let mut h = sha2::Sha256::new();
+    let w = env.world();
+    for b in (0..N_ROBOTS)
+        .map(|i| w.robot_body(i))
+        .chain([w.ball_body()])
+    {
+        let r = b.rotation();
+        let parts = [b.translation(), b.linvel(), b.angvel()];
+        for x in parts
+            .iter()
+            .flat_map(|v| [v.x, v.y, v.z])
+            .chain([r.x, r.y, r.z, r.w])
+        {
+            h.update(x.to_bits().to_le_bytes());
+        }
+    }
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
 fn run_single(cfg: &WorldConfig, seconds: f64) -> (Tally, f64) {
@@ -115,6 +151,7 @@ fn main() {
         .find(|m| *m != cfg.robot_model)
         .unwrap_or(cfg.robot_model);
     let spf = cfg.timing.physics_steps_per_frame as f64;
+    let digest = state_digest(&cfg, 1000);
     let (t, el) = run_single(&cfg, seconds);
     let frames_per_s = t.frames as f64 / el;
     let physics_steps_per_s = frames_per_s * spf;
@@ -126,6 +163,7 @@ fn main() {
     );
     let mut other = cfg.clone();
     other.robot_model = other_model;
+    let other_digest = state_digest(&other, 1000);
     let (ot, oel) = run_single(&other, seconds);
     let other_rt = ot.frames as f64 / oel * 0.05;
     eprintln!(
@@ -150,7 +188,7 @@ fn main() {
         (other_rt, realtime)
     };
     println!(
-        "{{\"robot_model\": \"{}\", \"physics_steps_per_s\": {:.0}, \"frames_per_s\": {:.0}, \"decisions_per_s\": {:.0}, \"realtime_factor\": {:.1}, \"batch_realtime_factor\": {:.1}, \"batch_worlds\": {}, \"threads\": {}, \"upright_fraction\": {:.3}, \"goals\": {}, \"jointed_realtime_factor\": {:.1}, \"simple_realtime_factor\": {:.1}, \"jointed_over_simple\": {:.3}, \"jointed_upright_fraction\": {:.3}, \"seconds\": {}}}",
+        "{{\"robot_model\": \"{}\", \"physics_steps_per_s\": {:.0}, \"frames_per_s\": {:.0}, \"decisions_per_s\": {:.0}, \"realtime_factor\": {:.1}, \"batch_realtime_factor\": {:.1}, \"batch_worlds\": {}, \"threads\": {}, \"upright_fraction\": {:.3}, \"goals\": {}, \"jointed_realtime_factor\": {:.1}, \"simple_realtime_factor\": {:.1}, \"jointed_over_simple\": {:.3}, \"jointed_upright_fraction\": {:.3}, \"jointed_digest\": \"{}\", \"simple_digest\": \"{}\", \"seconds\": {}}}",
         cfg.robot_model.name(),
         physics_steps_per_s,
         frames_per_s,
@@ -169,6 +207,8 @@ fn main() {
         } else {
             t.upright_samples as f64 / t.samples as f64
         },
+        if cfg.robot_model == RobotModel::Jointed { &digest } else { &other_digest },
+        if cfg.robot_model == RobotModel::Jointed { &other_digest } else { &digest },
         seconds
     );
 }
