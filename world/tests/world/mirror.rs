@@ -271,8 +271,10 @@ fn mirrored_games_play_alike() {
     // robots on a grid (apart), random headings and commands, the ball among them: a fresh
     // world and a fresh world of the mirrored state, played with the teams' commands swapped,
     // agree for a second (collisions later amplify rounding). The simple model only: the
-    // jointed model's mirrored copies differ by ~1e-3 in the first frame already, an open
-    // asymmetry (docs/world.md, robot model).
+    // jointed model's mirrored copies differ by 1e-2 rad/s in the first frame already; the
+    // same game turned by π without swapping the labels differs from it alike, and swapping
+    // them changes nothing (`the_solver_takes_no_side_first`): rounding in a turned frame,
+    // not a side (docs/world.md, home and away).
     for model in [RobotModel::Simple] {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         for trial in 0..4 {
@@ -314,4 +316,68 @@ fn mirrored_games_play_alike() {
             }
         }
     }
+}
+
+#[test]
+fn the_solver_takes_no_side_first() {
+    use rand::{Rng, SeedableRng};
+    // Robots apart on a grid with random headings and commands. A game turned by π with the
+    // teams' labels swapped (what `FieldState::mirrored` gives) and the same game turned by π
+    // with every robot keeping its index play bit for bit alike: the world's index order (home
+    // first) decides nothing. What still differs between a game and its mirrored copy (the
+    // jointed model, `mirrored_games_play_alike`) is rounding in the turned poses.
+    for model in RobotModel::ALL {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for trial in 0..3 {
+            let mut s = model_world(model, no_rules()).field_state();
+            for i in 0..N_ROBOTS {
+                let (gx, gy) = ((i % 5) as f32 - 2.0, (i / 5) as f32 * 2.4 - 1.2);
+                s.robots[i] = body(
+                    1.5 * gx + rng.random_range(-0.1..0.1),
+                    gy + rng.random_range(-0.1..0.1),
+                    0.045,
+                    rng.random_range(-3.1..3.1),
+                );
+            }
+            s.ball = body(0.7, 0.0, 0.05, 0.0);
+            let mut turned = s.clone();
+            for r in turned.robots.iter_mut() {
+                *r = r.mirrored();
+            }
+            turned.ball = s.ball.mirrored();
+            let mut swapped = model_world(model, no_rules());
+            let mut kept = model_world(model, no_rules());
+            swapped.set_field_state(&s.mirrored());
+            kept.set_field_state(&turned);
+            for frame in 0..10 {
+                let cmds: [Command; N_ROBOTS] = std::array::from_fn(|_| {
+                    Command::from_action(rng.random_range(0..N_ACTIONS as u32)).expect("id < 20")
+                });
+                let relabelled: [Command; N_ROBOTS] =
+                    std::array::from_fn(|i| cmds[(i + ROBOTS_PER_TEAM) % N_ROBOTS]);
+                swapped.step_frame(&relabelled).expect("running");
+                kept.step_frame(&cmds).expect("running");
+                let (a, b) = (swapped.field_state(), kept.field_state());
+                for i in 0..N_ROBOTS {
+                    let j = (i + ROBOTS_PER_TEAM) % N_ROBOTS;
+                    assert_eq!(
+                        bits_of(&a.robots[j]),
+                        bits_of(&b.robots[i]),
+                        "{model:?} trial {trial} frame {frame}: robot {i}"
+                    );
+                }
+                assert_eq!(bits_of(&a.ball), bits_of(&b.ball), "{model:?} ball");
+            }
+        }
+    }
+}
+
+fn bits_of(b: &BodyState) -> Vec<u32> {
+    let r = b.rot;
+    [b.pos, b.linvel, b.angvel]
+        .iter()
+        .flat_map(|v| [v.x, v.y, v.z])
+        .chain([r.x, r.y, r.z, r.w])
+        .map(f32::to_bits)
+        .collect()
 }
