@@ -2,9 +2,10 @@
 //! included; random discrete actions with kicks, and random jumps) on one thread for a fixed
 //! time, then a batch of worlds on all cores. Prints a final JSON line.
 //!
-//! `cargo run --release -p soccer-world --bin world_bench [-- --seconds S --worlds N
-//! --steps-per-frame N --solver-iterations N]` (the last two change the default world's timing,
-//! to compare variants side by side)
+//! `cargo run --release -p soccer-world --bin world_bench [-- --seconds S --worlds N --jumps F
+//! --steps-per-frame N --solver-iterations N]` (`--jumps`: the fraction of robot-decisions with
+//! a full jump, 0.05 by default, 0 for the learners' 20 actions; the last two change the default
+//! world's timing, to compare variants side by side)
 //!
 //! Before timing, each model plays a fixed 1,000 decisions of seeded random commands and the
 //! JSON gives the SHA-256 of every body's pose and velocity bits at the end (`jointed_digest`,
@@ -28,11 +29,15 @@ struct Tally {
     samples: u64,
 }
 
-fn random_commands(rng: &mut ChaCha8Rng) -> [Command; N_ROBOTS] {
+/// A full jump on this fraction of robot-decisions (`--jumps`; the learners' 20 actions have
+/// none): the jointed robot's jump plate and the toppled robots it leaves cost physics time.
+const DEFAULT_JUMPS: f64 = 0.05;
+
+fn random_commands(rng: &mut ChaCha8Rng, jumps: f64) -> [Command; N_ROBOTS] {
     std::array::from_fn(|_| {
         let a = rng.random_range(0..N_ACTIONS as u32);
         let mut c = Command::from_action(a).unwrap_or(Command::STOP);
-        if rng.random_bool(0.05) {
+        if rng.random_bool(jumps) {
             c.jump = 10.0;
         }
         c
@@ -49,7 +54,8 @@ fn state_digest(cfg: &WorldConfig, decisions: u32) -> String {
         if env.game_over() {
             env.reset().expect("reset");
         }
-        env.step(&random_commands(&mut rng)).expect("step");
+        env.step(&random_commands(&mut rng, DEFAULT_JUMPS))
+            .expect("step");
     }
     let mut h = sha2::Sha256::new();
     let w = env.world();
@@ -70,7 +76,7 @@ fn state_digest(cfg: &WorldConfig, decisions: u32) -> String {
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
-fn run_single(cfg: &WorldConfig, seconds: f64) -> (Tally, f64) {
+fn run_single(cfg: &WorldConfig, seconds: f64, jumps: f64) -> (Tally, f64) {
     let mut env = SoccerEnv::new(cfg.clone(), 1).expect("default config is valid");
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let mut t = Tally {
@@ -88,7 +94,7 @@ fn run_single(cfg: &WorldConfig, seconds: f64) -> (Tally, f64) {
             if env.game_over() {
                 env.reset().expect("reset");
             }
-            let cmds = random_commands(&mut rng);
+            let cmds = random_commands(&mut rng, jumps);
             let s = env.step(&cmds).expect("step");
             t.decisions += 1;
             t.frames += s.frames as u64;
@@ -109,13 +115,15 @@ fn run_single(cfg: &WorldConfig, seconds: f64) -> (Tally, f64) {
     (t, start.elapsed().as_secs_f64())
 }
 
-fn run_batch(cfg: &WorldConfig, worlds: usize, seconds: f64) -> (u64, f64) {
+fn run_batch(cfg: &WorldConfig, worlds: usize, seconds: f64, jumps: f64) -> (u64, f64) {
     let mut batch = EnvBatch::new(cfg, worlds, 3).expect("batch");
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let mut frames = 0u64;
     let start = Instant::now();
     while worlds > 0 && start.elapsed().as_secs_f64() < seconds {
-        let cmds: Vec<_> = (0..worlds).map(|_| random_commands(&mut rng)).collect();
+        let cmds: Vec<_> = (0..worlds)
+            .map(|_| random_commands(&mut rng, jumps))
+            .collect();
         for s in batch.step(&cmds).expect("batch step") {
             frames += s.frames as u64;
         }
@@ -125,6 +133,7 @@ fn run_batch(cfg: &WorldConfig, worlds: usize, seconds: f64) -> (u64, f64) {
 
 fn main() {
     let mut seconds = 10.0;
+    let mut jumps = DEFAULT_JUMPS;
     let mut worlds = 2 * std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1);
@@ -140,6 +149,13 @@ fn main() {
         match w[0].as_str() {
             "--seconds" => seconds = w[1].parse().expect("--seconds takes a number"),
             "--worlds" => worlds = w[1].parse().expect("--worlds takes a number"),
+            "--jumps" => {
+                jumps = w[1]
+                    .parse()
+                    .ok()
+                    .filter(|j| (0.0..=1.0).contains(j))
+                    .unwrap_or_else(|| panic!("--jumps takes a fraction 0..1, not {:?}", w[1]))
+            }
             "--steps-per-frame" => cfg.timing.physics_steps_per_frame = whole(),
             "--solver-iterations" => cfg.timing.solver_iterations = whole(),
             _ => {}
@@ -152,7 +168,7 @@ fn main() {
         .unwrap_or(cfg.robot_model);
     let spf = cfg.timing.physics_steps_per_frame as f64;
     let digest = state_digest(&cfg, 1000);
-    let (t, el) = run_single(&cfg, seconds);
+    let (t, el) = run_single(&cfg, seconds, jumps);
     let frames_per_s = t.frames as f64 / el;
     let physics_steps_per_s = frames_per_s * spf;
     let realtime = frames_per_s * 0.05;
@@ -164,7 +180,7 @@ fn main() {
     let mut other = cfg.clone();
     other.robot_model = other_model;
     let other_digest = state_digest(&other, 1000);
-    let (ot, oel) = run_single(&other, seconds);
+    let (ot, oel) = run_single(&other, seconds, jumps);
     let other_rt = ot.frames as f64 / oel * 0.05;
     eprintln!(
         "{}: one thread: {:.1}x real time; {} goals in {} frames; upright {:.1}%",
@@ -174,7 +190,7 @@ fn main() {
         ot.frames,
         100.0 * ot.upright_samples as f64 / ot.samples as f64
     );
-    let (bf, bel) = run_batch(&cfg, worlds, seconds);
+    let (bf, bel) = run_batch(&cfg, worlds, seconds, jumps);
     let cores = rayon::current_num_threads();
     let batch_rt = bf as f64 / bel * 0.05;
     eprintln!(
@@ -188,7 +204,7 @@ fn main() {
         (other_rt, realtime)
     };
     println!(
-        "{{\"robot_model\": \"{}\", \"physics_steps_per_s\": {:.0}, \"frames_per_s\": {:.0}, \"decisions_per_s\": {:.0}, \"realtime_factor\": {:.1}, \"batch_realtime_factor\": {:.1}, \"batch_worlds\": {}, \"threads\": {}, \"upright_fraction\": {:.3}, \"goals\": {}, \"jointed_realtime_factor\": {:.1}, \"simple_realtime_factor\": {:.1}, \"jointed_over_simple\": {:.3}, \"jointed_upright_fraction\": {:.3}, \"jointed_digest\": \"{}\", \"simple_digest\": \"{}\", \"seconds\": {}}}",
+        "{{\"robot_model\": \"{}\", \"physics_steps_per_s\": {:.0}, \"frames_per_s\": {:.0}, \"decisions_per_s\": {:.0}, \"realtime_factor\": {:.1}, \"batch_realtime_factor\": {:.1}, \"batch_worlds\": {}, \"threads\": {}, \"upright_fraction\": {:.3}, \"goals\": {}, \"jointed_realtime_factor\": {:.1}, \"simple_realtime_factor\": {:.1}, \"jointed_over_simple\": {:.3}, \"jointed_upright_fraction\": {:.3}, \"jointed_digest\": \"{}\", \"simple_digest\": \"{}\", \"jumps\": {}, \"seconds\": {}}}",
         cfg.robot_model.name(),
         physics_steps_per_s,
         frames_per_s,
@@ -209,6 +225,7 @@ fn main() {
         },
         if cfg.robot_model == RobotModel::Jointed { &digest } else { &other_digest },
         if cfg.robot_model == RobotModel::Jointed { &other_digest } else { &digest },
+        jumps,
         seconds
     );
 }
