@@ -1,10 +1,11 @@
 //! World throughput benchmark: one full 5 vs 5 world (rules, observations and rewards
-//! included; random discrete actions with kicks, and random jumps) on one thread for a fixed
-//! time, then a batch of worlds on all cores. Prints a final JSON line.
+//! included; random commands from the learners' 20 discrete actions, kicks among them) on one
+//! thread for a fixed time for each robot model, then a batch of worlds on all cores. Prints a
+//! final JSON line.
 //!
 //! `cargo run --release -p soccer-world --bin world_bench [-- --seconds S --worlds N --jumps F
 //! --steps-per-frame N --solver-iterations N]` (`--jumps`: the fraction of robot-decisions with
-//! a full jump, 0.05 by default, 0 for the learners' 20 actions; the last two change the default
+//! a full jump on top, 0 by default as in the learners' actions; the last two change the default
 //! world's timing, to compare variants side by side)
 //!
 //! Before timing, each model plays a fixed 1,000 decisions of seeded random commands and the
@@ -26,12 +27,15 @@ struct Tally {
     goals: u64,
     restarts: u64,
     upright_samples: u64,
+    active_samples: u64,
     samples: u64,
 }
 
-/// A full jump on this fraction of robot-decisions (`--jumps`; the learners' 20 actions have
-/// none): the jointed robot's jump plate and the toppled robots it leaves cost physics time.
-const DEFAULT_JUMPS: f64 = 0.05;
+/// A full jump on this fraction of robot-decisions (`--jumps`). None by default, as in the
+/// learners' 20 actions: jumps topple robots, and the foul-zone rule takes a robot fallen for
+/// 3 s off the field for 5 s, so a world with jumps has fewer robots to simulate (0.05 runs the
+/// jointed world 15–20% faster, with ~17% of robot-frames in the foul zone).
+const DEFAULT_JUMPS: f64 = 0.0;
 
 fn random_commands(rng: &mut ChaCha8Rng, jumps: f64) -> [Command; N_ROBOTS] {
     std::array::from_fn(|_| {
@@ -85,6 +89,7 @@ fn run_single(cfg: &WorldConfig, seconds: f64, jumps: f64) -> (Tally, f64) {
         goals: 0,
         restarts: 0,
         upright_samples: 0,
+        active_samples: 0,
         samples: 0,
     };
     let start = Instant::now();
@@ -106,6 +111,7 @@ fn run_single(cfg: &WorldConfig, seconds: f64, jumps: f64) -> (Tally, f64) {
             for i in 0..N_ROBOTS {
                 let b = env.world().robot_body(i);
                 t.samples += 1;
+                t.active_samples += b.is_enabled() as u64;
                 if (*b.rotation() * rapier3d::prelude::Vector::Z).z > 0.9 {
                     t.upright_samples += 1;
                 }
@@ -173,9 +179,10 @@ fn main() {
     let physics_steps_per_s = frames_per_s * spf;
     let realtime = frames_per_s * 0.05;
     eprintln!(
-        "{}: one thread: {:.0} frames/s, {:.0} physics steps/s, {:.1}x real time; {} goals, {} other restarts in {} frames; upright {:.1}%",
+        "{}: one thread: {:.0} frames/s, {:.0} physics steps/s, {:.1}x real time; {} goals, {} other restarts in {} frames; upright {:.1}%, on the field {:.1}%",
         cfg.robot_model.name(), frames_per_s, physics_steps_per_s, realtime, t.goals, t.restarts, t.frames,
-        100.0 * t.upright_samples as f64 / t.samples as f64
+        100.0 * t.upright_samples as f64 / t.samples as f64,
+        100.0 * t.active_samples as f64 / t.samples as f64
     );
     let mut other = cfg.clone();
     other.robot_model = other_model;
@@ -183,12 +190,13 @@ fn main() {
     let (ot, oel) = run_single(&other, seconds, jumps);
     let other_rt = ot.frames as f64 / oel * 0.05;
     eprintln!(
-        "{}: one thread: {:.1}x real time; {} goals in {} frames; upright {:.1}%",
+        "{}: one thread: {:.1}x real time; {} goals in {} frames; upright {:.1}%, on the field {:.1}%",
         other_model.name(),
         other_rt,
         ot.goals,
         ot.frames,
-        100.0 * ot.upright_samples as f64 / ot.samples as f64
+        100.0 * ot.upright_samples as f64 / ot.samples as f64,
+        100.0 * ot.active_samples as f64 / ot.samples as f64
     );
     let (bf, bel) = run_batch(&cfg, worlds, seconds, jumps);
     let cores = rayon::current_num_threads();
@@ -204,7 +212,7 @@ fn main() {
         (other_rt, realtime)
     };
     println!(
-        "{{\"robot_model\": \"{}\", \"physics_steps_per_s\": {:.0}, \"frames_per_s\": {:.0}, \"decisions_per_s\": {:.0}, \"realtime_factor\": {:.1}, \"batch_realtime_factor\": {:.1}, \"batch_worlds\": {}, \"threads\": {}, \"upright_fraction\": {:.3}, \"goals\": {}, \"jointed_realtime_factor\": {:.1}, \"simple_realtime_factor\": {:.1}, \"jointed_over_simple\": {:.3}, \"jointed_upright_fraction\": {:.3}, \"jointed_digest\": \"{}\", \"simple_digest\": \"{}\", \"jumps\": {}, \"seconds\": {}}}",
+        "{{\"robot_model\": \"{}\", \"physics_steps_per_s\": {:.0}, \"frames_per_s\": {:.0}, \"decisions_per_s\": {:.0}, \"realtime_factor\": {:.1}, \"batch_realtime_factor\": {:.1}, \"batch_worlds\": {}, \"threads\": {}, \"upright_fraction\": {:.3}, \"active_fraction\": {:.3}, \"goals\": {}, \"jointed_realtime_factor\": {:.1}, \"simple_realtime_factor\": {:.1}, \"jointed_over_simple\": {:.3}, \"jointed_upright_fraction\": {:.3}, \"jointed_digest\": \"{}\", \"simple_digest\": \"{}\", \"jumps\": {}, \"seconds\": {}}}",
         cfg.robot_model.name(),
         physics_steps_per_s,
         frames_per_s,
@@ -214,6 +222,7 @@ fn main() {
         worlds,
         cores,
         t.upright_samples as f64 / t.samples as f64,
+        t.active_samples as f64 / t.samples as f64,
         t.goals,
         jointed_rt,
         simple_rt,
