@@ -278,16 +278,7 @@ fn mirrored_games_play_alike() {
     for model in [RobotModel::Simple] {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         for trial in 0..4 {
-            let mut s = model_world(model, no_rules()).field_state();
-            for i in 0..N_ROBOTS {
-                let (gx, gy) = ((i % 5) as f32 - 2.0, (i / 5) as f32 * 2.0 - 1.0);
-                s.robots[i] = body(
-                    1.2 * gx + rng.random_range(-0.2..0.2),
-                    gy + rng.random_range(-0.2..0.2),
-                    0.045,
-                    rng.random_range(-3.1..3.1),
-                );
-            }
+            let mut s = robots_on_grid(model, &mut rng, (1.2, 2.0), 0.2);
             s.ball = body(
                 rng.random_range(-1.0..1.0),
                 rng.random_range(-0.5..0.5),
@@ -329,16 +320,7 @@ fn the_solver_takes_no_side_first() {
     for model in RobotModel::ALL {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         for trial in 0..3 {
-            let mut s = model_world(model, no_rules()).field_state();
-            for i in 0..N_ROBOTS {
-                let (gx, gy) = ((i % 5) as f32 - 2.0, (i / 5) as f32 * 2.4 - 1.2);
-                s.robots[i] = body(
-                    1.5 * gx + rng.random_range(-0.1..0.1),
-                    gy + rng.random_range(-0.1..0.1),
-                    0.045,
-                    rng.random_range(-3.1..3.1),
-                );
-            }
+            let mut s = robots_on_grid(model, &mut rng, (1.5, 2.4), 0.1);
             s.ball = body(0.7, 0.0, 0.05, 0.0);
             let mut turned = s.clone();
             for r in turned.robots.iter_mut() {
@@ -370,6 +352,27 @@ fn the_solver_takes_no_side_first() {
             }
         }
     }
+}
+
+/// A fresh field with the robots standing on a grid (columns `spacing.0` apart, the two rows
+/// `spacing.1`), each moved by up to `jitter` and turned at random.
+fn robots_on_grid(
+    model: RobotModel,
+    rng: &mut impl rand::Rng,
+    spacing: (f32, f32),
+    jitter: f32,
+) -> FieldState {
+    let mut s = model_world(model, no_rules()).field_state();
+    for i in 0..N_ROBOTS {
+        let (gx, gy) = ((i % 5) as f32 - 2.0, (i / 5) as f32 - 0.5);
+        s.robots[i] = body(
+            spacing.0 * gx + rng.random_range(-jitter..jitter),
+            spacing.1 * gy + rng.random_range(-jitter..jitter),
+            0.045,
+            rng.random_range(-3.1..3.1),
+        );
+    }
+    s
 }
 
 fn bits_of(b: &BodyState) -> Vec<u32> {
