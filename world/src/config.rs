@@ -8,8 +8,8 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct WorldConfig {
-    /// How robots are built (docs/world.md, robot model): `simple` (one body with forces
-    /// applied by hand, the default) or `jointed` (wheels and plates on rapier joints).
+    /// How robots are built (docs/world.md, robot model): `jointed` (wheels and plates on
+    /// rapier joints, the default) or `simple` (one body with forces applied by hand).
     pub robot_model: RobotModel,
     pub timing: TimingConfig,
     pub rules: RuleSwitches,
