@@ -227,6 +227,19 @@ pub fn place(
     }
 }
 
+/// How far the kick and the jump plate are out from their end stops along their joints (m).
+pub fn plate_travel(physics: &PhysicsWorld, parts: &Parts, chassis: RigidBodyHandle) -> [f32; 2] {
+    let offsets = rest_offsets();
+    let ch = physics.bodies[chassis].position();
+    let out = |plate: RigidBodyHandle, offset: Vector, axis: Vector| {
+        (ch.inverse_transform_point(physics.bodies[plate].translation()) - offset).dot(axis)
+    };
+    [
+        out(parts.kick, offsets[2], Vector::X),
+        out(parts.jump, offsets[3], -Vector::Z),
+    ]
+}
+
 /// Enables or disables every part with its chassis (the foul zone).
 pub fn set_enabled(physics: &mut PhysicsWorld, parts: &Parts, enabled: bool) {
     for h in [parts.wheels[0], parts.wheels[1], parts.kick, parts.jump] {

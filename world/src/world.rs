@@ -513,6 +513,17 @@ impl World {
         &self.physics.bodies[self.robot_bodies[i]]
     }
 
+    /// How far robot `i`'s kick and jump plates are out from their end stops (m); the jointed
+    /// model only.
+    pub fn plate_travel(&self, i: usize) -> Option<[f32; 2]> {
+        let parts = self.parts.get(i)?;
+        Some(jointed::plate_travel(
+            &self.physics,
+            parts,
+            self.robot_bodies[i],
+        ))
+    }
+
     /// The ball's body.
     pub fn ball_body(&self) -> &RigidBody {
         &self.physics.bodies[self.ball_body]

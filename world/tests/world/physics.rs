@@ -250,3 +250,39 @@ fn upright_in_random_play(model: RobotModel) {
         "{model:?}: {upright}/{total} upright"
     );
 }
+
+#[test]
+fn the_idle_jump_plate_rests_on_the_floor() {
+    // docs/world.md, robot model: the jump plate's return spring (400 N/m) would need 12 mm of
+    // travel to hold the plate's weight and the chassis stands 8 mm above the floor, so the
+    // idle plate sags onto the floor, standing or driving; the kick plate stays at its stop.
+    let mut w = model_world(RobotModel::Jointed, no_rules());
+    let mut s = w.field_state();
+    for i in 0..N_ROBOTS {
+        s.robots[i] = body(-3.0, i as f32 * 0.45 - 2.0, 0.045, 0.0);
+    }
+    w.set_field_state(&s);
+    let travel = |w: &World, what: &str| {
+        for i in 0..N_ROBOTS {
+            let [kick, jump] = w.plate_travel(i).expect("jointed");
+            assert!(
+                kick.abs() < 1e-3,
+                "{what}: robot {i}'s kick plate is out {kick} m"
+            );
+            // the plate's underside: the chassis' underside (0.037 m below its origin) less the
+            // plate's travel
+            let underside = w.robot_body(i).translation().z - 0.037 - jump;
+            assert!(
+                jump > 0.003 && underside.abs() < 1.5e-3,
+                "{what}: robot {i}'s jump plate is out {jump} m, its underside at {underside} m"
+            );
+        }
+    };
+    run(&mut w, &[Command::STOP; N_ROBOTS], 20);
+    travel(&w, "standing");
+    run(&mut w, &[forward(); N_ROBOTS], 20);
+    travel(&w, "driving");
+    assert!(model_world(RobotModel::Simple, no_rules())
+        .plate_travel(0)
+        .is_none());
+}
