@@ -206,11 +206,12 @@ fn main() {
         bf as f64 / bel,
         batch_rt
     );
-    let (jointed_rt, simple_rt) = if cfg.robot_model == RobotModel::Jointed {
-        (realtime, other_rt)
-    } else {
-        (other_rt, realtime)
-    };
+    let (jointed_rt, simple_rt, jointed_digest, simple_digest) =
+        if cfg.robot_model == RobotModel::Jointed {
+            (realtime, other_rt, &digest, &other_digest)
+        } else {
+            (other_rt, realtime, &other_digest, &digest)
+        };
     println!(
         "{{\"robot_model\": \"{}\", \"physics_steps_per_s\": {:.0}, \"frames_per_s\": {:.0}, \"decisions_per_s\": {:.0}, \"realtime_factor\": {:.1}, \"batch_realtime_factor\": {:.1}, \"batch_worlds\": {}, \"threads\": {}, \"upright_fraction\": {:.3}, \"active_fraction\": {:.3}, \"goals\": {}, \"jointed_realtime_factor\": {:.1}, \"simple_realtime_factor\": {:.1}, \"jointed_over_simple\": {:.3}, \"jointed_upright_fraction\": {:.3}, \"jointed_digest\": \"{}\", \"simple_digest\": \"{}\", \"jumps\": {}, \"seconds\": {}}}",
         cfg.robot_model.name(),
@@ -232,8 +233,8 @@ fn main() {
         } else {
             t.upright_samples as f64 / t.samples as f64
         },
-        if cfg.robot_model == RobotModel::Jointed { &digest } else { &other_digest },
-        if cfg.robot_model == RobotModel::Jointed { &other_digest } else { &digest },
+        jointed_digest,
+        simple_digest,
         jumps,
         seconds
     );

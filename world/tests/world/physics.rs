@@ -1,7 +1,8 @@
 //! Physics sanity per role, for both robot models: top speed, acceleration by mass, kick speed
 //! and angle, jump.
 
-use soccer_world::robot::{RoleParams, JUMP_STROKE};
+use soccer_world::jointed::CLEARANCE;
+use soccer_world::robot::{RoleParams, HALF_HEIGHT, JUMP_STROKE};
 use soccer_world::*;
 
 use crate::support::*;
@@ -269,9 +270,9 @@ fn the_idle_jump_plate_rests_on_the_floor() {
                 kick.abs() < 1e-3,
                 "{what}: robot {i}'s kick plate is out {kick} m"
             );
-            // the plate's underside: the chassis' underside (0.037 m below its origin) less the
-            // plate's travel
-            let underside = w.robot_body(i).translation().z - 0.037 - jump;
+            // the plate's underside: the chassis' underside less the plate's travel
+            let chassis_bottom = w.robot_body(i).translation().z - (HALF_HEIGHT - CLEARANCE);
+            let underside = chassis_bottom - jump;
             assert!(
                 jump > 0.003 && underside.abs() < 1.5e-3,
                 "{what}: robot {i}'s jump plate is out {jump} m, its underside at {underside} m"
