@@ -258,14 +258,19 @@ pub fn drive(
     act: &mut ActuatorState,
 ) {
     for (k, wheel_cmd) in [cmd.left, cmd.right].into_iter().enumerate() {
-        if let Some(j) = physics.impulse_joints.get_mut(parts.wheel_joints[k], true) {
-            let omega = wheel_cmd * params.max_speed / robot::WHEEL_RADIUS;
-            j.data
-                .set_motor_velocity(JointAxis::AngX, omega, WHEEL_GAIN)
+        let omega = wheel_cmd * params.max_speed / robot::WHEEL_RADIUS;
+        set_motor(physics, parts.wheel_joints[k], JointAxis::AngX, |d| {
+            d.set_motor_velocity(JointAxis::AngX, omega, WHEEL_GAIN)
                 .set_motor_max_force(JointAxis::AngX, params.max_torque);
-        }
+        });
     }
     let kicking = act.kick_extending > 0;
+    // the kick plate sweeps for the ball (CCD) from its kick until its cooldown ends, long
+    // after it is back at rest; between kicks it rides with the chassis
+    let sweeps = act.kick_cooldown > 0;
+    if physics.bodies[parts.kick].is_ccd_enabled() != sweeps {
+        physics.bodies[parts.kick].enable_ccd(sweeps);
+    }
     let kick_speed = kicking.then_some(act.kick_speed);
     drive_plate(physics, parts.kick_joint, kick_speed);
     drive_plate(
@@ -274,24 +279,53 @@ pub fn drive(
         (act.jump_steps > 0).then_some(act.jump_speed),
     );
     // the plate's face tilts by the kick's lift while the kick lasts (a chip kicker's wedge)
-    if let Some(c) = physics.colliders.get_mut(parts.kick_collider) {
-        let tilt = if kicking { act.kick_lift } else { 0.0 };
-        let want = Pose::from_rotation(Rotation::from_rotation_y(-tilt));
-        if c.position_wrt_parent().map(|p| p.rotation) != Some(want.rotation) {
+    let tilt = if kicking { act.kick_lift } else { 0.0 };
+    let want = Pose::from_rotation(Rotation::from_rotation_y(-tilt));
+    let stale = physics.colliders.get(parts.kick_collider).is_some_and(|c| {
+        c.position_wrt_parent().map(|p| p.rotation) != Some(want.rotation)
+    });
+    if stale {
+        if let Some(c) = physics.colliders.get_mut(parts.kick_collider) {
             c.set_position_wrt_parent(want);
         }
+    }
+}
+
+/// Sets joint `joint`'s motor on `axis` by `set`, touching the joint only when that changes the
+/// motor's settings: rapier rebuilds its whole joint assembly (colouring and constraint
+/// builders) after any step in which a joint was borrowed mutably, and the settings stay the
+/// same for a decision's ten physics steps. The world plays the same game either way
+/// (`world_bench`'s digests).
+fn set_motor(
+    physics: &mut PhysicsWorld,
+    joint: ImpulseJointHandle,
+    axis: JointAxis,
+    set: impl Fn(&mut GenericJoint),
+) {
+    let Some(j) = physics.impulse_joints.get(joint) else {
+        return;
+    };
+    let mut want = j.data;
+    set(&mut want);
+    let i = axis as usize;
+    let settings = |m: &JointMotor| JointMotor { impulse: 0.0, ..*m };
+    if want.motor_axes == j.data.motor_axes
+        && settings(&want.motors[i]) == settings(&j.data.motors[i])
+    {
+        return;
+    }
+    if let Some(j) = physics.impulse_joints.get_mut(joint, true) {
+        set(&mut j.data);
     }
 }
 
 /// A plate's motor for one physics step: out at `speed` (200 N at most) while it pushes, back to
 /// rest by a spring-damper otherwise.
 fn drive_plate(physics: &mut PhysicsWorld, joint: ImpulseJointHandle, speed: Option<f32>) {
-    if let Some(j) = physics.impulse_joints.get_mut(joint, true) {
+    set_motor(physics, joint, JointAxis::LinX, |d| {
         match speed {
-            Some(v) => j.data.set_motor(JointAxis::LinX, 0.0, v, 0.0, 1.0e4),
-            None => j
-                .data
-                .set_motor(JointAxis::LinX, 0.0, 0.0, RETURN_STIFFNESS, RETURN_DAMPING),
+            Some(v) => d.set_motor(JointAxis::LinX, 0.0, v, 0.0, 1.0e4),
+            None => d.set_motor(JointAxis::LinX, 0.0, 0.0, RETURN_STIFFNESS, RETURN_DAMPING),
         };
-    }
+    });
 }

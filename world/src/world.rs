@@ -295,12 +295,17 @@ impl World {
                 }
                 Some(parts) => {
                     let parts = *parts;
-                    let body = &mut self.physics.bodies[self.robot_bodies[i]];
-                    body.set_linear_damping(if robot::upright(body.rotation()) {
+                    // touched only when it changes (a body borrowed mutably is re-examined by
+                    // rapier's next step)
+                    let body = &self.physics.bodies[self.robot_bodies[i]];
+                    let damping = if robot::upright(body.rotation()) {
                         0.0
                     } else {
                         TOPPLED_DAMPING
-                    });
+                    };
+                    if body.linear_damping() != damping {
+                        self.physics.bodies[self.robot_bodies[i]].set_linear_damping(damping);
+                    }
                     jointed::drive(
                         &mut self.physics,
                         &parts,
