@@ -281,9 +281,10 @@ pub fn drive(
     // the plate's face tilts by the kick's lift while the kick lasts (a chip kicker's wedge)
     let tilt = if kicking { act.kick_lift } else { 0.0 };
     let want = Pose::from_rotation(Rotation::from_rotation_y(-tilt));
-    let stale = physics.colliders.get(parts.kick_collider).is_some_and(|c| {
-        c.position_wrt_parent().map(|p| p.rotation) != Some(want.rotation)
-    });
+    let stale = physics
+        .colliders
+        .get(parts.kick_collider)
+        .is_some_and(|c| c.position_wrt_parent().map(|p| p.rotation) != Some(want.rotation));
     if stale {
         if let Some(c) = physics.colliders.get_mut(parts.kick_collider) {
             c.set_position_wrt_parent(want);
