@@ -11,6 +11,9 @@ pub struct WorldConfig {
     /// How robots are built (docs/world.md, robot model): `jointed` (wheels and plates on
     /// rapier joints, the default) or `simple` (one body with forces applied by hand).
     pub robot_model: RobotModel,
+    /// Which build of the jointed robot (docs/world.md, robot model): `v2` (the default) or
+    /// `v1` (the robot the committed replication results ran on). No effect on the simple model.
+    pub robot_version: RobotVersion,
     pub timing: TimingConfig,
     pub rules: RuleSwitches,
     pub reward: RewardConfig,
@@ -42,6 +45,39 @@ impl RobotModel {
 
     /// The model named `s`.
     pub fn from_name(s: &str) -> Option<RobotModel> {
+        Self::ALL.into_iter().find(|m| m.name() == s)
+    }
+}
+
+/// The builds of the jointed robot (docs/world.md, robot model).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RobotVersion {
+    /// 0.15 kg wheels; each plate always a body on its prismatic joint, returned to rest by an
+    /// unloaded spring-damper (the jump plate sags onto the floor under its weight). The robot
+    /// the committed replication results ran on.
+    V1,
+    /// 0.4 kg wheels (the chassis lighter by as much: the role's total mass is unchanged); a
+    /// preloaded return spring holds each plate against its end stop, and a plate at rest
+    /// there rides on the chassis as part of it (its shape and mass at the rest pose) until its
+    /// motor drives it, rejoining the chassis once back at the stop. The default.
+    #[default]
+    V2,
+}
+
+impl RobotVersion {
+    pub const ALL: [RobotVersion; 2] = [RobotVersion::V1, RobotVersion::V2];
+
+    /// The name configs use.
+    pub fn name(self) -> &'static str {
+        match self {
+            RobotVersion::V1 => "v1",
+            RobotVersion::V2 => "v2",
+        }
+    }
+
+    /// The version named `s`.
+    pub fn from_name(s: &str) -> Option<RobotVersion> {
         Self::ALL.into_iter().find(|m| m.name() == s)
     }
 }

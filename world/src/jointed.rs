@@ -5,6 +5,10 @@
 //! contact with the plate, so its speed and direction follow from where and how fast the plate
 //! meets it and how the robot moves.
 //!
+//! Two builds (`RobotVersion`): v1 keeps every plate a body on its joint, sprung back to rest;
+//! v2 (the default) holds a plate at rest against its stop as part of the chassis and hands it
+//! to its joint while its motor drives it, and has heavier wheels (docs/world.md, robot model).
+//!
 //! The chassis body keeps the simple model's reference point (its origin is 0.045 m above the
 //! floor when the robot stands on its wheels), so poses, observations and the rules read both
 //! models alike.
@@ -13,6 +17,7 @@ use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::action::Command;
+use super::config::RobotVersion;
 use super::robot::{self, ActuatorState, RoleParams};
 
 /// Collision groups: who touches whom.
@@ -42,6 +47,13 @@ pub const WHEEL_GAIN: f32 = 5.0;
 /// Stiffness and damping of the plates' return to rest (force-based, capped at 200 N).
 pub const RETURN_STIFFNESS: f32 = 400.0;
 pub const RETURN_DAMPING: f32 = 20.0;
+/// v2: the return spring's rest lies this far beyond the end stop (m), so a plate at
+/// rest is pressed against the stop with 400 N/m × 0.05 m = 20 N, four times its weight.
+pub const RETURN_PRELOAD: f32 = 0.05;
+/// v2: a plate rejoins the chassis once within this distance of its stop (m) and this slow
+/// relative to it (m/s).
+pub const REST_GAP: f32 = 1.0e-3;
+pub const REST_SPEED: f32 = 0.05;
 
 /// The handles of one robot's parts.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -53,6 +65,10 @@ pub struct Parts {
     pub kick_joint: ImpulseJointHandle,
     pub jump: RigidBodyHandle,
     pub jump_joint: ImpulseJointHandle,
+    /// v2: the colliders on the chassis that stand in for the kick and the jump
+    /// plate (their shapes and masses at the rest poses), enabled exactly while the plate's own
+    /// body is disabled; `None` for v1.
+    pub proxies: Option<[ColliderHandle; 2]>,
 }
 
 /// Where each part sits in the chassis frame at rest: left wheel, right wheel, kick plate,
@@ -67,14 +83,29 @@ pub fn rest_offsets() -> [Vector; 4] {
     ]
 }
 
+/// v2: each wheel's mass (kg); the chassis is lighter by the difference, so the
+/// robot's total stays the role's.
+pub const HEAVY_WHEEL_MASS: f32 = 0.4;
+
+/// A wheel's mass (kg).
+pub fn wheel_mass(version: RobotVersion) -> f32 {
+    match version {
+        RobotVersion::V1 => robot::WHEEL_MASS,
+        RobotVersion::V2 => HEAVY_WHEEL_MASS,
+    }
+}
+
 /// The chassis collider of a jointed robot: shorter than the simple model's by the clearance,
 /// and balanced so that the whole robot's centre of mass lies under the axle's midpoint.
-pub fn chassis_collider(params: &RoleParams) -> ColliderBuilder {
+pub fn chassis_collider(params: &RoleParams, version: RobotVersion) -> ColliderBuilder {
     let half_h = robot::HALF_HEIGHT - CLEARANCE / 2.0;
     let offsets = rest_offsets();
     // the chassis carries the role's body mass; its centre of mass is set back so the kick
     // plate in front does not tip the robot forward
-    let m = params.body_mass;
+    let m = match version {
+        RobotVersion::V1 => params.body_mass,
+        RobotVersion::V2 => params.body_mass - 2.0 * (HEAVY_WHEEL_MASS - robot::WHEEL_MASS),
+    };
     let com_x = -robot::SLIDER_MASS * offsets[2].x / m;
     let s = 2.0 * robot::HALF_SIZE;
     let h = 2.0 * half_h;
@@ -97,9 +128,37 @@ pub fn chassis_collider(params: &RoleParams) -> ColliderBuilder {
         ))
 }
 
+/// The kick plate's collider: touches the ball alone.
+fn kick_plate_collider() -> ColliderBuilder {
+    let [hx, hy, hz] = KICK_PLATE_HALF;
+    ColliderBuilder::cuboid(hx, hy, hz)
+        .mass(robot::SLIDER_MASS)
+        .friction(0.3)
+        .restitution(0.3)
+        .collision_groups(InteractionGroups::new(
+            KICKER,
+            BALL,
+            InteractionTestMode::And,
+        ))
+}
+
+/// The jump plate's collider: touches the floor alone.
+fn jump_plate_collider() -> ColliderBuilder {
+    let [hx, hy, hz] = JUMP_PLATE_HALF;
+    ColliderBuilder::cuboid(hx, hy, hz)
+        .mass(robot::SLIDER_MASS)
+        .friction(0.5)
+        .restitution(0.0)
+        .collision_groups(InteractionGroups::new(
+            UNDERCARRIAGE,
+            FLOOR,
+            InteractionTestMode::And,
+        ))
+}
+
 /// Builds the wheels, the plates and their joints on the chassis `chassis` (already in
-/// `physics`, at its pose).
-pub fn build(physics: &mut PhysicsWorld, chassis: RigidBodyHandle) -> Parts {
+/// `physics`, at its pose); v2 start at rest on the chassis.
+pub fn build(physics: &mut PhysicsWorld, chassis: RigidBodyHandle, version: RobotVersion) -> Parts {
     let pose = *physics.bodies[chassis].position();
     let offsets = rest_offsets();
     let part = |physics: &mut PhysicsWorld, offset: Vector, ccd: bool| {
@@ -117,7 +176,7 @@ pub fn build(physics: &mut PhysicsWorld, chassis: RigidBodyHandle) -> Parts {
         let w = part(physics, offsets[k], false);
         physics.insert_collider(
             ColliderBuilder::ball(robot::WHEEL_RADIUS)
-                .mass(robot::WHEEL_MASS)
+                .mass(wheel_mass(version))
                 .friction(robot::WHEEL_FRICTION)
                 .friction_combine_rule(CoefficientCombineRule::Max)
                 .restitution(0.0)
@@ -135,19 +194,7 @@ pub fn build(physics: &mut PhysicsWorld, chassis: RigidBodyHandle) -> Parts {
         wheels[k] = w;
     }
     let kick = part(physics, offsets[2], true);
-    let [hx, hy, hz] = KICK_PLATE_HALF;
-    let kick_collider = physics.insert_collider(
-        ColliderBuilder::cuboid(hx, hy, hz)
-            .mass(robot::SLIDER_MASS)
-            .friction(0.3)
-            .restitution(0.3)
-            .collision_groups(InteractionGroups::new(
-                KICKER,
-                BALL,
-                InteractionTestMode::And,
-            )),
-        Some(kick),
-    );
+    let kick_collider = physics.insert_collider(kick_plate_collider(), Some(kick));
     let kick_joint = physics.insert_impulse_joint(
         chassis,
         kick,
@@ -160,15 +207,7 @@ pub fn build(physics: &mut PhysicsWorld, chassis: RigidBodyHandle) -> Parts {
             .motor_max_force(robot::SLIDER_MAX_FORCE),
     );
     let jump = part(physics, offsets[3], false);
-    let [hx, hy, hz] = JUMP_PLATE_HALF;
-    physics.insert_collider(
-        ColliderBuilder::cuboid(hx, hy, hz)
-            .mass(robot::SLIDER_MASS)
-            .friction(0.5)
-            .restitution(0.0)
-            .collision_groups(under),
-        Some(jump),
-    );
+    physics.insert_collider(jump_plate_collider(), Some(jump));
     // the plate slides down (-z); the joint's coordinate grows as it extends
     let jump_joint = physics.insert_impulse_joint(
         chassis,
@@ -181,7 +220,20 @@ pub fn build(physics: &mut PhysicsWorld, chassis: RigidBodyHandle) -> Parts {
             .motor_model(MotorModel::ForceBased)
             .motor_max_force(robot::SLIDER_MAX_FORCE),
     );
-    Parts {
+    let proxies = match version {
+        RobotVersion::V1 => None,
+        RobotVersion::V2 => Some([
+            physics.insert_collider(kick_plate_collider().translation(offsets[2]), Some(chassis)),
+            physics.insert_collider(
+                jump_plate_collider()
+                    .translation(offsets[3])
+                    .friction(0.0)
+                    .friction_combine_rule(CoefficientCombineRule::Min),
+                Some(chassis),
+            ),
+        ]),
+    };
+    let parts = Parts {
         wheels,
         wheel_joints,
         kick,
@@ -189,7 +241,73 @@ pub fn build(physics: &mut PhysicsWorld, chassis: RigidBodyHandle) -> Parts {
         kick_joint,
         jump,
         jump_joint,
+        proxies,
+    };
+    rest_on_chassis(physics, &parts);
+    parts
+}
+
+/// The plates' bodies with their rest offsets and the directions they extend in, in the
+/// chassis frame: kick plate, jump plate.
+fn plates_of(parts: &Parts) -> [(RigidBodyHandle, Vector, Vector); 2] {
+    let offsets = rest_offsets();
+    [
+        (parts.kick, offsets[2], Vector::X),
+        (parts.jump, offsets[3], -Vector::Z),
+    ]
+}
+
+/// v2: plate `k` (0 kick, 1 jump) at rest on the chassis: its body off, its proxy
+/// on.
+fn rest(physics: &mut PhysicsWorld, parts: &Parts, k: usize) {
+    if let Some(proxies) = parts.proxies {
+        physics.bodies[plates_of(parts)[k].0].set_enabled(false);
+        physics.colliders[proxies[k]].set_enabled(true);
     }
+}
+
+/// v2: both plates at rest on the chassis.
+fn rest_on_chassis(physics: &mut PhysicsWorld, parts: &Parts) {
+    rest(physics, parts, 0);
+    rest(physics, parts, 1);
+}
+
+/// v2: each proxy on exactly while its plate's body is off (after the bodies'
+/// states were copied in from elsewhere, as `World::mirrored` does).
+pub fn sync_proxies(physics: &mut PhysicsWorld, parts: &Parts) {
+    if let Some(proxies) = parts.proxies {
+        for ((body, _, _), proxy) in plates_of(parts).into_iter().zip(proxies) {
+            let off = !physics.bodies[body].is_enabled();
+            physics.colliders[proxy].set_enabled(off);
+        }
+    }
+}
+
+/// v2: plate `k` (0 kick, 1 jump) leaves the chassis as its own body at its rest
+/// pose, moving with the chassis there.
+fn release(physics: &mut PhysicsWorld, parts: &Parts, chassis: RigidBodyHandle, k: usize) {
+    let Some(proxies) = parts.proxies else { return };
+    let (body, offset, _) = plates_of(parts)[k];
+    let ch = &physics.bodies[chassis];
+    let pose = *ch.position() * Pose::from_translation(offset);
+    let (v, w) = (ch.velocity_at_point(pose.translation), ch.angvel());
+    let b = &mut physics.bodies[body];
+    b.set_enabled(true);
+    b.set_position(pose, true);
+    b.set_linvel(v, true);
+    b.set_angvel(w, true);
+    physics.colliders[proxies[k]].set_enabled(false);
+}
+
+/// v2: whether plate `k`'s body is back at its stop and at rest relative to the
+/// chassis.
+fn at_stop(physics: &PhysicsWorld, parts: &Parts, chassis: RigidBodyHandle, k: usize) -> bool {
+    let (body, offset, axis) = plates_of(parts)[k];
+    let ch = &physics.bodies[chassis];
+    let b = &physics.bodies[body];
+    let out = (ch.position().inverse_transform_point(b.translation()) - offset).dot(axis);
+    let rel = b.linvel() - ch.velocity_at_point(b.translation());
+    out <= REST_GAP && rel.dot(ch.rotation() * axis).abs() <= REST_SPEED
 }
 
 /// The poses of a robot's parts at rest around a chassis at `pose` moving with (`linvel`,
@@ -225,6 +343,7 @@ pub fn place(
     if let Some(c) = physics.colliders.get_mut(parts.kick_collider) {
         c.set_position_wrt_parent(Pose::IDENTITY);
     }
+    rest_on_chassis(physics, parts);
 }
 
 /// How far the kick and the jump plate are out from their end stops along their joints (m).
@@ -232,7 +351,12 @@ pub fn plate_travel(physics: &PhysicsWorld, parts: &Parts, chassis: RigidBodyHan
     let offsets = rest_offsets();
     let ch = physics.bodies[chassis].position();
     let out = |plate: RigidBodyHandle, offset: Vector, axis: Vector| {
-        (ch.inverse_transform_point(physics.bodies[plate].translation()) - offset).dot(axis)
+        let body = &physics.bodies[plate];
+        if !body.is_enabled() && parts.proxies.is_some() {
+            // a v2 plate at rest rides on the chassis at its stop
+            return 0.0;
+        }
+        (ch.inverse_transform_point(body.translation()) - offset).dot(axis)
     };
     [
         out(parts.kick, offsets[2], Vector::X),
@@ -240,11 +364,17 @@ pub fn plate_travel(physics: &PhysicsWorld, parts: &Parts, chassis: RigidBodyHan
     ]
 }
 
-/// Enables or disables every part with its chassis (the foul zone).
+/// Enables or disables every part with its chassis (the foul zone); v2 stay at rest
+/// on the chassis, whose proxies follow it.
 pub fn set_enabled(physics: &mut PhysicsWorld, parts: &Parts, enabled: bool) {
-    for h in [parts.wheels[0], parts.wheels[1], parts.kick, parts.jump] {
+    let n = if parts.proxies.is_some() { 2 } else { 4 };
+    for h in [parts.wheels[0], parts.wheels[1], parts.kick, parts.jump]
+        .into_iter()
+        .take(n)
+    {
         physics.bodies[h].set_enabled(enabled);
     }
+    rest_on_chassis(physics, parts);
 }
 
 /// Drives the motors for one physics step: wheel speeds from the command, the kick plate out
@@ -252,6 +382,7 @@ pub fn set_enabled(physics: &mut PhysicsWorld, parts: &Parts, enabled: bool) {
 /// the jump pushes.
 pub fn drive(
     physics: &mut PhysicsWorld,
+    chassis: RigidBodyHandle,
     parts: &Parts,
     cmd: &Command,
     params: &RoleParams,
@@ -271,13 +402,30 @@ pub fn drive(
     if physics.bodies[parts.kick].is_ccd_enabled() != sweeps {
         physics.bodies[parts.kick].enable_ccd(sweeps);
     }
-    let kick_speed = kicking.then_some(act.kick_speed);
-    drive_plate(physics, parts.kick_joint, kick_speed);
-    drive_plate(
-        physics,
-        parts.jump_joint,
+    let pushes = [
+        kicking.then_some(act.kick_speed),
         (act.jump_steps > 0).then_some(act.jump_speed),
-    );
+    ];
+    let held = parts.proxies.is_some();
+    for (k, (joint, push)) in [parts.kick_joint, parts.jump_joint]
+        .into_iter()
+        .zip(pushes)
+        .enumerate()
+    {
+        let rest_target = if held { -RETURN_PRELOAD } else { 0.0 };
+        if parts.proxies.is_some() {
+            let resting = !physics.bodies[plates_of(parts)[k].0].is_enabled();
+            if push.is_some() && resting {
+                release(physics, parts, chassis, k);
+            } else if push.is_none() && resting {
+                continue;
+            } else if push.is_none() && at_stop(physics, parts, chassis, k) {
+                rest(physics, parts, k);
+                continue;
+            }
+        }
+        drive_plate(physics, joint, push, rest_target);
+    }
     // the plate's face tilts by the kick's lift while the kick lasts (a chip kicker's wedge)
     let tilt = if kicking { act.kick_lift } else { 0.0 };
     let want = Pose::from_rotation(Rotation::from_rotation_y(-tilt));
@@ -321,12 +469,24 @@ fn set_motor(
 }
 
 /// A plate's motor for one physics step: out at `speed` (200 N at most) while it pushes, back to
-/// rest by a spring-damper otherwise.
-fn drive_plate(physics: &mut PhysicsWorld, joint: ImpulseJointHandle, speed: Option<f32>) {
+/// rest by a spring-damper otherwise, whose rest is the joint coordinate `rest_target` (0 at the
+/// end stop).
+fn drive_plate(
+    physics: &mut PhysicsWorld,
+    joint: ImpulseJointHandle,
+    speed: Option<f32>,
+    rest_target: f32,
+) {
     set_motor(physics, joint, JointAxis::LinX, |d| {
         match speed {
             Some(v) => d.set_motor(JointAxis::LinX, 0.0, v, 0.0, 1.0e4),
-            None => d.set_motor(JointAxis::LinX, 0.0, 0.0, RETURN_STIFFNESS, RETURN_DAMPING),
+            None => d.set_motor(
+                JointAxis::LinX,
+                rest_target,
+                0.0,
+                RETURN_STIFFNESS,
+                RETURN_DAMPING,
+            ),
         };
     });
 }

@@ -22,7 +22,8 @@ pub mod world;
 pub use action::{world_commands, ActionError, Command, TeamAction, N_ACTIONS, STOP_ACTION};
 pub use batch::EnvBatch;
 pub use config::{
-    ConfigError, KickoffGoalRule, RewardConfig, RobotModel, RuleSwitches, TimingConfig, WorldConfig,
+    ConfigError, KickoffGoalRule, RewardConfig, RobotModel, RobotVersion, RuleSwitches,
+    TimingConfig, WorldConfig,
 };
 pub use env::{derive_seed, EnvStep, RecordedFrame, SoccerEnv, TeamStep};
 pub use ids::{RobotId, Role, TeamId, N_ROBOTS, N_ROLES, ROBOTS_PER_TEAM};

@@ -105,13 +105,13 @@ impl World {
                         .friction_combine_rule(CoefficientCombineRule::Min)
                         .restitution(0.1)
                 }
-                RobotModel::Jointed => jointed::chassis_collider(&params),
+                RobotModel::Jointed => jointed::chassis_collider(&params, cfg.robot_version),
             };
             let (b, c) = physics.insert(body, collider);
             robot_bodies[i] = b;
             robot_colliders[i] = c;
             if cfg.robot_model == RobotModel::Jointed {
-                parts.push(jointed::build(&mut physics, b));
+                parts.push(jointed::build(&mut physics, b, cfg.robot_version));
             }
         }
         let ball = RigidBodyBuilder::dynamic()
@@ -308,6 +308,7 @@ impl World {
                     }
                     jointed::drive(
                         &mut self.physics,
+                        self.robot_bodies[i],
                         &parts,
                         &self.commands[i],
                         &params,
@@ -379,7 +380,11 @@ impl World {
                 .robot_colliders
                 .iter()
                 .position(|c| *c == other)
-                .or_else(|| self.parts.iter().position(|p| p.kick_collider == other));
+                .or_else(|| {
+                    self.parts.iter().position(|p| {
+                        p.kick_collider == other || p.proxies.is_some_and(|x| x.contains(&other))
+                    })
+                });
             if let Some(i) = robot {
                 touch_step[i] = step;
             }

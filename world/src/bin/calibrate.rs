@@ -1,9 +1,11 @@
 //! The robot models' calibration (docs/world.md, calibration): per role top speed and the time
 //! to reach 90% of it, turning rate; kick speed against command and its direction spread with
 //! the ball at several offsets across the plate; lob height; jump height; the fraction of
-//! robot-frames upright in random play. Both models, one table each; the last line is JSON.
+//! robot-frames upright in random play; how still a robot told to stop stands. Both models, one
+//! table each; the last line is JSON.
 //!
-//! `cargo run --release -p soccer-world --bin calibrate [-- --solver-iterations N --steps-per-frame N]`
+//! `cargo run --release -p soccer-world --bin calibrate [-- --solver-iterations N --steps-per-frame N
+//! --robot-version v1|v2]`
 
 use rand::{Rng, SeedableRng};
 use rapier3d::prelude::*;
@@ -22,6 +24,10 @@ fn world(model: RobotModel, seed: u64) -> World {
             }
             "--steps-per-frame" => {
                 cfg.timing.physics_steps_per_frame = w[1].parse().expect("a whole number")
+            }
+            "--robot-version" => {
+                cfg.robot_version = RobotVersion::from_name(&w[1])
+                    .unwrap_or_else(|| panic!("--robot-version takes v1 or v2, not {:?}", w[1]))
             }
             _ => {}
         }
@@ -170,6 +176,37 @@ fn upright_fraction(model: RobotModel) -> f64 {
     up as f64 / total as f64
 }
 
+/// Ten robots told to stop, one second to settle and one more measured: the largest change of
+/// a chassis' height (m), the largest angular speed (rad/s) and the largest drift on the floor
+/// (m) over the measured second.
+fn standing(model: RobotModel) -> (f32, f32, f32) {
+    let mut w = world(model, 6);
+    let mut s = w.field_state();
+    for i in 0..N_ROBOTS {
+        s.robots[i] = state(-3.0, i as f32 * 0.45 - 2.0, 0.045, 0.0);
+    }
+    w.set_field_state(&s);
+    let stop = [Command::STOP; N_ROBOTS];
+    for _ in 0..20 {
+        w.step_frame(&stop).expect("running");
+    }
+    let start: Vec<_> = (0..N_ROBOTS)
+        .map(|i| w.robot_body(i).translation())
+        .collect();
+    let (mut dz, mut spin, mut drift) = (0.0f32, 0.0f32, 0.0f32);
+    for _ in 0..20 {
+        w.step_frame(&stop).expect("running");
+        for i in 0..N_ROBOTS {
+            let b = w.robot_body(i);
+            let d = b.translation() - start[i];
+            dz = dz.max(d.z.abs());
+            drift = drift.max(d.x.hypot(d.y));
+            spin = spin.max(b.angvel().length());
+        }
+    }
+    (dz, spin, drift)
+}
+
 fn main() {
     let mut out = serde_json::Map::new();
     for model in RobotModel::ALL {
@@ -220,10 +257,16 @@ fn main() {
             kicks.push(json!({"speed_units": s, "angle_units": a, "shots": shots.iter().map(|k| json!({"speed": k.0, "direction_deg": k.1, "lift_deg": k.2, "peak_m": k.3})).collect::<Vec<_>>()}));
         }
         let up = upright_fraction(model);
-        println!("\nupright in random play (60 s, 5% jumps): {:.3}\n", up);
+        println!("\nupright in random play (60 s, 5% jumps): {:.3}", up);
+        let (dz, spin, drift) = standing(model);
+        println!(
+            "standing (told to stop, the second second): height within {:.4} m, turning at most {:.3} rad/s, drift {:.4} m\n",
+            dz, spin, drift
+        );
         out.insert(
             name.into(),
-            json!({"roles": roles, "kicks": kicks, "upright_fraction": up}),
+            json!({"roles": roles, "kicks": kicks, "upright_fraction": up,
+                   "standing": {"height_m": dz, "angvel_rad_s": spin, "drift_m": drift}}),
         );
     }
     println!("{}", serde_json::Value::Object(out));

@@ -4,7 +4,7 @@
 //! final JSON line.
 //!
 //! `cargo run --release -p soccer-world --bin world_bench [-- --seconds S --worlds N --jumps F
-//! --steps-per-frame N --solver-iterations N]` (`--jumps`: the fraction of robot-decisions with
+//! --steps-per-frame N --solver-iterations N --robot-version v1|v2]` (`--jumps`: the fraction of robot-decisions with
 //! a full jump on top, 0 by default as in the learners' actions; the last two change the default
 //! world's timing, to compare variants side by side)
 //!
@@ -18,7 +18,7 @@ use std::time::{Duration, Instant};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use soccer_world::{
-    Call, Command, EnvBatch, RobotModel, SoccerEnv, WorldConfig, N_ACTIONS, N_ROBOTS,
+    Call, Command, EnvBatch, RobotModel, RobotVersion, SoccerEnv, WorldConfig, N_ACTIONS, N_ROBOTS,
 };
 
 struct Tally {
@@ -164,6 +164,10 @@ fn main() {
             }
             "--steps-per-frame" => cfg.timing.physics_steps_per_frame = whole(),
             "--solver-iterations" => cfg.timing.solver_iterations = whole(),
+            "--robot-version" => {
+                cfg.robot_version = RobotVersion::from_name(&w[1])
+                    .unwrap_or_else(|| panic!("--robot-version takes v1 or v2, not {:?}", w[1]))
+            }
             _ => {}
         }
     }
@@ -213,8 +217,9 @@ fn main() {
             (other_rt, realtime, &other_digest, &digest)
         };
     println!(
-        "{{\"robot_model\": \"{}\", \"physics_steps_per_s\": {:.0}, \"frames_per_s\": {:.0}, \"decisions_per_s\": {:.0}, \"realtime_factor\": {:.1}, \"batch_realtime_factor\": {:.1}, \"batch_worlds\": {}, \"threads\": {}, \"upright_fraction\": {:.3}, \"active_fraction\": {:.3}, \"goals\": {}, \"jointed_realtime_factor\": {:.1}, \"simple_realtime_factor\": {:.1}, \"jointed_over_simple\": {:.3}, \"jointed_upright_fraction\": {:.3}, \"jointed_digest\": \"{}\", \"simple_digest\": \"{}\", \"jumps\": {}, \"seconds\": {}}}",
+        "{{\"robot_model\": \"{}\", \"robot_version\": \"{}\", \"physics_steps_per_s\": {:.0}, \"frames_per_s\": {:.0}, \"decisions_per_s\": {:.0}, \"realtime_factor\": {:.1}, \"batch_realtime_factor\": {:.1}, \"batch_worlds\": {}, \"threads\": {}, \"upright_fraction\": {:.3}, \"active_fraction\": {:.3}, \"goals\": {}, \"jointed_realtime_factor\": {:.1}, \"simple_realtime_factor\": {:.1}, \"jointed_over_simple\": {:.3}, \"jointed_upright_fraction\": {:.3}, \"jointed_digest\": \"{}\", \"simple_digest\": \"{}\", \"jumps\": {}, \"seconds\": {}}}",
         cfg.robot_model.name(),
+        cfg.robot_version.name(),
         physics_steps_per_s,
         frames_per_s,
         t.decisions as f64 / el,

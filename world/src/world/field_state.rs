@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{World, WorldError};
 use crate::ids::{N_ROBOTS, ROBOTS_PER_TEAM};
+use crate::jointed;
 
 /// Pose and velocity of one body, as plain numbers (tests, mirroring, replays).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -128,6 +129,9 @@ impl World {
             b.set_linvel(s.linvel, true);
             b.set_angvel(s.angvel, true);
             b.set_enabled(enabled);
+        }
+        for parts in &m.parts {
+            jointed::sync_proxies(&mut m.physics, parts);
         }
         m.act = std::array::from_fn(|i| self.act[swap(i)]);
         m.commands = std::array::from_fn(|i| self.commands[swap(i)]);

@@ -39,15 +39,26 @@ fn config_of(model: RobotModel) -> WorldConfig {
     cfg
 }
 
+/// Both models, and the jointed one in both builds.
+fn every_build() -> Vec<(String, WorldConfig)> {
+    let mut all: Vec<_> = RobotModel::ALL
+        .into_iter()
+        .map(|m| (format!("{m:?}"), config_of(m)))
+        .collect();
+    let mut v1 = config_of(RobotModel::Jointed);
+    v1.robot_version = RobotVersion::V1;
+    all.push(("Jointed v1".into(), v1));
+    all
+}
+
 #[test]
 fn same_seed_and_actions_give_bit_identical_states() {
-    for model in RobotModel::ALL {
-        let cfg = config_of(model);
+    for (model, cfg) in every_build() {
         let mut a = World::new(cfg.clone(), 9).expect("valid");
         let mut b = World::new(cfg.clone(), 9).expect("valid");
         play(&mut a, 1, 400);
         play(&mut b, 1, 400);
-        assert_eq!(state_bits(&a), state_bits(&b), "{model:?}");
+        assert_eq!(state_bits(&a), state_bits(&b), "{model}");
         assert_eq!(a.referee(), b.referee());
         // another seed places robots differently
         let c = World::new(cfg.clone(), 10).expect("valid");
@@ -60,15 +71,15 @@ fn same_seed_and_actions_give_bit_identical_states() {
 fn snapshot_restore_continues_bit_identically() {
     // the jointed model's wheels, plates and joints (motor targets, warm-start impulses) are in
     // the snapshot too
-    for model in RobotModel::ALL {
-        let mut a = World::new(config_of(model), 3).expect("valid");
+    for (model, cfg) in every_build() {
+        let mut a = World::new(cfg, 3).expect("valid");
         play(&mut a, 2, 150);
         let bytes = a.snapshot();
         let mut b = World::restore(&bytes).expect("restores");
-        assert_eq!(state_bits(&a), state_bits(&b), "{model:?}");
+        assert_eq!(state_bits(&a), state_bits(&b), "{model}");
         play(&mut a, 4, 300);
         play(&mut b, 4, 300);
-        assert_eq!(state_bits(&a), state_bits(&b), "{model:?}");
+        assert_eq!(state_bits(&a), state_bits(&b), "{model}");
         assert_eq!(a.referee(), b.referee());
     }
 }

@@ -78,17 +78,26 @@ fn accelerations(model: RobotModel) {
         );
         speeds.push(v);
     }
-    // defender (1.2 N·m on 3.3 kg) > goalkeeper (0.8 on 3.8) > forward (0.4 on 2.8)
     // defender (1.2 N·m on 3.3 kg) > goalkeeper (0.8 on 3.8) > forward (0.4 on 2.8) in the
-    // simple model; in the jointed one the defender leads and the light forward keeps up with
-    // the heavy goalkeeper (docs/world.md, calibration)
+    // simple model. In the jointed one the wheels' torque turns the chassis back onto its rear
+    // skids too: the torque-light forward gets most of its torque's worth, the heavy goalkeeper
+    // is the slowest off the mark, and the defender, with three times the forward's torque,
+    // tips back far enough to lift weight off its wheels and gets less than half of its own
+    // (docs/world.md, calibration)
+    let share = |k: usize, role: Role| {
+        let p = RoleParams::of(role);
+        speeds[k] / (2.0 * p.max_wheel_force() / p.total_mass() * 0.1).min(p.max_speed)
+    };
     match model {
         RobotModel::Simple => assert!(
             speeds[1] > speeds[0] && speeds[0] > speeds[2],
             "{model:?}: {speeds:?}"
         ),
         RobotModel::Jointed => assert!(
-            speeds[1] > speeds[0] && speeds[1] > speeds[2],
+            speeds[0] < speeds[1]
+                && speeds[0] < speeds[2]
+                && share(2, Role::Forward) > 0.8
+                && share(1, Role::Defender) < 0.5,
             "{model:?}: {speeds:?}"
         ),
     }
@@ -253,11 +262,52 @@ fn upright_in_random_play(model: RobotModel) {
 }
 
 #[test]
-fn the_idle_jump_plate_rests_on_the_floor() {
-    // docs/world.md, robot model: the jump plate's return spring (400 N/m) would need 12 mm of
-    // travel to hold the plate's weight and the chassis stands 8 mm above the floor, so the
-    // idle plate sags onto the floor, standing or driving; the kick plate stays at its stop.
+fn v2_plates_rest_at_their_stops_and_a_robot_stands_still() {
+    // docs/world.md, robot model: a v2 plate at rest is held at its stop (as part of the
+    // chassis), standing or driving, and a robot told to stop stands still on its wheels
     let mut w = model_world(RobotModel::Jointed, no_rules());
+    assert_eq!(WorldConfig::default().robot_version, RobotVersion::V2);
+    let mut s = w.field_state();
+    for i in 0..N_ROBOTS {
+        s.robots[i] = body(-3.0, i as f32 * 0.45 - 2.0, 0.045, 0.0);
+    }
+    w.set_field_state(&s);
+    let at_stops = |w: &World, what: &str| {
+        for i in 0..N_ROBOTS {
+            let travel = w.plate_travel(i).expect("jointed");
+            assert_eq!(travel, [0.0, 0.0], "{what}: robot {i}'s plates are out");
+        }
+    };
+    run(&mut w, &[Command::STOP; N_ROBOTS], 20);
+    at_stops(&w, "settled");
+    let before: Vec<_> = (0..N_ROBOTS)
+        .map(|i| w.robot_body(i).translation())
+        .collect();
+    run(&mut w, &[Command::STOP; N_ROBOTS], 20);
+    at_stops(&w, "standing");
+    for i in 0..N_ROBOTS {
+        let b = w.robot_body(i);
+        let moved = b.translation() - before[i];
+        assert!(
+            moved.length() < 5e-4 && b.angvel().length() < 0.05,
+            "robot {i} stands still: moved {moved:?}, turning {:?}",
+            b.angvel()
+        );
+    }
+    run(&mut w, &[forward(); N_ROBOTS], 20);
+    at_stops(&w, "driving");
+}
+
+#[test]
+fn the_idle_v1_jump_plate_rests_on_the_floor() {
+    // docs/world.md, robot model: in v1 the jump plate's return spring (400 N/m) would need
+    // 12 mm of travel to hold the plate's weight and the chassis stands 8 mm above the floor,
+    // so the idle plate sags onto the floor, standing or driving; the kick plate stays at its
+    // stop.
+    let mut cfg = WorldConfig::default();
+    cfg.robot_version = RobotVersion::V1;
+    cfg.rules = no_rules();
+    let mut w = World::new(cfg, 42).expect("valid config");
     let mut s = w.field_state();
     for i in 0..N_ROBOTS {
         s.robots[i] = body(-3.0, i as f32 * 0.45 - 2.0, 0.045, 0.0);

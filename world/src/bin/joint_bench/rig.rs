@@ -79,9 +79,12 @@ impl Rig {
                     Rotation::from_rotation_z(heading),
                 ))
                 .can_sleep(false);
-            let (b, _) = physics.insert(body, jointed::chassis_collider(&params[i]));
+            let (b, _) = physics.insert(
+                body,
+                jointed::chassis_collider(&params[i], soccer_world::RobotVersion::V1),
+            );
             chassis[i] = b;
-            let p = jointed::build(&mut physics, b);
+            let p = jointed::build(&mut physics, b, soccer_world::RobotVersion::V1);
             if joints == Joints::Multibody {
                 mb.push(to_multibody(&mut physics, b, &p, mb_default_damping));
             }
@@ -122,6 +125,7 @@ impl Rig {
                         self.physics.bodies[self.chassis[i]].set_linear_damping(damping);
                         jointed::drive(
                             &mut self.physics,
+                            self.chassis[i],
                             &self.parts[i],
                             &cmds[i],
                             &self.params[i],
