@@ -6,8 +6,8 @@
 
 use soccer_world::{
     BuiltIn, Command, EnvStep, KickoffGoalRule, RecordedFrame, ResetReason, RewardConfig, Rewards,
-    RobotModel, RuleSwitches, TeamAction, TeamStep, WorldConfig, N_ROBOTS, N_ROLES, OBS_DIM,
-    ROBOTS_PER_TEAM, STATE_DIM,
+    RobotModel, RobotVersion, RuleSwitches, TeamAction, TeamStep, WorldConfig, N_ROBOTS, N_ROLES,
+    OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM,
 };
 
 use crate::v1 as pb;
@@ -22,6 +22,9 @@ pub enum ConvertError {
     /// `CreateMatchRequest.robot_model` is a number no robot model has.
     #[error("robot_model = {0}: no such model")]
     RobotModel(i32),
+    /// `CreateMatchRequest.robot_version` is a number no robot build has.
+    #[error("robot_version = {0}: no such version")]
+    RobotVersion(i32),
     /// A `Driver` field is a number no driver has.
     #[error("unknown driver {0}")]
     Driver(i32),
@@ -114,6 +117,32 @@ impl From<pb::RobotModel> for RobotModel {
 /// The robot model a `CreateMatchRequest` names (0, `ROBOT_MODEL_DEFAULT`: the world's default).
 pub fn robot_model(v: i32) -> Result<RobotModel, ConvertError> {
     from_wire::<pb::RobotModel, _>(v, ConvertError::RobotModel)
+}
+
+impl From<RobotVersion> for pb::RobotVersion {
+    fn from(v: RobotVersion) -> Self {
+        match v {
+            RobotVersion::V1 => pb::RobotVersion::V1,
+            RobotVersion::V2 => pb::RobotVersion::V2,
+        }
+    }
+}
+
+impl From<pb::RobotVersion> for RobotVersion {
+    /// `ROBOT_VERSION_DEFAULT` is the world's default build.
+    fn from(v: pb::RobotVersion) -> Self {
+        match v {
+            pb::RobotVersion::Default => RobotVersion::default(),
+            pb::RobotVersion::V1 => RobotVersion::V1,
+            pb::RobotVersion::V2 => RobotVersion::V2,
+        }
+    }
+}
+
+/// The jointed robot's build a `CreateMatchRequest` names (0, `ROBOT_VERSION_DEFAULT`: the
+/// world's default).
+pub fn robot_version(v: i32) -> Result<RobotVersion, ConvertError> {
+    from_wire::<pb::RobotVersion, _>(v, ConvertError::RobotVersion)
 }
 
 impl From<&RuleSwitches> for pb::Rules {
@@ -503,6 +532,7 @@ pub fn create_request(
         deadline_ms: 0,
         join_timeout_ms: 0,
         robot_model: pb::RobotModel::from(cfg.robot_model) as i32,
+        robot_version: pb::RobotVersion::from(cfg.robot_version) as i32,
         record: false,
     }
 }
@@ -525,6 +555,7 @@ pub fn world_config(req: &pb::CreateMatchRequest) -> Result<WorldConfig, Convert
         cfg.rules = r.try_into()?;
     }
     cfg.robot_model = robot_model(req.robot_model)?;
+    cfg.robot_version = robot_version(req.robot_version)?;
     if let Some(r) = &req.reward {
         cfg.reward = r.into();
     }

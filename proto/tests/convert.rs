@@ -4,14 +4,14 @@
 
 use proptest::prelude::*;
 use soccer_proto::convert::{
-    create_request, kickoff_goal_rule, robot_model, team_obs, world_config, world_step,
-    ConvertError, Driver, Order,
+    create_request, kickoff_goal_rule, robot_model, robot_version, team_obs, world_config,
+    world_step, ConvertError, Driver, Order,
 };
 use soccer_proto::v1 as pb;
 use soccer_world::{
     BuiltIn, Call, Command, EnvStep, KickoffGoalRule, RecordedFrame, ResetReason, RewardConfig,
-    Rewards, RobotModel, RuleSwitches, TeamAction, TeamStep, WorldConfig, N_ROBOTS, N_ROLES,
-    OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM,
+    Rewards, RobotModel, RobotVersion, RuleSwitches, TeamAction, TeamStep, WorldConfig, N_ROBOTS,
+    N_ROLES, OBS_DIM, ROBOTS_PER_TEAM, STATE_DIM,
 };
 
 const REASONS: [ResetReason; 11] = [
@@ -157,15 +157,16 @@ fn team_step() -> impl Strategy<Value = TeamStep> {
 /// the timing and `bonus_touch_frames` the defaults.
 fn world() -> impl Strategy<Value = WorldConfig> {
     (
-        model(),
+        (model(), prop::sample::select(RobotVersion::ALL.to_vec())),
         (1u32..100, 1u32..1_000_000, 1u32..10_000),
         rules(),
         reward(),
     )
         .prop_map(
-            |(robot_model, (frame_skip, half_frames, window), rules, reward)| {
+            |((robot_model, robot_version), (frame_skip, half_frames, window), rules, reward)| {
                 let mut cfg = WorldConfig {
                     robot_model,
+                    robot_version,
                     rules,
                     reward,
                     ..WorldConfig::default()
@@ -190,6 +191,13 @@ fn every_enum_goes_there_and_back() {
         assert_eq!(RobotModel::from(p), m);
         assert_eq!(robot_model(p as i32), Ok(m));
     }
+    for v in RobotVersion::ALL {
+        let p = pb::RobotVersion::from(v);
+        assert_eq!(RobotVersion::from(p), v);
+        assert_eq!(robot_version(p as i32), Ok(v));
+    }
+    assert_eq!(robot_version(0), Ok(RobotVersion::default()));
+    assert_eq!(robot_version(9), Err(ConvertError::RobotVersion(9)));
     for r in REASONS {
         assert_eq!(ResetReason::from(pb::ResetReason::from(r)), r);
     }

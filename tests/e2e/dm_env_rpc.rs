@@ -160,6 +160,8 @@ async fn a_dm_env_rpc_world_plays_as_the_same_soccer_v1_match_does() {
         .create(HashMap::from([
             ("seed".into(), int(17)),
             ("away".into(), string("scripted")),
+            // the older robot build, so that a setting the mapping dropped shows
+            ("robot_version".into(), string("v1")),
         ]))
         .await;
     match conn.join(&world, HashMap::new()).await {
@@ -178,6 +180,7 @@ async fn a_dm_env_rpc_world_plays_as_the_same_soccer_v1_match_does() {
             home: pb::Driver::Client as i32,
             away: pb::Driver::Scripted as i32,
             global_state: true,
+            robot_version: pb::RobotVersion::V1 as i32,
             ..Default::default()
         })
         .await

@@ -66,7 +66,8 @@ fn unknown_key(what: &str, key: &str, known: &str) -> ServerError {
 }
 
 const WORLD_SETTINGS: &str = "seed (required), frame_skip, half_frames, window_decisions, \
-    deadline_ms, join_timeout_ms, home, away, robot_model, rules.<rule>, reward.<coefficient>";
+    deadline_ms, join_timeout_ms, home, away, robot_model, robot_version, rules.<rule>, \
+    reward.<coefficient>";
 
 fn driver(key: &str, t: &dm::Tensor) -> Result<i32, ServerError> {
     let d = match tensor::setting_str(key, t)? {
@@ -120,6 +121,15 @@ fn create_request(
                     ))
                 })?;
                 req.robot_model = pb::RobotModel::from(m) as i32;
+            }
+            "robot_version" => {
+                let name = tensor::setting_str(k, t)?;
+                let v = soccer_world::RobotVersion::from_name(name).ok_or_else(|| {
+                    ServerError::InvalidArgument(format!(
+                        "setting {k:?}: {name:?}, one of \"v1\", \"v2\" wanted"
+                    ))
+                })?;
+                req.robot_version = pb::RobotVersion::from(v) as i32;
             }
             "rules.no_goal_from_kickoff" => {
                 // a form's name, or a bool (true: indirect, as the rule read before it had forms)
