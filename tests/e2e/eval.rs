@@ -330,7 +330,8 @@ async fn a_remote_client_that_stops_playing_is_given_up() {
 }
 
 /// Home and away alike (docs/world.md, home and away): a TSHCT policy trained on the default
-/// world (`results/replication/world_check/`) against itself, 40 five-minute games. The
+/// world (`results/replication_v2/seed0/tshct/`: jointed v2, direct kickoff) against itself,
+/// 40 five-minute games. The
 /// score-concede rate pools ~700 goals (standard error ~0.02), so 0.50 ± 0.05 tells a real
 /// side's edge from noise; the decided games' win share over 40 games has a standard error of
 /// 0.08, so the 60% bound catches only a gross edge (telling a 10-point edge at two standard
@@ -339,7 +340,7 @@ async fn a_remote_client_that_stops_playing_is_given_up() {
 fn a_trained_policy_against_itself_wins_as_often_away_as_at_home() {
     let policy = PathBuf::from(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../results/replication/world_check/tshct/policy"
+        "/../results/replication_v2/seed0/tshct/policy"
     ));
     let agents = eval::load_agents(&policy).expect("the committed policy loads");
     let p = Policy::Agents(Box::new(agents));
