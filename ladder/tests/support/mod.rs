@@ -15,7 +15,7 @@ pub fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-/// A committed policy trained on the default world.
+/// A committed policy (trained on the jointed v1 world: docs/replication.md).
 pub fn policy(rel: &str) -> String {
     repo()
         .join("results/replication")

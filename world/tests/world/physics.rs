@@ -267,11 +267,7 @@ fn v2_plates_rest_at_their_stops_and_a_robot_stands_still() {
     // chassis), standing or driving, and a robot told to stop stands still on its wheels
     let mut w = model_world(RobotModel::Jointed, no_rules());
     assert_eq!(WorldConfig::default().robot_version, RobotVersion::V2);
-    let mut s = w.field_state();
-    for i in 0..N_ROBOTS {
-        s.robots[i] = body(-3.0, i as f32 * 0.45 - 2.0, 0.045, 0.0);
-    }
-    w.set_field_state(&s);
+    line_up(&mut w);
     let at_stops = |w: &World, what: &str| {
         for i in 0..N_ROBOTS {
             let travel = w.plate_travel(i).expect("jointed");
@@ -308,11 +304,7 @@ fn the_idle_v1_jump_plate_rests_on_the_floor() {
     cfg.robot_version = RobotVersion::V1;
     cfg.rules = no_rules();
     let mut w = World::new(cfg, 42).expect("valid config");
-    let mut s = w.field_state();
-    for i in 0..N_ROBOTS {
-        s.robots[i] = body(-3.0, i as f32 * 0.45 - 2.0, 0.045, 0.0);
-    }
-    w.set_field_state(&s);
+    line_up(&mut w);
     let travel = |w: &World, what: &str| {
         for i in 0..N_ROBOTS {
             let [kick, jump] = w.plate_travel(i).expect("jointed");

@@ -52,6 +52,15 @@ pub fn stop() -> [Command; N_ROBOTS] {
     [Command::STOP; N_ROBOTS]
 }
 
+/// Every robot standing in a row across the home half, 0.45 m apart, facing +x.
+pub fn line_up(world: &mut World) {
+    let mut s = world.field_state();
+    for i in 0..N_ROBOTS {
+        s.robots[i] = body(-3.0, i as f32 * 0.45 - 2.0, 0.045, 0.0);
+    }
+    world.set_field_state(&s);
+}
+
 pub fn run(world: &mut World, cmds: &[Command; N_ROBOTS], frames: u32) -> Vec<Call> {
     (0..frames)
         .map(|_| world.step_frame(cmds).expect("game running"))
