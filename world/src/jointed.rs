@@ -407,13 +407,13 @@ pub fn drive(
         (act.jump_steps > 0).then_some(act.jump_speed),
     ];
     let held = parts.proxies.is_some();
+    let rest_target = if held { -RETURN_PRELOAD } else { 0.0 };
     for (k, (joint, push)) in [parts.kick_joint, parts.jump_joint]
         .into_iter()
         .zip(pushes)
         .enumerate()
     {
-        let rest_target = if held { -RETURN_PRELOAD } else { 0.0 };
-        if parts.proxies.is_some() {
+        if held {
             let resting = !physics.bodies[plates_of(parts)[k].0].is_enabled();
             if push.is_some() && resting {
                 release(physics, parts, chassis, k);
