@@ -102,10 +102,7 @@ pub fn chassis_collider(params: &RoleParams, version: RobotVersion) -> ColliderB
     let offsets = rest_offsets();
     // the chassis carries the role's body mass; its centre of mass is set back so the kick
     // plate in front does not tip the robot forward
-    let m = match version {
-        RobotVersion::V1 => params.body_mass,
-        RobotVersion::V2 => params.body_mass - 2.0 * (HEAVY_WHEEL_MASS - robot::WHEEL_MASS),
-    };
+    let m = params.body_mass - 2.0 * (wheel_mass(version) - robot::WHEEL_MASS);
     let com_x = -robot::SLIDER_MASS * offsets[2].x / m;
     let s = 2.0 * robot::HALF_SIZE;
     let h = 2.0 * half_h;
@@ -157,7 +154,7 @@ fn jump_plate_collider() -> ColliderBuilder {
 }
 
 /// Builds the wheels, the plates and their joints on the chassis `chassis` (already in
-/// `physics`, at its pose); v2 start at rest on the chassis.
+/// `physics`, at its pose); a v2 robot's plates start at rest on the chassis.
 pub fn build(physics: &mut PhysicsWorld, chassis: RigidBodyHandle, version: RobotVersion) -> Parts {
     let pose = *physics.bodies[chassis].position();
     let offsets = rest_offsets();
@@ -364,15 +361,15 @@ pub fn plate_travel(physics: &PhysicsWorld, parts: &Parts, chassis: RigidBodyHan
     ]
 }
 
-/// Enables or disables every part with its chassis (the foul zone); v2 stay at rest
-/// on the chassis, whose proxies follow it.
+/// Enables or disables every part with its chassis (the foul zone); a v2 robot's plates stay
+/// at rest on the chassis, whose proxies follow it.
 pub fn set_enabled(physics: &mut PhysicsWorld, parts: &Parts, enabled: bool) {
-    let n = if parts.proxies.is_some() { 2 } else { 4 };
-    for h in [parts.wheels[0], parts.wheels[1], parts.kick, parts.jump]
-        .into_iter()
-        .take(n)
-    {
-        physics.bodies[h].set_enabled(enabled);
+    let plates: &[RigidBodyHandle] = match parts.proxies {
+        Some(_) => &[],
+        None => &[parts.kick, parts.jump],
+    };
+    for h in parts.wheels.iter().chain(plates) {
+        physics.bodies[*h].set_enabled(enabled);
     }
     rest_on_chassis(physics, parts);
 }
@@ -449,7 +446,7 @@ fn set_motor(
     physics: &mut PhysicsWorld,
     joint: ImpulseJointHandle,
     axis: JointAxis,
-    set: impl Fn(&mut GenericJoint),
+    set: impl FnOnce(&mut GenericJoint),
 ) {
     let Some(j) = physics.impulse_joints.get(joint) else {
         return;
@@ -464,7 +461,7 @@ fn set_motor(
         return;
     }
     if let Some(j) = physics.impulse_joints.get_mut(joint, true) {
-        set(&mut j.data);
+        j.data = want;
     }
 }
 
