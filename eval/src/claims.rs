@@ -3,6 +3,8 @@
 //! figure against an even match (a score-concede rate of 0.5), judged on the 95% intervals of
 //! the mean over the seeds: supported when the intervals do not overlap in the claim's
 //! direction, against it when they do not overlap the other way, and not told apart otherwise.
+//! A figure from a single seed has no interval (its "interval" is the one value), so a claim
+//! that rests on one is not judged.
 
 use serde::Serialize;
 
@@ -47,6 +49,8 @@ pub enum Verdict {
     Supported,
     NotToldApart,
     TheOtherWay,
+    /// A side of the comparison comes from one seed: no interval to judge it by.
+    OneSeed,
 }
 
 impl Verdict {
@@ -55,6 +59,7 @@ impl Verdict {
             Verdict::Supported => "supported",
             Verdict::NotToldApart => "not told apart",
             Verdict::TheOtherWay => "the other way",
+            Verdict::OneSeed => "not judged (one seed)",
         }
     }
 }
@@ -90,6 +95,15 @@ pub fn higher(a: (f64, f64), b: (f64, f64)) -> Verdict {
     }
 }
 
+/// `verdict`, unless a figure of the comparison rests on fewer than two seeds.
+fn judged(verdict: Verdict, figs: &[&Figure]) -> Verdict {
+    if figs.iter().any(|f| f.values.len() < 2) {
+        Verdict::OneSeed
+    } else {
+        verdict
+    }
+}
+
 /// Every claim of the paper that `figs` hold both sides of: TSHCT (DRQN) ahead of QMIX, VDN
 /// and COMA on the best reward per decision and on the best score-concede rate against each
 /// final team (Figures 5–10); every cell of Tables 1 and 2 in the direction the paper
@@ -115,7 +129,10 @@ pub fn claims(figs: &[Figure]) -> Vec<Claim> {
                     claim: format!(
                         "against the final {opp} team, TSHCT's {label} is above {other}'s"
                     ),
-                    verdict: higher((ours.lo, ours.hi), (theirs.lo, theirs.hi)),
+                    verdict: judged(
+                        higher((ours.lo, ours.hi), (theirs.lo, theirs.hi)),
+                        &[&ours, &theirs],
+                    ),
                     ours,
                     against: Against::Figure(theirs),
                 });
@@ -132,7 +149,7 @@ pub fn claims(figs: &[Figure]) -> Vec<Claim> {
             out.push(Claim {
                 group,
                 claim,
-                verdict: v,
+                verdict: judged(v, &[&ours]),
                 ours,
                 against: Against::Value { value: 0.5, below },
             });
@@ -271,7 +288,7 @@ mod tests {
     fn fig(name: &str, lo: f64, hi: f64) -> Figure {
         Figure {
             name: name.into(),
-            values: vec![],
+            values: vec![("seed0".into(), lo), ("seed1".into(), hi)],
             mean: (lo + hi) / 2.0,
             lo,
             hi,
@@ -346,5 +363,22 @@ mod tests {
             "{t}"
         );
         assert!(md.contains("| Table 1 |") && md.contains("the other way"));
+    }
+
+    #[test]
+    fn a_claim_on_one_seed_is_not_judged() {
+        let mut one = fig("table1/tshct_full_vs_vdn: rate", 0.502, 0.502);
+        one.values = vec![("seed0".into(), 0.502)];
+        let c = claims(&[
+            one.clone(),
+            fig("curve vs qmix, best rate: tshct", 0.6, 0.7),
+            Figure {
+                name: "curve vs qmix, best rate: vdn".into(),
+                ..one
+            },
+        ]);
+        assert_eq!(c.len(), 2);
+        assert!(c.iter().all(|c| c.verdict == Verdict::OneSeed), "{c:?}");
+        assert!(markdown(&c).contains("not judged (one seed)"));
     }
 }
