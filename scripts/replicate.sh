@@ -7,14 +7,16 @@
 #   3. Table 1 (TSHCT at half and full budget against the final QMIX, VDN and COMA teams),
 #      Table 2 (TSHCT-Dueling against TSHCT-DRQN at half and full budget, both ways) and
 #      every final team against the scripted team, 10-minute matches (eval match);
-#   4. results/replication/summary.md with every table, and timings.
+#   4. results/replication_v2/summary.md with every table, and timings.
+# On the default world (jointed v2). results/replication/ holds the same experiment on the
+# first jointed build (v1), run at b211b09^, where v1 was the default (docs/replication_v1.md).
 # It resumes: a finished run, curve cell or match is skipped; a killed run continues from its
 # last checkpoint. So the experiment can be run in parts.
 #
-#   bash scripts/replicate.sh            # the scaled experiment into results/replication/
+#   bash scripts/replicate.sh            # the scaled experiment into results/replication_v2/
 #   bash scripts/replicate.sh --smoke    # a few hundred windows a run, one game a pairing
 #   STAGES="train" bash scripts/replicate.sh   # only some stages (train curves tables scripted summary)
-#   SEED=1 RUNS="tshct vdn" STAGES="train scripted" OUT=results/replication/seed1 \
+#   SEED=1 RUNS="tshct vdn" STAGES="train scripted" OUT=results/replication_v2/seed1 \
 #       RUNS_DIR=runs/replication_seed1 bash scripts/replicate.sh   # another seed of two runs
 #   SEEDS="0 1 2" bash scripts/replicate.sh   # every seed in turn, each into OUT/seed<k>/
 #
@@ -36,8 +38,8 @@ done
 
 if [ -n "${SEEDS:-}" ]; then
     # one pass of this script a seed, each resumable on its own
-    base_out="${OUT:-$([ "$SMOKE" = 1 ] && echo target/replication_smoke || echo results/replication)}"
-    base_runs="${RUNS_DIR:-$([ "$SMOKE" = 1 ] && echo "$base_out/runs" || echo runs/replication)}"
+    base_out="${OUT:-$([ "$SMOKE" = 1 ] && echo target/replication_smoke || echo results/replication_v2)}"
+    base_runs="${RUNS_DIR:-$([ "$SMOKE" = 1 ] && echo "$base_out/runs" || echo runs/replication_v2)}"
     dirs=()
     for s in $SEEDS; do
         echo "==== seed $s"
@@ -68,8 +70,8 @@ if [ "$SMOKE" = 1 ]; then
     MATCH_GAMES=1; MATCH_MIN=0.5
     SCRIPTED_GAMES=1
 else
-    OUT="${OUT:-results/replication}"
-    RUNS_DIR="${RUNS_DIR:-runs/replication}"
+    OUT="${OUT:-results/replication_v2}"
+    RUNS_DIR="${RUNS_DIR:-runs/replication_v2}"
     EPISODES=()
     CURVE_GAMES=10; CURVE_MIN=2
     MATCH_GAMES=10; MATCH_MIN=10
