@@ -44,8 +44,8 @@ pub use nets::NetConfig;
 
 // games between policies in process, and what they measure
 pub use running::evaluate::{
-    game_config, max_consecutive_rate, play_games, play_games_recorded, play_games_rewards,
-    window_return, Policy, RateForm, Summary,
+    game_config, max_consecutive_rate, mean_gain, play_games, play_games_recorded,
+    play_games_rewards, window_return, Policy, RateForm, Summary,
 };
 
 // metrics files and plots

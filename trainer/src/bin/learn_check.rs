@@ -1,5 +1,6 @@
 //! Greedy window return against the scripted team before and after a short training run of
-//! each algorithm on the quick preset, per seed and summed over the seeds.
+//! each algorithm on the quick preset, per seed, averaged over the seeds and as the learning
+//! tests' statistic (`trainer::mean_gain`, the geometric mean of after / before).
 //! `cargo run --release -p trainer --bin learn_check -- [windows] [tshct|qmix|vdn|coma]`
 //! (`SEEDS=0,1,2` picks the seeds, the default; `LR`, `BATCH` override the preset's,
 //! `STAGE2=reuse` TSHCT's `learn.stage2`, and `ROBOT_MODEL=jointed` the robot model: simple by
@@ -7,7 +8,7 @@
 use candle_core::Device;
 use soccer_world::BuiltIn;
 use trainer::config::Stage2;
-use trainer::{window_return, Algo, OpponentSpec, Policy, Run, TrainConfig};
+use trainer::{mean_gain, window_return, Algo, OpponentSpec, Policy, Run, TrainConfig};
 
 /// Greedy window return before and after a short quick-preset run of each algorithm.
 #[derive(clap::Parser, Debug)]
@@ -45,6 +46,7 @@ fn main() -> anyhow::Result<()> {
     );
     for algo in algos {
         let (mut before_sum, mut after_sum) = (0.0, 0.0);
+        let mut runs = Vec::new();
         for &seed in &seeds {
             let mut cfg = preset.clone();
             cfg.algo = algo;
@@ -78,14 +80,19 @@ fn main() -> anyhow::Result<()> {
             );
             before_sum += before;
             after_sum += after;
+            runs.push((before, after));
         }
         let k = seeds.len().max(1) as f64;
         println!(
-            "{} mean over seeds {seeds:?}: before {:.1} after {:.1} ({:+.1}%)",
+            "{} mean over seeds {seeds:?}: before {:.1} after {:.1} ({:+.1}%); mean gain {}",
             algo.name(),
             before_sum / k,
             after_sum / k,
-            100.0 * (after_sum - before_sum) / before_sum.abs()
+            100.0 * (after_sum - before_sum) / before_sum.abs(),
+            mean_gain(&runs).map_or("undefined (a return <= 0)".into(), |g| format!(
+                "{:+.1}%",
+                100.0 * g
+            ))
         );
     }
     Ok(())

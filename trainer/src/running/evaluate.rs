@@ -327,6 +327,19 @@ pub fn window_return(
     Ok(total / windows.max(1) as f64)
 }
 
+/// The gain of a set of short training runs, each measured by [`window_return`] before and
+/// after: the geometric mean over the runs of after / before, less one (+0.25 is a quarter
+/// higher). Every run counts alike whatever its untrained network scored, so one seed whose
+/// untrained network is a lucky one does not outweigh the others (a plain sum does). `None`
+/// when a return is not positive (the ratio means nothing) or there are no runs.
+pub fn mean_gain(runs: &[(f64, f64)]) -> Option<f64> {
+    if runs.is_empty() || runs.iter().any(|&(b, a)| b <= 0.0 || a <= 0.0) {
+        return None;
+    }
+    let log_sum: f64 = runs.iter().map(|&(b, a)| (a / b).ln()).sum();
+    Some((log_sum / runs.len() as f64).exp() - 1.0)
+}
+
 /// Steps the games that have not ended.
 fn step_unfinished(
     batch: &mut EnvBatch,
@@ -359,6 +372,20 @@ mod tests {
         // population std of [3, 0, 1]: mean 4/3, var = (25/9 + 16/9 + 1/9) / 3 = 14/9
         assert!((s.score_std - (14.0f64 / 9.0).sqrt()).abs() < 1e-12);
         assert_eq!(Summary::of(&[[0, 0]]).score_concede_rate, 0.5);
+    }
+
+    #[test]
+    fn mean_gain_by_hand() {
+        // ×2 and ×0.5 cancel; ×4 alone is +300%
+        assert!(mean_gain(&[(100.0, 200.0), (400.0, 200.0)]).unwrap().abs() < 1e-12);
+        assert!((mean_gain(&[(50.0, 200.0)]).unwrap() - 3.0).abs() < 1e-12);
+        // a lucky seed that falls back does not outweigh two that gain: the sums say no gain
+        // (900 → 900), the geometric mean +10.5%
+        let runs = [(200.0, 300.0), (500.0, 300.0), (200.0, 300.0)];
+        assert!((mean_gain(&runs).unwrap() - (1.5f64 * 1.5 * 0.6).cbrt() + 1.0).abs() < 1e-12);
+        assert_eq!(mean_gain(&[]), None);
+        assert_eq!(mean_gain(&[(100.0, -1.0)]), None);
+        assert_eq!(mean_gain(&[(0.0, 1.0)]), None);
     }
 
     #[test]
