@@ -45,7 +45,6 @@ fn main() -> anyhow::Result<()> {
         window_return(&random, &opp, 32, &preset.world, 99)?
     );
     for algo in algos {
-        let (mut before_sum, mut after_sum) = (0.0, 0.0);
         let mut runs = Vec::new();
         for &seed in &seeds {
             let mut cfg = preset.clone();
@@ -78,11 +77,11 @@ fn main() -> anyhow::Result<()> {
                 100.0 * (after - before) / before.abs(),
                 t0.elapsed().as_secs_f64()
             );
-            before_sum += before;
-            after_sum += after;
             runs.push((before, after));
         }
         let k = seeds.len().max(1) as f64;
+        let before_sum: f64 = runs.iter().map(|r| r.0).sum();
+        let after_sum: f64 = runs.iter().map(|r| r.1).sum();
         println!(
             "{} mean over seeds {seeds:?}: before {:.1} after {:.1} ({:+.1}%); mean gain {}",
             algo.name(),
