@@ -99,6 +99,7 @@ impl From<RobotModel> for pb::RobotModel {
         match m {
             RobotModel::Jointed => pb::RobotModel::Jointed,
             RobotModel::Simple => pb::RobotModel::Simple,
+            RobotModel::Legged => pb::RobotModel::Legged,
         }
     }
 }
@@ -110,6 +111,7 @@ impl From<pb::RobotModel> for RobotModel {
             pb::RobotModel::Default => RobotModel::default(),
             pb::RobotModel::Jointed => RobotModel::Jointed,
             pb::RobotModel::Simple => RobotModel::Simple,
+            pb::RobotModel::Legged => RobotModel::Legged,
         }
     }
 }

@@ -9,7 +9,8 @@ use serde::{Deserialize, Serialize};
 #[serde(deny_unknown_fields, default)]
 pub struct WorldConfig {
     /// How robots are built (docs/world.md, robot model): `jointed` (wheels and plates on
-    /// rapier joints, the default) or `simple` (one body with forces applied by hand).
+    /// rapier joints, the default), `simple` (one body with forces applied by hand) or
+    /// `legged` (quadrupeds on motorised joints, docs/world.md, legged robots).
     pub robot_model: RobotModel,
     /// Which build of the jointed robot (docs/world.md, robot model): `v2` (the default) or
     /// `v1` (the robot the committed replication results ran on). No effect on the simple model.
@@ -19,7 +20,7 @@ pub struct WorldConfig {
     pub reward: RewardConfig,
 }
 
-/// The two robot models (docs/world.md, robot model).
+/// The robot models (docs/world.md, robot model; legged robots).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum RobotModel {
@@ -30,16 +31,22 @@ pub enum RobotModel {
     /// One rigid chassis; wheel traction and the jump as forces, the kick as an impulse on a
     /// ball in the plate's reach (docs/world.md, robot model).
     Simple,
+    /// A quadruped: torso and four legs of two motorised revolute joints each, walked by a
+    /// trot gait from the same commands (docs/world.md, legged robots).
+    Legged,
 }
 
 impl RobotModel {
-    pub const ALL: [RobotModel; 2] = [RobotModel::Jointed, RobotModel::Simple];
+    pub const ALL: [RobotModel; 3] = [RobotModel::Jointed, RobotModel::Simple, RobotModel::Legged];
+    /// The wheeled models (the AIWC robot, two builds of it).
+    pub const WHEELED: [RobotModel; 2] = [RobotModel::Jointed, RobotModel::Simple];
 
     /// The name configs and settings use.
     pub fn name(self) -> &'static str {
         match self {
             RobotModel::Jointed => "jointed",
             RobotModel::Simple => "simple",
+            RobotModel::Legged => "legged",
         }
     }
 

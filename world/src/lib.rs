@@ -10,6 +10,7 @@ pub mod env;
 pub mod field;
 pub mod ids;
 pub mod jointed;
+pub mod legged;
 pub mod observation;
 pub mod referee;
 pub mod reward;

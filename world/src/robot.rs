@@ -207,6 +207,8 @@ pub fn trigger(
             // the plate is driven out until it has had time to cover its stroke at the kick's
             // speed (plus its acceleration at 200 N), then returns
             RobotModel::Jointed => (KICK_STROKE / speed.max(0.5) + 0.02).min(0.3),
+            // the kicking leg's swing (super::legged)
+            RobotModel::Legged => super::legged::KICK_S,
         };
         act.kick_extending = ((extend_s / dt).round() as u32).max(1);
         act.kick_speed = cmd.kick_speed * KICK_SPEED_PER_UNIT;
@@ -214,13 +216,17 @@ pub fn trigger(
         act.kick_hit = false;
         act.kick_cooldown = cooldown;
     }
-    if cmd.jump > 0.0 && act.jump_cooldown == 0 && grounded(body) {
+    let on_ground = match model {
+        RobotModel::Legged => super::legged::grounded(body),
+        _ => grounded(body),
+    };
+    if cmd.jump > 0.0 && act.jump_cooldown == 0 && on_ground {
         match model {
             RobotModel::Simple => {
                 act.jump_push_left = JUMP_STROKE * cmd.jump / 10.0;
                 act.jump_start_z = body.translation().z;
             }
-            RobotModel::Jointed => {
+            RobotModel::Jointed | RobotModel::Legged => {
                 let dt = super::config::TimingConfig::FRAME_S / steps_per_frame as f32;
                 act.jump_steps = ((JUMP_PUSH_S / dt).round() as u32).max(1);
                 act.jump_speed = JUMP_PLATE_SPEED * cmd.jump / 10.0;

@@ -12,6 +12,7 @@ use super::config::{ConfigError, RobotModel, WorldConfig};
 use super::field;
 use super::ids::{RobotId, TeamId, N_ROBOTS, ROBOTS_PER_TEAM};
 use super::jointed;
+use super::legged;
 use super::referee::{Call, FrameView, Placement, Referee, SetPiece};
 use super::robot::{self, ActuatorState, RoleParams};
 
@@ -51,6 +52,9 @@ pub struct World {
     /// The jointed model's wheels and plates, one entry a robot (empty for the simple model).
     #[serde(default)]
     parts: Vec<jointed::Parts>,
+    /// The legged model's legs and gait, one entry a robot (empty for the wheeled models).
+    #[serde(default)]
+    legs: Vec<legged::Legs>,
     ball_body: RigidBodyHandle,
     ball_collider: ColliderHandle,
     act: [ActuatorState; N_ROBOTS],
@@ -92,10 +96,13 @@ impl World {
         let mut robot_bodies = [RigidBodyHandle::invalid(); N_ROBOTS];
         let mut robot_colliders = [ColliderHandle::invalid(); N_ROBOTS];
         let mut parts = Vec::new();
+        let mut legs = Vec::new();
         for i in 0..N_ROBOTS {
-            let params = RoleParams::of(RobotId::from_index(i).role());
+            let role = RobotId::from_index(i).role();
+            let params = RoleParams::of(role);
+            let z = robot::HALF_HEIGHT + reference_drop(cfg.robot_model);
             let body = RigidBodyBuilder::dynamic()
-                .translation(Vector::new(0.0, 0.0, robot::HALF_HEIGHT))
+                .translation(Vector::new(0.0, 0.0, z))
                 .can_sleep(false);
             let collider = match cfg.robot_model {
                 RobotModel::Simple => {
@@ -106,12 +113,16 @@ impl World {
                         .restitution(0.1)
                 }
                 RobotModel::Jointed => jointed::chassis_collider(&params, cfg.robot_version),
+                RobotModel::Legged => legged::torso_collider(&legged::LegParams::of(role)),
             };
             let (b, c) = physics.insert(body, collider);
             robot_bodies[i] = b;
             robot_colliders[i] = c;
             if cfg.robot_model == RobotModel::Jointed {
                 parts.push(jointed::build(&mut physics, b, cfg.robot_version));
+            }
+            if cfg.robot_model == RobotModel::Legged {
+                legs.push(legged::build(&mut physics, b, role));
             }
         }
         let ball = RigidBodyBuilder::dynamic()
@@ -142,6 +153,7 @@ impl World {
             robot_bodies,
             robot_colliders,
             parts,
+            legs,
             ball_body,
             ball_collider,
             act: [ActuatorState::default(); N_ROBOTS],
@@ -277,17 +289,31 @@ impl World {
         if let Some(parts) = self.parts.get(i) {
             jointed::set_enabled(&mut self.physics, parts, enabled);
         }
+        if let Some(legs) = self.legs.get(i) {
+            legged::set_enabled(&mut self.physics, legs, enabled);
+        }
     }
 
     /// One physics step; `touch_step[i]` becomes `step` for every robot touching the ball.
     fn physics_step(&mut self, touch_step: &mut [u32; N_ROBOTS], step: u32) {
         let dt = self.cfg.timing.physics_dt();
         let extend_steps = ((robot::KICK_EXTEND_S / dt).round() as u32).max(1);
+        let ball_pos = self.physics.bodies[self.ball_body].translation();
         for i in 0..N_ROBOTS {
             if !self.physics.bodies[self.robot_bodies[i]].is_enabled() {
                 continue;
             }
-            let params = RoleParams::of(RobotId::from_index(i).role());
+            let role = RobotId::from_index(i).role();
+            let params = RoleParams::of(role);
+            if let Some(legs) = self.legs.get_mut(i) {
+                let torso = self.robot_bodies[i];
+                if self.act[i].kick_extending == legged::kick_steps(dt) {
+                    legged::start_kick(&self.physics, torso, legs, ball_pos);
+                }
+                let (cmd, act) = (&self.commands[i], &self.act[i]);
+                legged::drive(&mut self.physics, torso, legs, role, cmd, act, dt);
+                continue;
+            }
             match self.parts.get(i) {
                 None => {
                     let body = &mut self.physics.bodies[self.robot_bodies[i]];
@@ -322,7 +348,11 @@ impl World {
         // team's summed on its own first, so neither side's robots act first.
         let ball = &self.physics.bodies[self.ball_body];
         let (bpos, bvel) = (ball.translation(), ball.linvel());
-        let simple = self.parts.is_empty();
+        let simple = self.cfg.robot_model == RobotModel::Simple;
+        let (drop, reach) = (
+            reference_drop(self.cfg.robot_model),
+            self.possession_reach(),
+        );
         let mut team_sum = [Vector::ZERO; 2];
         let mut n = 0u32;
         for i in 0..N_ROBOTS {
@@ -341,7 +371,7 @@ impl World {
                 v
             } else if self.commands[i].dribble
                 && act.kick_cooldown == 0
-                && possesses(body, bpos, bvel)
+                && possesses(body, bpos, bvel, drop, reach)
             {
                 let rv = body.linvel();
                 let rel = bvel - rv;
@@ -384,7 +414,8 @@ impl World {
                     self.parts.iter().position(|p| {
                         p.kick_collider == other || p.proxies.is_some_and(|x| x.contains(&other))
                     })
-                });
+                })
+                .or_else(|| self.legs.iter().position(|l| l.colliders.contains(&other)));
             if let Some(i) = robot {
                 touch_step[i] = step;
             }
@@ -498,7 +529,15 @@ impl World {
     }
 
     /// Puts robot `i`'s chassis at `pose` with the given velocities, its parts at rest with it.
+    /// `pose` is the robot's reference point (a legged robot's torso stands `REFERENCE_DROP`
+    /// above it, its legs in the standing pose).
     fn set_robot_pose(&mut self, i: usize, pose: Pose, linvel: Vector, angvel: Vector) {
+        let drop = reference_drop(self.cfg.robot_model);
+        let pose = Pose::from_parts(pose.translation + Vector::Z * drop, pose.rotation);
+        if let Some(legs) = self.legs.get_mut(i) {
+            let role = RobotId::from_index(i).role();
+            legged::place(&mut self.physics, legs, role, pose, linvel, angvel);
+        }
         let body = &mut self.physics.bodies[self.robot_bodies[i]];
         body.set_position(pose, true);
         body.set_linvel(linvel, true);
@@ -553,7 +592,42 @@ impl World {
     /// Does robot `i` possess the ball (docs/world.md, observations)?
     pub fn possesses(&self, i: usize) -> bool {
         let ball = self.ball_body();
-        possesses(self.robot_body(i), ball.translation(), ball.linvel())
+        let drop = reference_drop(self.cfg.robot_model);
+        let (p, v) = (ball.translation(), ball.linvel());
+        possesses(self.robot_body(i), p, v, drop, self.possession_reach())
+    }
+
+    /// How far in front of its centre a robot's body ends for possession (m): the wheeled
+    /// chassis' half size; a legged robot's forwards' torso (the reach is the same for every
+    /// robot of a world, so no role is favoured by the rule's geometry).
+    fn possession_reach(&self) -> f32 {
+        match self.cfg.robot_model {
+            RobotModel::Legged => legged::LegParams::of(super::ids::Role::Forward).half_length,
+            _ => robot::HALF_SIZE,
+        }
+    }
+
+    /// The legged model's legs of robot `i`.
+    pub fn legs(&self, i: usize) -> Option<&legged::Legs> {
+        self.legs.get(i)
+    }
+
+    /// Robot `i`'s joint angles, joint speeds and feet on the floor (the legged model only).
+    pub fn joint_state(
+        &self,
+        i: usize,
+    ) -> Option<(
+        [f32; legged::N_JOINTS],
+        [f32; legged::N_JOINTS],
+        [bool; legged::N_LEGS],
+    )> {
+        let legs = self.legs.get(i)?;
+        let torso = self.robot_bodies[i];
+        Some((
+            legged::joint_angles(&self.physics, torso, legs),
+            legged::joint_speeds(&self.physics, torso, legs),
+            legged::foot_contacts(&self.physics, legs),
+        ))
     }
 
     /// Actuator state of robot `i` (kick and jump cooldowns).
@@ -562,14 +636,31 @@ impl World {
     }
 }
 
+/// How far a model's robot body stands above its reference point (m): 0 for the wheeled
+/// chassis, `legged::REFERENCE_DROP` for a legged torso.
+pub fn reference_drop(model: RobotModel) -> f32 {
+    match model {
+        RobotModel::Legged => legged::REFERENCE_DROP,
+        _ => 0.0,
+    }
+}
+
 /// docs/world.md, observations: ball within 0.075 + r + 0.13·max(0.5, relative speed) of the robot, within ±45°
-/// of its heading, and both on the floor (|Δz| < 0.01).
-pub fn possesses(body: &RigidBody, ball_pos: Vector, ball_vel: Vector) -> bool {
-    let p = body.translation();
+/// of its heading, and both on the floor (|Δz| < 0.01). `drop` is the body's height over its
+/// reference point and `half` its front's distance from its centre (0 and 0.075 for the
+/// wheeled models, `reference_drop`).
+pub fn possesses(
+    body: &RigidBody,
+    ball_pos: Vector,
+    ball_vel: Vector,
+    drop: f32,
+    half: f32,
+) -> bool {
+    let p = body.translation() - Vector::Z * drop;
     let d = Vector::new(ball_pos.x - p.x, ball_pos.y - p.y, 0.0);
     let rel = ball_vel - body.linvel();
     let rel_speed = Vector::new(rel.x, rel.y, 0.0).length();
-    let reach = robot::HALF_SIZE + BALL_RADIUS + 0.13 * rel_speed.max(0.5);
+    let reach = half + BALL_RADIUS + 0.13 * rel_speed.max(0.5);
     if d.length() > reach {
         return false;
     }

@@ -18,6 +18,13 @@ DRIVERS = {
     "random": pb.DRIVER_RANDOM,
     "scripted": pb.DRIVER_SCRIPTED,
 }
+# robot models by name (docs/world.md, robot model; legged robots); "" the server's default
+ROBOT_MODELS = {
+    "": pb.ROBOT_MODEL_DEFAULT,
+    "jointed": pb.ROBOT_MODEL_JOINTED,
+    "simple": pb.ROBOT_MODEL_SIMPLE,
+    "legged": pb.ROBOT_MODEL_LEGGED,
+}
 
 
 class SoccerError(Exception):
@@ -143,11 +150,15 @@ class SoccerClient:
         global_state: bool = True,
         deadline_ms: int = 0,
         join_timeout_ms: int = 0,
+        robot_model: str = "",
     ) -> MatchInfo:
-        """A match of `worlds` games; `home`/`away` is "client" or a built-in team."""
+        """A match of `worlds` games; `home`/`away` is "client" or a built-in team;
+        `robot_model` "jointed", "simple" or "legged" ("" the server's default)."""
         for side, d in (("home", home), ("away", away)):
             if d not in DRIVERS:
                 raise ValueError(f"{side}={d!r}: one of {sorted(DRIVERS)}")
+        if robot_model not in ROBOT_MODELS:
+            raise ValueError(f"robot_model={robot_model!r}: one of {sorted(ROBOT_MODELS)}")
         r = self._call(
             "CreateMatch",
             pb.CreateMatchRequest(
@@ -161,6 +172,7 @@ class SoccerClient:
                 global_state=global_state,
                 deadline_ms=deadline_ms,
                 join_timeout_ms=join_timeout_ms,
+                robot_model=ROBOT_MODELS[robot_model],
             ),
         )
         return MatchInfo(r.match_id, r.home_token, r.away_token)

@@ -31,6 +31,7 @@ class TeamSession:
         half_frames: int = 0,
         window_decisions: int = 0,
         auth_token: Optional[str] = None,
+        robot_model: str = "",
     ):
         if team not in ("home", "away"):
             raise ValueError(f"team={team!r}: 'home' or 'away'")
@@ -42,7 +43,10 @@ class TeamSession:
         self.team = team
         self.opponent = opponent
         self.match_opts = dict(
-            frame_skip=frame_skip, half_frames=half_frames, window_decisions=window_decisions
+            frame_skip=frame_skip,
+            half_frames=half_frames,
+            window_decisions=window_decisions,
+            robot_model=robot_model,
         )
         self.n_agents = self.spec.robots_per_team
         self.slots = list(self.spec.slot_names)

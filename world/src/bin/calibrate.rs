@@ -1,8 +1,9 @@
 //! The robot models' calibration (docs/world.md, calibration): per role top speed and the time
 //! to reach 90% of it, turning rate; kick speed against command and its direction spread with
 //! the ball at several offsets across the plate; lob height; jump height; the fraction of
-//! robot-frames upright in random play; how still a robot told to stop stands. Both models, one
-//! table each; the last line is JSON.
+//! robot-frames upright in random play; how still a robot told to stop stands; falls per
+//! robot-minute under random commands and under the scripted team. Every model (jointed,
+//! simple, legged), one table each; the last line is JSON.
 //!
 //! `cargo run --release -p soccer-world --bin calibrate [-- --solver-iterations N --steps-per-frame N
 //! --robot-version v1|v2]`
@@ -14,6 +15,10 @@ use soccer_world::robot::RoleParams;
 use soccer_world::*;
 
 fn world(model: RobotModel, seed: u64) -> World {
+    world_with_rules(model, seed, RuleSwitches::none())
+}
+
+fn world_with_rules(model: RobotModel, seed: u64, rules: RuleSwitches) -> World {
     let mut cfg = WorldConfig::default();
     cfg.robot_model = model;
     let args: Vec<String> = std::env::args().collect();
@@ -32,7 +37,7 @@ fn world(model: RobotModel, seed: u64) -> World {
             _ => {}
         }
     }
-    cfg.rules = RuleSwitches::none();
+    cfg.rules = rules;
     World::new(cfg, seed).expect("valid config")
 }
 
@@ -68,16 +73,29 @@ fn role_figures(model: RobotModel, i: usize) -> (f32, f32, f32) {
     let mut w = world(model, 1);
     scene(&mut w, i, (-3.0, 0.0, 0.0), (3.0, -1.5));
     let fwd = only(i, Command::from_action(0).expect("action 0"));
-    let max = RoleParams::of(RobotId::from_index(i).role()).max_speed;
+    let max = spec_speed(model, i);
     let mut t90 = f32::NAN;
+    // a legged robot's speed swings within each stride: its speed is the distance walked over
+    // the last half second (a wheeled robot's, the chassis' speed now)
+    let mut trail = std::collections::VecDeque::new();
+    let mut top = 0.0;
     for f in 1..=60 {
         w.step_frame(&fwd).expect("running");
-        let v = w.robot_body(i).linvel().length();
-        if t90.is_nan() && v >= 0.9 * max {
+        let p = w.robot_body(i).translation();
+        trail.push_back(p);
+        if trail.len() > 11 {
+            trail.pop_front();
+        }
+        top = if model == RobotModel::Legged {
+            let d = p - trail[0];
+            d.x.hypot(d.y) / ((trail.len() - 1).max(1) as f32 * TimingConfig::FRAME_S)
+        } else {
+            w.robot_body(i).linvel().length()
+        };
+        if t90.is_nan() && top >= 0.9 * max {
             t90 = f as f32 * TimingConfig::FRAME_S;
         }
     }
-    let top = w.robot_body(i).linvel().length();
     // turning on the spot: wheels at ±0.5
     let mut w = world(model, 1);
     scene(&mut w, i, (0.0, 0.0, 0.0), (3.0, -1.5));
@@ -102,7 +120,19 @@ fn role_figures(model: RobotModel, i: usize) -> (f32, f32, f32) {
 fn kick(model: RobotModel, speed: f32, angle: f32, offset: f32) -> (f32, f32, f32, f32) {
     let i = 3;
     let mut w = world(model, 2);
-    scene(&mut w, i, (0.0, 0.0, 0.0), (0.075 + 0.05 + 0.005, offset));
+    let front = match model {
+        RobotModel::Legged => legged::LegParams::of(Role::Forward).half_length + 0.01,
+        _ => 0.075,
+    };
+    scene(&mut w, i, (0.0, 0.0, 0.0), (front + 0.05 + 0.005, offset));
+    if model == RobotModel::Legged {
+        // standing still on its feet first
+        for _ in 0..10 {
+            w.step_frame(&[Command::STOP; N_ROBOTS]).expect("running");
+        }
+    }
+    // a legged kick draws its leg back first: its launch comes later
+    let launch = if model == RobotModel::Legged { 8 } else { 4 };
     let c = only(
         i,
         Command {
@@ -117,7 +147,7 @@ fn kick(model: RobotModel, speed: f32, angle: f32, offset: f32) -> (f32, f32, f3
         let cmds = if f == 0 { c } else { [Command::STOP; N_ROBOTS] };
         w.step_frame(&cmds).expect("running");
         let v = w.ball_body().linvel();
-        if f < 4 && v.length() > best.length() {
+        if f < launch && v.length() > best.length() {
             best = v;
         }
         peak = peak.max(w.ball_body().translation().z - 0.05);
@@ -151,6 +181,56 @@ fn jump(model: RobotModel, i: usize) -> f32 {
         peak = peak.max(w.robot_body(i).translation().z);
     }
     peak - z0
+}
+
+/// The top speed the model is built for: the role table's (wheeled), the gait's (legged).
+fn spec_speed(model: RobotModel, i: usize) -> f32 {
+    let role = RobotId::from_index(i).role();
+    match model {
+        RobotModel::Legged => legged::LegParams::of(role).top_speed(),
+        _ => RoleParams::of(role).max_speed,
+    }
+}
+
+/// Falls per robot-minute over two minutes of play with every rule on (a robot fallen for
+/// 3 s is taken off and brought back on its feet, docs/world.md, rules): a fall is a robot
+/// upright one frame and not the next. `scripted`: both teams the built-in scripted team;
+/// otherwise random discrete actions (no jumps).
+fn falls_per_robot_minute(model: RobotModel, scripted: bool) -> f64 {
+    use soccer_world::scripted::builtin_commands;
+    let mut falls = 0u32;
+    let minutes = 2.0f32;
+    let seeds = 2u64;
+    for seed in 0..seeds {
+        let mut w = world_with_rules(model, 20 + seed, RuleSwitches::default());
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(20 + seed);
+        let mut was = [true; N_ROBOTS];
+        let mut cmds = [Command::STOP; N_ROBOTS];
+        let frames = TimingConfig::frames(minutes * 60.0);
+        for f in 0..frames {
+            if w.referee().ended() {
+                break;
+            }
+            if f % 2 == 0 {
+                cmds = if scripted {
+                    let h = builtin_commands(BuiltIn::Scripted, &w, TeamId::Home, &mut rng);
+                    let a = builtin_commands(BuiltIn::Scripted, &w, TeamId::Away, &mut rng);
+                    world_commands(&h, &a)
+                } else {
+                    std::array::from_fn(|_| {
+                        Command::from_action(rng.random_range(0..20)).expect("id < 20")
+                    })
+                };
+            }
+            w.step_frame(&cmds).expect("running");
+            for (i, was) in was.iter_mut().enumerate() {
+                let up = robot::upright(w.robot_body(i).rotation());
+                falls += (*was && !up) as u32;
+                *was = up;
+            }
+        }
+    }
+    falls as f64 / (N_ROBOTS as f64 * minutes as f64 * seeds as f64)
 }
 
 fn upright_fraction(model: RobotModel) -> f64 {
@@ -217,7 +297,7 @@ fn main() {
         let mut roles = Vec::new();
         for (i, role) in [(0, "GK"), (1, "D"), (3, "F")] {
             let (top, t90, omega) = role_figures(model, i);
-            let spec = RoleParams::of(RobotId::from_index(i).role()).max_speed;
+            let spec = spec_speed(model, i);
             let h = jump(model, i);
             println!("| {role} | {top:.2} ({spec:.2}) | {t90:.2} | {omega:.1} | {h:.3} |");
             roles.push(json!({"role": role, "top_speed": top, "t90_s": t90, "turn_rad_s": omega, "jump_m": h}));
@@ -263,10 +343,16 @@ fn main() {
             "standing (told to stop, the second second): height within {:.4} m, turning at most {:.3} rad/s, drift {:.4} m\n",
             dz, spin, drift
         );
+        let random_falls = falls_per_robot_minute(model, false);
+        let scripted_falls = falls_per_robot_minute(model, true);
+        println!(
+            "falls per robot-minute (every rule on, 2 × 2 min): {random_falls:.2} under random actions, {scripted_falls:.2} under the scripted team\n"
+        );
         out.insert(
             name.into(),
             json!({"roles": roles, "kicks": kicks, "upright_fraction": up,
-                   "standing": {"height_m": dz, "angvel_rad_s": spin, "drift_m": drift}}),
+                   "standing": {"height_m": dz, "angvel_rad_s": spin, "drift_m": drift},
+                   "falls_per_robot_minute": {"random": random_falls, "scripted": scripted_falls}}),
         );
     }
     println!("{}", serde_json::Value::Object(out));

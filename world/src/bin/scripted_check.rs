@@ -1,5 +1,5 @@
 //! Plays seeded games of one built-in team against another and prints the scores.
-//! `cargo run --release -p soccer-world --bin scripted_check -- [games] [minutes]`
+//! `cargo run --release -p soccer-world --bin scripted_check -- [games] [minutes] [robot_model]`
 
 use rand::SeedableRng;
 use soccer_world::scripted::builtin_commands;
@@ -10,11 +10,16 @@ fn main() {
     let games: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(4);
     let minutes: f32 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(2.0);
     let mut cfg = WorldConfig::default();
+    if let Some(m) = args.get(3) {
+        cfg.robot_model = RobotModel::from_name(m)
+            .unwrap_or_else(|| panic!("robot model {m:?}: jointed, simple or legged"));
+    }
     cfg.timing.half_frames = (minutes * 60.0 * 20.0 / 2.0) as u32;
     for (home, away) in [
         (BuiltIn::Scripted, BuiltIn::Random),
         (BuiltIn::Scripted, BuiltIn::Idle),
         (BuiltIn::Random, BuiltIn::Random),
+        (BuiltIn::Scripted, BuiltIn::Scripted),
     ] {
         let mut total = [0u32; 2];
         for g in 0..games {

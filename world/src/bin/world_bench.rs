@@ -1,6 +1,6 @@
 //! World throughput benchmark: one full 5 vs 5 world (rules, observations and rewards
 //! included; random commands from the learners' 20 discrete actions, kicks among them) on one
-//! thread for a fixed time for each robot model, then a batch of worlds on all cores. Prints a
+//! thread for a fixed time for each robot model (jointed, simple and legged), then a batch of worlds on all cores. Prints a
 //! final JSON line.
 //!
 //! `cargo run --release -p soccer-world --bin world_bench [-- --seconds S --worlds N --jumps F
@@ -202,6 +202,20 @@ fn main() {
         100.0 * ot.upright_samples as f64 / ot.samples as f64,
         100.0 * ot.active_samples as f64 / ot.samples as f64
     );
+    // the legged model (docs/world.md, legged robots) beside them, on one thread alike
+    let mut legged = cfg.clone();
+    legged.robot_model = RobotModel::Legged;
+    let legged_digest = state_digest(&legged, 1000);
+    let (lt, lel) = run_single(&legged, seconds, jumps);
+    let legged_rt = lt.frames as f64 / lel * 0.05;
+    eprintln!(
+        "legged: one thread: {:.1}x real time; {} goals in {} frames; upright {:.1}%, on the field {:.1}%",
+        legged_rt,
+        lt.goals,
+        lt.frames,
+        100.0 * lt.upright_samples as f64 / lt.samples as f64,
+        100.0 * lt.active_samples as f64 / lt.samples as f64
+    );
     let (bf, bel) = run_batch(&cfg, worlds, seconds, jumps);
     let cores = rayon::current_num_threads();
     let batch_rt = bf as f64 / bel * 0.05;
@@ -217,7 +231,7 @@ fn main() {
             (other_rt, realtime, &other_digest, &digest)
         };
     println!(
-        "{{\"robot_model\": \"{}\", \"robot_version\": \"{}\", \"physics_steps_per_s\": {:.0}, \"frames_per_s\": {:.0}, \"decisions_per_s\": {:.0}, \"realtime_factor\": {:.1}, \"batch_realtime_factor\": {:.1}, \"batch_worlds\": {}, \"threads\": {}, \"upright_fraction\": {:.3}, \"active_fraction\": {:.3}, \"goals\": {}, \"jointed_realtime_factor\": {:.1}, \"simple_realtime_factor\": {:.1}, \"jointed_over_simple\": {:.3}, \"jointed_upright_fraction\": {:.3}, \"jointed_digest\": \"{}\", \"simple_digest\": \"{}\", \"jumps\": {}, \"seconds\": {}}}",
+        "{{\"robot_model\": \"{}\", \"robot_version\": \"{}\", \"physics_steps_per_s\": {:.0}, \"frames_per_s\": {:.0}, \"decisions_per_s\": {:.0}, \"realtime_factor\": {:.1}, \"batch_realtime_factor\": {:.1}, \"batch_worlds\": {}, \"threads\": {}, \"upright_fraction\": {:.3}, \"active_fraction\": {:.3}, \"goals\": {}, \"jointed_realtime_factor\": {:.1}, \"simple_realtime_factor\": {:.1}, \"jointed_over_simple\": {:.3}, \"jointed_upright_fraction\": {:.3}, \"jointed_digest\": \"{}\", \"simple_digest\": \"{}\", \"legged_realtime_factor\": {:.1}, \"legged_over_simple\": {:.3}, \"legged_upright_fraction\": {:.3}, \"legged_active_fraction\": {:.3}, \"legged_digest\": \"{}\", \"jumps\": {}, \"seconds\": {}}}",
         cfg.robot_model.name(),
         cfg.robot_version.name(),
         physics_steps_per_s,
@@ -240,6 +254,11 @@ fn main() {
         },
         jointed_digest,
         simple_digest,
+        legged_rt,
+        legged_rt / simple_rt,
+        lt.upright_samples as f64 / lt.samples as f64,
+        lt.active_samples as f64 / lt.samples as f64,
+        legged_digest,
         jumps,
         seconds
     );

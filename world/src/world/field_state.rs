@@ -73,12 +73,17 @@ impl FieldState {
 }
 
 impl World {
-    /// The pose and velocity of every body.
+    /// The pose and velocity of every body; a robot's at its reference point (a legged
+    /// torso's `legged::REFERENCE_DROP` lower, where a wheeled chassis' origin would be).
     pub fn field_state(&self) -> FieldState {
         let body_state = |h: RigidBodyHandle| BodyState::of(&self.physics.bodies[h]);
         let mut robots = [body_state(self.robot_bodies[0]); N_ROBOTS];
+        let drop = super::reference_drop(self.cfg.robot_model);
         for (i, r) in robots.iter_mut().enumerate() {
             *r = body_state(self.robot_bodies[i]);
+            if drop != 0.0 {
+                r.pos.z -= drop;
+            }
         }
         FieldState {
             robots,
@@ -118,6 +123,9 @@ impl World {
                     moves.push((a, b));
                 }
             }
+            if let (Some(from), Some(to)) = (self.legs.get(j), m.legs.get(i)) {
+                moves.extend(from.bodies.into_iter().zip(to.bodies));
+            }
         }
         moves.push((self.ball_body, m.ball_body));
         for (from, to) in moves {
@@ -132,6 +140,18 @@ impl World {
         }
         for parts in &m.parts {
             jointed::sync_proxies(&mut m.physics, parts);
+        }
+        for i in 0..m.legs.len() {
+            m.legs[i].gait = self.legs[swap(i)].gait;
+            // the joints' motors as the robot they now carry had them
+            for (a, b) in self.legs[swap(i)].joints.into_iter().zip(m.legs[i].joints) {
+                let motors = self.physics.impulse_joints.get(a).map(|j| j.data.motors);
+                if let (Some(motors), Some(j)) =
+                    (motors, m.physics.impulse_joints.get_mut(b, false))
+                {
+                    j.data.motors = motors;
+                }
+            }
         }
         m.act = std::array::from_fn(|i| self.act[swap(i)]);
         m.commands = std::array::from_fn(|i| self.commands[swap(i)]);

@@ -6,9 +6,10 @@ use rapier3d::prelude::*;
 use super::{World, WorldError};
 use crate::field;
 
-/// Snapshot header: magic and format version (2: a SHA-256 digest at the end).
+/// Snapshot header: magic and format version (2: a SHA-256 digest at the end; 3: the legged
+/// model's legs).
 const SNAPSHOT_MAGIC: &[u8; 8] = b"SOCCERW\0";
-const SNAPSHOT_VERSION: u32 = 2;
+const SNAPSHOT_VERSION: u32 = 3;
 const DIGEST_BYTES: usize = 32;
 
 fn digest(bytes: &[u8]) -> [u8; DIGEST_BYTES] {
@@ -109,7 +110,19 @@ impl World {
                         .chain([&pt.kick_joint, &pt.jump_joint])
                         .all(|j| p.impulse_joints.get(*j).is_some())
             });
-        if !bodies_ok || !colliders_ok || !parts_ok {
+        let legs_ok = self.legs.len() == fresh.legs.len()
+            && self.legs.iter().all(|l| {
+                l.bodies.iter().all(|h| p.bodies.get(*h).is_some())
+                    && l.colliders.iter().all(|h| p.colliders.get(*h).is_some())
+                    && l.joints.iter().all(|h| p.impulse_joints.get(*h).is_some())
+                    && l.gait.phase.is_finite()
+                    && (0.0..1.0).contains(&l.gait.phase)
+                    && l.gait.kick_leg < 2
+                    && l.gait
+                        .targets
+                        .is_none_or(|t| t.iter().all(|x| x.is_finite()))
+            });
+        if !bodies_ok || !colliders_ok || !parts_ok || !legs_ok {
             return bad("a robot or ball handle names no body or collider".into());
         }
         for (_, c) in p.colliders.iter() {

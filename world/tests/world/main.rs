@@ -2,6 +2,7 @@
 //! determinism and snapshots, rewards, bad input. One binary (link time matters on 2 cores).
 
 mod determinism;
+mod legged;
 mod mirror;
 mod physics;
 mod rules;

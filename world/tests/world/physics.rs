@@ -1,5 +1,6 @@
 //! Physics sanity per role, for both robot models: top speed, acceleration by mass, kick speed
 //! and angle, jump.
+//! The wheeled models only: the legged one has its own physics tests (legged.rs).
 
 use soccer_world::jointed::CLEARANCE;
 use soccer_world::robot::{RoleParams, HALF_HEIGHT, JUMP_STROKE};
@@ -13,7 +14,7 @@ fn forward() -> Command {
 
 #[test]
 fn forward_reaches_role_top_speed_within_10_percent() {
-    for model in RobotModel::ALL {
+    for model in RobotModel::WHEELED {
         forward_top_speed(model);
     }
 }
@@ -44,7 +45,7 @@ fn forward_top_speed(model: RobotModel) {
 
 #[test]
 fn heavier_robots_accelerate_differently() {
-    for model in RobotModel::ALL {
+    for model in RobotModel::WHEELED {
         accelerations(model);
     }
 }
@@ -57,6 +58,7 @@ fn accelerations(model: RobotModel) {
     let band = match model {
         RobotModel::Simple => (0.75, 1.25),
         RobotModel::Jointed => (0.3, 1.1),
+        RobotModel::Legged => unreachable!("the wheeled models only"),
     };
     let mut speeds = Vec::new();
     for (i, role) in [
@@ -100,6 +102,7 @@ fn accelerations(model: RobotModel) {
                 && share(1, Role::Defender) < 0.5,
             "{model:?}: {speeds:?}"
         ),
+        RobotModel::Legged => unreachable!("the wheeled models only"),
     }
 }
 
@@ -108,10 +111,11 @@ fn kick_sends_ball_at_commanded_speed_and_angle() {
     // the simple model gives the ball the commanded velocity; the jointed one's plate, driven
     // at the commanded speed, gives it 80-110% (the plate's 200 N and its contact), and its
     // wedge turns a lift command into a lower lob (docs/world.md, calibration)
-    for model in RobotModel::ALL {
+    for model in RobotModel::WHEELED {
         let (speed_band, lift_tolerance) = match model {
             RobotModel::Simple => ((0.9, 1.1), 5.0),
             RobotModel::Jointed => ((0.75, 1.15), 2.0),
+            RobotModel::Legged => unreachable!("the wheeled models only"),
         };
         for (speed, angle) in [(10.0f32, 0.0f32), (6.0, 10.0)] {
             let mut w = model_world(model, no_rules());
@@ -146,6 +150,7 @@ fn kick_sends_ball_at_commanded_speed_and_angle() {
                 RobotModel::Simple => (lift - angle * 5.0).abs() < lift_tolerance,
                 // the wedge lifts the ball, by less than the command
                 RobotModel::Jointed => lift < angle * 5.0 + lift_tolerance,
+                RobotModel::Legged => unreachable!("the wheeled models only"),
             };
             assert!(lift_ok, "{model:?} angle {angle}: lift {lift}°");
             if angle > 0.0 {
@@ -166,7 +171,7 @@ fn kick_sends_ball_at_commanded_speed_and_angle() {
 
 #[test]
 fn kick_has_a_cooldown() {
-    for model in RobotModel::ALL {
+    for model in RobotModel::WHEELED {
         kick_cooldown(model);
     }
 }
@@ -196,7 +201,7 @@ fn kick_cooldown(model: RobotModel) {
 
 #[test]
 fn jump_lifts_the_robot_and_it_lands_upright() {
-    for model in RobotModel::ALL {
+    for model in RobotModel::WHEELED {
         jump(model);
     }
 }
@@ -232,7 +237,7 @@ fn jump(model: RobotModel) {
 
 #[test]
 fn random_play_keeps_robots_upright() {
-    for model in RobotModel::ALL {
+    for model in RobotModel::WHEELED {
         upright_in_random_play(model);
     }
 }

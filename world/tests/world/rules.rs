@@ -1,5 +1,6 @@
 //! One scripted scenario per rule of docs/world.md, rules, each showing its restart, on both
-//! robot models.
+//! wheeled robot models (the scenarios are timed for wheeled robots); the fall rule on every
+//! model, the legged one too.
 
 use soccer_world::field::{self, HALF_LENGTH};
 use soccer_world::referee::Phase;
@@ -23,7 +24,7 @@ fn active_ids(w: &World) -> Vec<String> {
 
 #[test]
 fn kickoff_only_f2_moves_until_three_seconds() {
-    for model in RobotModel::ALL {
+    for model in RobotModel::WHEELED {
         kickoff_only_f2_moves_until_three_seconds_on(model);
     }
 }
@@ -47,7 +48,7 @@ fn kickoff_only_f2_moves_until_three_seconds_on(model: RobotModel) {
 
 #[test]
 fn kickoff_ends_when_f2_touches_the_ball() {
-    for model in RobotModel::ALL {
+    for model in RobotModel::WHEELED {
         kickoff_ends_when_f2_touches_the_ball_on(model);
     }
 }
@@ -68,7 +69,7 @@ fn kickoff_ends_when_f2_touches_the_ball_on(model: RobotModel) {
 
 #[test]
 fn goal_scores_pauses_and_gives_kickoff_to_the_conceding_team() {
-    for model in RobotModel::ALL {
+    for model in RobotModel::WHEELED {
         goal_scores_pauses_and_gives_kickoff_to_the_conceding_team_on(model);
     }
 }
@@ -155,7 +156,7 @@ fn kickoff_touched_by(model: RobotModel, form: KickoffGoalRule, toucher: Option<
 
 #[test]
 fn no_goal_straight_from_a_kickoff_in_each_form() {
-    for model in RobotModel::ALL {
+    for model in RobotModel::WHEELED {
         no_goal_straight_from_a_kickoff_in_each_form_on(model);
     }
 }
@@ -204,7 +205,7 @@ fn no_goal_straight_from_a_kickoff_in_each_form_on(model: RobotModel) {
 
 #[test]
 fn halves_swap_sides_and_the_game_ends() {
-    for model in RobotModel::ALL {
+    for model in RobotModel::WHEELED {
         halves_swap_sides_and_the_game_ends_on(model);
     }
 }
@@ -231,7 +232,7 @@ fn halves_swap_sides_and_the_game_ends_on(model: RobotModel) {
 
 #[test]
 fn deadlock_relocates_the_ball_by_quadrant() {
-    for model in RobotModel::ALL {
+    for model in RobotModel::WHEELED {
         deadlock_relocates_the_ball_by_quadrant_on(model);
     }
 }
@@ -252,7 +253,7 @@ fn deadlock_relocates_the_ball_by_quadrant_on(model: RobotModel) {
 
 #[test]
 fn deadlock_in_a_penalty_area_gives_a_goal_kick_and_in_a_corner_a_corner_kick() {
-    for model in RobotModel::ALL {
+    for model in RobotModel::WHEELED {
         deadlock_in_a_penalty_area_gives_a_goal_kick_and_in_a_corner_a_corner_kick_on(model);
     }
 }
@@ -281,7 +282,7 @@ fn deadlock_in_a_penalty_area_gives_a_goal_kick_and_in_a_corner_a_corner_kick_on
 
 #[test]
 fn ball_out_of_play_gives_a_goal_kick_or_a_corner_kick() {
-    for model in RobotModel::ALL {
+    for model in RobotModel::WHEELED {
         ball_out_of_play_gives_a_goal_kick_or_a_corner_kick_on(model);
     }
 }
@@ -322,7 +323,7 @@ fn ball_out_of_play_gives_a_goal_kick_or_a_corner_kick_on(model: RobotModel) {
 
 #[test]
 fn penalty_area_crowding() {
-    for model in RobotModel::ALL {
+    for model in RobotModel::WHEELED {
         penalty_area_crowding_on(model);
     }
 }
@@ -364,7 +365,7 @@ fn penalty_area_crowding_on(model: RobotModel) {
 
 #[test]
 fn attacker_in_opponent_area_and_goalkeeper_outside_return_to_formation() {
-    for model in RobotModel::ALL {
+    for model in RobotModel::WHEELED {
         attacker_in_opponent_area_and_goalkeeper_outside_return_to_formation_on(model);
     }
 }
@@ -428,7 +429,7 @@ fn fallen_robot_waits_in_the_foul_zone_then_returns_on(model: RobotModel) {
 
 #[test]
 fn no_kicking_inside_the_opponent_penalty_area() {
-    for model in RobotModel::ALL {
+    for model in RobotModel::WHEELED {
         no_kicking_inside_the_opponent_penalty_area_on(model);
     }
 }

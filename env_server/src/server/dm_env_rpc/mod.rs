@@ -117,7 +117,7 @@ fn create_request(
                 let name = tensor::setting_str(k, t)?;
                 let m = soccer_world::RobotModel::from_name(name).ok_or_else(|| {
                     ServerError::InvalidArgument(format!(
-                        "setting {k:?}: {name:?}, one of \"jointed\", \"simple\" wanted"
+                        "setting {k:?}: {name:?}, one of \"jointed\", \"simple\", \"legged\" wanted"
                     ))
                 })?;
                 req.robot_model = pb::RobotModel::from(m) as i32;
