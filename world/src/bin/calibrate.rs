@@ -6,7 +6,7 @@
 //! simple, legged), one table each; the last line is JSON.
 //!
 //! `cargo run --release -p soccer-world --bin calibrate [-- --solver-iterations N --steps-per-frame N
-//! --robot-version v1|v2]`
+//! --robot-version v1|v2 --model jointed|simple|legged]`
 
 use rand::{Rng, SeedableRng};
 use rapier3d::prelude::*;
@@ -289,7 +289,16 @@ fn standing(model: RobotModel) -> (f32, f32, f32) {
 
 fn main() {
     let mut out = serde_json::Map::new();
+    // `--model NAME`: that model alone
+    let args: Vec<String> = std::env::args().collect();
+    let only = args
+        .windows(2)
+        .find(|w| w[0] == "--model")
+        .map(|w| RobotModel::from_name(&w[1]).expect("--model: jointed, simple or legged"));
     for model in RobotModel::ALL {
+        if only.is_some_and(|m| m != model) {
+            continue;
+        }
         let name = model.name();
         println!("## robot_model = \"{name}\"\n");
         println!("| role | top speed m/s (spec) | time to 90% s | turn rate rad/s (wheels ±0.5) | jump height m |");
