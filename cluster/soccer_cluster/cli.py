@@ -58,6 +58,17 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--progress-every", type=float, default=30.0,
                    help="seconds between progress lines (default 30)")
 
+    t = sub.add_parser("token",
+                       help="the cluster's Ray token: drawn once into its file if there is none, "
+                            "and the file's path printed (docs/cluster.md, \"Token\")")
+    t.add_argument("--file", default=None,
+                   help="the token file (default $RAY_AUTH_TOKEN_PATH, else ~/.ray/auth_token)")
+    t.add_argument("--secret", default=None, metavar="NAME",
+                   help="print a Kubernetes Secret NAME holding the token instead (for "
+                        "deploy/kubernetes/: soccer-cluster token --secret soccer-ray-token | "
+                        "kubectl apply -f -)")
+    t.add_argument("--namespace", default=None, help="the Secret's namespace")
+
     f = sub.add_parser("fleet", parents=[common],
                        help="env servers as Ray actors and one trainer run with its worlds on them")
     f.add_argument("--config", required=True, metavar="TOML", help="the trainer's preset")
@@ -90,9 +101,38 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+def connect(address: Optional[str]) -> None:
+    """ray.init on `address`; a failure (no cluster there, no or another token) ends the command
+    with Ray's own message."""
+    import ray
+
+    try:
+        ray.init(address=address, log_to_driver=False)
+    except Exception as e:  # Ray's ConnectionError, AuthenticationError, ...
+        raise SystemExit(f"soccer-cluster: joining the Ray cluster at {address or 'this machine'} "
+                         f"failed: {type(e).__name__}: {e}") from None
+
+
+def token(args) -> int:
+    from . import auth
+
+    path = auth.token_path(args.file)
+    drew = auth.ensure_token(path)
+    if args.secret:
+        print(auth.secret_manifest(args.secret, path.read_text().strip(), args.namespace), end="")
+    else:
+        print(path)
+    print(f"soccer-cluster: {'drew a new token into' if drew else 'the token is'} {path}; every "
+          "node and driver of the cluster needs the same one (copy it to ~/.ray/auth_token there, "
+          "or set RAY_AUTH_TOKEN_PATH to it)", file=sys.stderr)
+    return 0
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     args = parser().parse_args(argv)
     try:
+        if args.command == "token":
+            return token(args)
         if args.command == "sweep":
             from . import sweep
 

@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 from typing import List, Optional
 
-from . import runs
+from . import cli, runs
 from .runs import RunSpec
 
 #: The service a server reports SERVING for once it accepts matches.
@@ -148,7 +148,7 @@ def run(args) -> int:
                    out=str(out), windows=args.windows)
     import ray
 
-    ray.init(address=args.address, log_to_driver=False)
+    cli.connect(args.address)
     actor_opts = dict(num_cpus=args.server_cpus, max_restarts=-1, max_task_retries=-1,
                       scheduling_strategy="SPREAD")
     if args.server_resource:

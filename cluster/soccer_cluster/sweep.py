@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 from typing import Dict, List
 
-from . import runs
+from . import cli, runs
 from .runs import RunSpec
 
 
@@ -130,7 +130,7 @@ def run(args) -> int:
     )
     import ray
 
-    ray.init(address=args.address, log_to_driver=False)
+    cli.connect(args.address)
     t0 = time.time()
     task = ray.remote(train_task).options(
         num_cpus=args.cpus_per_run, max_retries=args.max_retries, retry_exceptions=False

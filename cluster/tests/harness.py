@@ -11,6 +11,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Dict, List, Optional
@@ -51,15 +52,35 @@ class LocalCluster:
         self.address = f"127.0.0.1:{GCS_PORT}"
         self.env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
 
-    def _ray(self, *args: str) -> None:
-        subprocess.run([str(BIN / "ray"), *args], check=True, env=self.env,
-                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=120)
+    def _ray(self, *args: str, check: bool = True) -> None:
+        """A `ray` command, printed with its exit status; a failure prints Ray's own output and
+        (with `check`) raises with it."""
+        r = subprocess.run([str(BIN / "ray"), *args], env=self.env, capture_output=True,
+                           text=True, timeout=120)
+        out = (r.stdout + r.stderr).strip()
+        print(f"$ ray {' '.join(args)}  # exit {r.returncode}", flush=True)
+        if r.returncode != 0:
+            print(out[-4000:], flush=True)
+        if check and r.returncode != 0:
+            raise RuntimeError(f"ray {args[0]} exited with {r.returncode}:\n{out[-4000:]}")
+
+    def token(self) -> Path:
+        """The cluster's token, drawn by the package's own `soccer-cluster token` into a file of
+        this cluster's (never ~/.ray): every node, driver and test process reads it through
+        RAY_AUTH_TOKEN_PATH."""
+        path = Path(tempfile.mkdtemp(prefix="ray-token-")) / "auth_token"
+        subprocess.run([sys.executable, "-m", "soccer_cluster", "token", "--file", str(path)],
+                       check=True, timeout=60)
+        os.environ["RAY_AUTH_TOKEN_PATH"] = self.env["RAY_AUTH_TOKEN_PATH"] = str(path)
+        return path
 
     def start(self) -> "LocalCluster":
         if not isolated():
             raise RuntimeError("the cluster tests run in a network namespace of their own: "
                                "bash scripts/test_cluster.sh")
         subprocess.run(["ip", "link", "set", "lo", "up"], check=False)
+        if not self.env.get("RAY_AUTH_TOKEN_PATH") and not self.env.get("RAY_AUTH_TOKEN"):
+            self.token()
         # lost nodes are noticed within ~3 s (Ray's default is 15 s)
         sys_cfg = json.dumps({"health_check_period_ms": 1000, "health_check_failure_threshold": 3})
         self._ray("start", "--head", "--node-ip-address=127.0.0.1", f"--port={GCS_PORT}",
@@ -103,8 +124,7 @@ class LocalCluster:
         return len(procs)
 
     def stop(self) -> None:
-        subprocess.run([str(BIN / "ray"), "stop", "--force"], env=self.env, check=False,
-                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=120)
+        self._ray("stop", "--force", check=False)
 
     def __enter__(self) -> "LocalCluster":
         return self.start()

@@ -132,8 +132,11 @@ def test_the_dockerfile_builds_and_copies_the_three_binaries():
     ray_version = re.search(r"FROM rayproject/ray:([0-9.]+)-py", text).group(1)
     (cluster,) = docs("raycluster.yaml")
     assert cluster["spec"]["rayVersion"] == ray_version
-    want = re.search(r'"ray>=([0-9.]+)"', (REPO / "cluster" / "pyproject.toml").read_text())
-    assert tuple(map(int, ray_version.split("."))) >= tuple(map(int, want.group(1).split(".")))
+    lo, hi = re.search(r'"ray>=([0-9.]+),<([0-9.]+)"',
+                       (REPO / "cluster" / "pyproject.toml").read_text()).groups()
+    v = tuple(map(int, ray_version.split(".")))
+    assert tuple(map(int, lo.split("."))) <= v < tuple(map(int, hi.split("."))), (
+        f"the image's Ray {ray_version} is outside the package's tested range {lo} to {hi}")
 
 
 def worker_groups():
@@ -201,3 +204,48 @@ def test_the_flags_the_package_passes_are_the_binaries():
     for flag in set(re.findall(r'"(--[a-z-]+)"', src.split("def _start")[1].split("def address")[0])):
         assert flag in server, f"env_server has no {flag}"
     assert "--out" in flags_of(help_text(binary("eval"), "aggregate"))
+
+
+def all_containers():
+    """(where, container) of every pod the manifests make: the RayCluster's groups and the
+    RayJobs' submitters."""
+    (cluster,) = docs("raycluster.yaml")
+    templates = [("head", cluster["spec"]["headGroupSpec"]["template"])] + [
+        (g["groupName"], g["template"]) for g in cluster["spec"]["workerGroupSpecs"]]
+    for name, d, _ in entrypoints():
+        templates.append((name, d["spec"]["submitterPodTemplate"]))
+    for where, t in templates:
+        for c in t["spec"]["containers"]:
+            yield where, c
+
+
+def test_every_pod_has_the_clusters_ray_token_from_the_secret_the_package_makes():
+    from soccer_cluster import auth
+
+    secret = yaml.safe_load(auth.secret_manifest("soccer-ray-token", "x" * 64))
+    assert secret["kind"] == "Secret" and secret["stringData"] == {"auth_token": "x" * 64}
+    seen = 0
+    for where, c in all_containers():
+        env = {e["name"]: e for e in c.get("env", [])}
+        assert env.get("RAY_AUTH_MODE", {}).get("value") == "token", f"{where}: RAY_AUTH_MODE"
+        ref = env["RAY_AUTH_TOKEN"]["valueFrom"]["secretKeyRef"]
+        assert ref == {"name": secret["metadata"]["name"], "key": "auth_token"}, f"{where}: {ref}"
+        seen += 1
+    assert seen >= 5
+
+
+def test_the_token_command_draws_one_token_and_keeps_it(tmp_path):
+    path = tmp_path / "ray" / "auth_token"
+    r = subprocess.run([sys.executable, "-m", "soccer_cluster", "token", "--file", str(path)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == str(path) and "drew a new token" in r.stderr
+    token = path.read_text()
+    assert re.fullmatch(r"[0-9a-f]{64}", token) and (path.stat().st_mode & 0o777) == 0o600
+    r = subprocess.run([sys.executable, "-m", "soccer_cluster", "token", "--file", str(path),
+                        "--secret", "s"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and yaml.safe_load(r.stdout)["stringData"]["auth_token"] == token
+    path.write_text("")
+    r = subprocess.run([sys.executable, "-m", "soccer_cluster", "token", "--file", str(path)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "is empty" in r.stderr

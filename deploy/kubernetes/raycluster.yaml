@@ -1,6 +1,8 @@
 # A long-lived Ray cluster for sweeps and fleets (KubeRay's RayCluster). Submit work with
 #   ray job submit --address http://soccer-head-svc:8265 -- soccer-cluster sweep ...
 # or use the RayJobs beside this file, which bring their own cluster.
+# First the cluster's Ray token, as a Secret every pod reads (never committed; docs/cluster.md):
+#   soccer-cluster token --secret soccer-ray-token | kubectl apply -f -
 apiVersion: ray.io/v1
 kind: RayCluster
 metadata:
@@ -16,6 +18,12 @@ spec:
         containers:
           - name: ray-head
             image: soccer-rl:0.1.0
+            env: &ray-token
+              # Ray 2.61's token authentication: one token for every node and driver, from the
+              # Secret of ray-token.yaml (soccer-cluster token --secret soccer-ray-token)
+              - {name: RAY_AUTH_MODE, value: token}
+              - name: RAY_AUTH_TOKEN
+                valueFrom: {secretKeyRef: {name: soccer-ray-token, key: auth_token}}
             resources:
               requests: {cpu: "1", memory: 4Gi}
               limits: {cpu: "1", memory: 4Gi}
@@ -42,6 +50,7 @@ spec:
           containers:
             - name: ray-worker
               image: soccer-rl:0.1.0
+              env: *ray-token
               resources:
                 requests: {cpu: "2", memory: 8Gi}
                 limits: {cpu: "2", memory: 8Gi}
@@ -65,6 +74,7 @@ spec:
           containers:
             - name: ray-worker
               image: soccer-rl:0.1.0
+              env: *ray-token
               resources:
                 requests: {cpu: "2", memory: 8Gi}
                 limits: {cpu: "2", memory: 8Gi}

@@ -17,3 +17,14 @@ spec:
   runtimeEnvYAML: |
     env_vars:
       RAY_USAGE_STATS_ENABLED: "0"
+  # the pod that submits the job talks to the dashboard: it needs the cluster's token too
+  submitterPodTemplate:
+    spec:
+      restartPolicy: Never
+      containers:
+        - name: ray-job-submitter
+          image: soccer-rl:0.1.0
+          env:
+            - {name: RAY_AUTH_MODE, value: token}
+            - name: RAY_AUTH_TOKEN
+              valueFrom: {secretKeyRef: {name: soccer-ray-token, key: auth_token}}
