@@ -69,6 +69,15 @@ pub enum Error {
     /// A thread of the run panicked.
     #[error("{0} panicked")]
     Panicked(&'static str),
+    /// Another attempt took this run folder's lease: this one stops without writing
+    /// (`store::lease`, docs/cluster.md "Fencing").
+    #[error("run folder lease {path} lost: this attempt ({attempt}) held epoch {epoch}, the folder's lease is now {now}; a newer attempt owns the run, this one stops without writing")]
+    LeaseLost {
+        path: PathBuf,
+        epoch: u64,
+        attempt: String,
+        now: String,
+    },
 }
 
 /// The trainer library's results.

@@ -34,7 +34,10 @@ pub use error::{Error, IoContext, Result};
 
 // a run: its configuration, where its games run, the run itself and what it leaves
 pub use config::{Algo, OpponentSpec, TrainConfig, WarmupOpponent};
-pub use running::runner::{bench_frames_per_s, config_of, Games, Run, CONFIG_FILE};
+pub use running::runner::{
+    bench_frames_per_s, config_of, folder_state, FolderState, Games, Run, CONFIG_FILE, DONE_FILE,
+};
+pub use store::lease::{Lease, LeaseRecord, EXIT_LEASE_LOST, LEASE_FILE};
 
 // the acting networks: their kinds and sizes, loading them from a checkpoint, acting greedily
 pub use learners::agents_from;

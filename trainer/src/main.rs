@@ -5,7 +5,10 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
-use trainer::{finish_join, spawn_join, AgentKind, Algo, Games, OpponentSpec, Run, TrainConfig};
+use trainer::{
+    finish_join, folder_state, spawn_join, AgentKind, Algo, FolderState, Games, OpponentSpec, Run,
+    TrainConfig, DONE_FILE, EXIT_LEASE_LOST,
+};
 
 #[derive(Parser)]
 #[command(
@@ -55,7 +58,10 @@ struct TrainArgs {
     /// Run directory; default runs/{algo}__{seed}__{timestamp}.
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Continue the run in --out from its last checkpoint.
+    /// Continue the run in --out from its last checkpoint (`checkpoint.old` too, a save stopped
+    /// between its renames); a finished run (its `done` marker) is left as it is; a folder with
+    /// no checkpoint yet starts the run from --config and the other flags, else from its own
+    /// config.json. The one judge of a run folder (docs/cluster.md, "Fencing").
     #[arg(long, requires = "out")]
     resume: bool,
     /// Play the games on soccer.v1 servers (comma-separated host:port) instead of in process.
@@ -89,9 +95,30 @@ fn train(a: TrainArgs) -> anyhow::Result<()> {
     } else {
         Games::Servers(a.server.clone())
     };
-    let mut run = if a.resume {
-        let out = a.out.context("--resume needs --out")?;
-        Run::resume_on(&out, a.windows, &device, &games)?
+    let judged = if a.resume {
+        let out = a.out.clone().context("--resume needs --out")?;
+        match folder_state(&out) {
+            FolderState::Done => {
+                println!(
+                    "{}: done (its `{DONE_FILE}` marker): nothing to train",
+                    out.display()
+                );
+                return Ok(());
+            }
+            FolderState::Fresh if a.config.is_some() => {
+                eprintln!(
+                    "no checkpoint in {}: starting the run from --config",
+                    out.display()
+                );
+                None
+            }
+            _ => Some(Run::resume_on(&out, a.windows, &device, &games)?),
+        }
+    } else {
+        None
+    };
+    let mut run = if let Some(run) = judged {
+        run
     } else {
         let mut cfg = match &a.config {
             Some(path) => TrainConfig::from_file(path)?,
@@ -144,12 +171,18 @@ fn train(a: TrainArgs) -> anyhow::Result<()> {
         }
     }
     let summary = run.run();
+    // the `done` marker last, once the rest of the run is in place (and while the lease holds)
+    let marked = match &summary {
+        Ok(_) => run.mark_done(),
+        Err(_) => Ok(()),
+    };
     // closing the matches tells the joined clients that training is over
     drop(run);
     for c in joined {
         finish_join(c);
     }
     let summary = summary?;
+    marked?;
     if let Some(s) = summary {
         println!(
             "final evaluation vs scripted: score {:.2} ± {:.2}, concede {:.2} ± {:.2}, score-concede rate {:.3}, win rate {:.2}",
@@ -166,6 +199,11 @@ fn main() {
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
-        std::process::exit(1);
+        // a lost lease is not a failure of the run: a newer attempt owns it (docs/cluster.md)
+        let lost = matches!(
+            e.downcast_ref::<trainer::Error>(),
+            Some(trainer::Error::LeaseLost { .. })
+        );
+        std::process::exit(if lost { EXIT_LEASE_LOST } else { 1 });
     }
 }

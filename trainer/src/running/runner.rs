@@ -24,6 +24,7 @@ use crate::running::opponents::Opponents;
 use crate::running::remote::{Remote, RemoteAway};
 use crate::running::state::RunState;
 use crate::store::checkpoint;
+use crate::store::lease::{self, Lease};
 use crate::tensor_dict::TensorDict;
 
 /// A training run in `dir`.
@@ -37,6 +38,8 @@ pub struct Run {
     pub(super) frames_at_start: u64,
     pub(super) updates_at_start: u64,
     pub(super) quiet: bool,
+    /// This attempt's lease on `dir`: checked before every write into it.
+    pub(super) lease: Lease,
 }
 
 impl std::fmt::Debug for Run {
@@ -94,6 +97,34 @@ fn make_backend(cfg: &TrainConfig, games: &Games) -> crate::Result<Box<dyn Backe
 /// The run's config, written when it starts (`RUN/config.json`).
 pub const CONFIG_FILE: &str = "config.json";
 
+/// The marker a finished run leaves (`RUN/done`), written last: the final evaluation, metrics
+/// line, policy, checkpoint and plot are all in place before it.
+pub const DONE_FILE: &str = "done";
+
+/// What a run folder holds, as `trainer train --resume` judges it: the one judge of a run
+/// folder, which the cluster's sweep and fleet and scripts/replicate.sh leave it to.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum FolderState {
+    /// Finished (its `done` marker): nothing to train.
+    Done,
+    /// A checkpoint to continue from: `checkpoint/`, or `checkpoint.old/` when a save was
+    /// stopped between its two renames.
+    Resume(PathBuf),
+    /// No checkpoint (a new folder, or a run stopped before its first): start the run.
+    Fresh,
+}
+
+/// How `dir` stands (nothing is read but the names of its files).
+pub fn folder_state(dir: &Path) -> FolderState {
+    if dir.join(DONE_FILE).is_file() {
+        return FolderState::Done;
+    }
+    match checkpoint::find(dir) {
+        Some(d) => FolderState::Resume(d),
+        None => FolderState::Fresh,
+    }
+}
+
 impl Run {
     /// A fresh run of `cfg` writing into `dir`.
     pub fn new(cfg: TrainConfig, dir: &Path, device: &Device) -> crate::Result<Run> {
@@ -109,6 +140,8 @@ impl Run {
     ) -> crate::Result<Run> {
         cfg.validate()?;
         std::fs::create_dir_all(dir).io("creating", dir)?;
+        // the lease first: an older attempt at this folder writes nothing from here on
+        let lease = Lease::take(dir, &lease::attempt_id()?)?;
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         let learner = Learner::new(&cfg, device, &mut rng)?;
         let backend = make_backend(&cfg, games)?;
@@ -159,13 +192,22 @@ impl Run {
         let fixed_opponent = Self::load_fixed_opponent(&st.config, learner.agents())?;
         // a fresh run starts a fresh metrics file and keeps its config, so that `--resume`
         // can start it over when it is killed before its first checkpoint
+        lease.check()?;
         let _ = std::fs::remove_file(dir.join("metrics.jsonl"));
+        let _ = std::fs::remove_file(dir.join(DONE_FILE));
         checkpoint::clear(dir)?;
         checkpoint::write_atomic(
             &dir.join(CONFIG_FILE),
             serde_json::to_string_pretty(&st.config)?.as_bytes(),
         )?;
-        Ok(Run::assemble(st, learner, backend, fixed_opponent, dir))
+        Ok(Run::assemble(
+            st,
+            learner,
+            backend,
+            fixed_opponent,
+            dir,
+            lease,
+        ))
     }
 
     /// Continues the run whose last checkpoint is in `dir`; `windows` may extend it.
@@ -194,6 +236,7 @@ impl Run {
             );
             return Self::new_on(cfg, dir, device, games);
         }
+        let lease = Lease::take(dir, &lease::attempt_id()?)?;
         let loaded = checkpoint::load(dir)?;
         eprintln!(
             "resuming {} from its checkpoint at {} windows ({})",
@@ -237,10 +280,18 @@ impl Run {
                 .take(st.metrics_lines as usize)
                 .map(|l| format!("{l}\n"))
                 .collect();
+            lease.check()?;
             checkpoint::write_atomic(&metrics, kept.as_bytes())?;
         }
         let fixed_opponent = Self::load_fixed_opponent(&st.config, learner.agents())?;
-        Ok(Run::assemble(st, learner, backend, fixed_opponent, dir))
+        Ok(Run::assemble(
+            st,
+            learner,
+            backend,
+            fixed_opponent,
+            dir,
+            lease,
+        ))
     }
 
     /// A run around its parts; rates count from here (a resumed run's from its checkpoint).
@@ -250,6 +301,7 @@ impl Run {
         backend: Box<dyn Backend>,
         fixed_opponent: Option<AgentSet>,
         dir: &Path,
+        lease: Lease,
     ) -> Run {
         let (frames_at_start, updates_at_start) = (st.acting.frames, learner.updates());
         Run {
@@ -262,6 +314,7 @@ impl Run {
             frames_at_start,
             updates_at_start,
             quiet: false,
+            lease,
         }
     }
 
@@ -328,8 +381,20 @@ impl Run {
         Ok(Some(summary))
     }
 
+    /// Leaves the `done` marker (after [`Run::run`]): `--resume` finds the run finished.
+    pub fn mark_done(&self) -> crate::Result<()> {
+        self.lease.check()?;
+        checkpoint::write_atomic(&self.dir.join(DONE_FILE), b"")
+    }
+
+    /// The lease this attempt holds on the run folder.
+    pub fn lease(&self) -> &Lease {
+        &self.lease
+    }
+
     /// Keeps the acting networks as they are now in `RUN/policies/<windows>/`.
     pub fn save_policy(&self) -> crate::Result<()> {
+        self.lease.check()?;
         crate::store::policy::save(
             &crate::store::policy::snapshot_dir(&self.dir, self.st.windows),
             self.st.config.algo.name(),
@@ -409,6 +474,7 @@ impl Run {
         };
         let line = recent.line(&point);
         self.st.eval_logged = true;
+        self.lease.check()?;
         metrics::append_line(&self.dir.join("metrics.jsonl"), &line)?;
         self.st.metrics_lines += 1;
         Ok(())
@@ -416,6 +482,7 @@ impl Run {
 
     /// metrics.png (and .svg) of this run's curves.
     pub fn plot(&self) -> crate::Result<()> {
+        self.lease.check()?;
         metrics::plot_run(&self.dir, self.st.config.algo.name())
     }
 
@@ -562,12 +629,13 @@ impl Run {
         self.st.backend = self.backend.snapshot()?;
         let state = self.st.to_bytes()?;
         self.st.backend.clear();
-        checkpoint::save(
+        checkpoint::save_fenced(
             &self.dir,
             self.st.config.algo.name(),
             self.st.windows,
             &d,
             &state,
+            &|| self.lease.check(),
         )
     }
 }

@@ -112,6 +112,21 @@ pub fn save(
     weights: &TensorDict,
     state: &[u8],
 ) -> crate::Result<()> {
+    save_fenced(run, algo, windows, weights, state, &|| Ok(()))
+}
+
+/// [`save`], with `fence` asked before anything is written and again right before the renames
+/// that replace the current checkpoint: an error from it (a lost lease, `store::lease`) stops
+/// the save with the run folder as it was.
+pub fn save_fenced(
+    run: &Path,
+    algo: &str,
+    windows: u64,
+    weights: &TensorDict,
+    state: &[u8],
+    fence: &dyn Fn() -> crate::Result<()>,
+) -> crate::Result<()> {
+    fence()?;
     std::fs::create_dir_all(run).io("creating", run)?;
     let (current, previous, partial) = (run.join(CURRENT), run.join(PREVIOUS), run.join(PARTIAL));
     if partial.exists() {
@@ -144,6 +159,7 @@ pub fn save(
     fault_point();
     sync_dir(&partial)?;
     fault_point();
+    fence()?;
     if current.exists() {
         if previous.exists() {
             // left by a save killed after its second rename: `current` is newer and whole

@@ -1,4 +1,6 @@
-//! What a run keeps on disk: checkpoints (written atomically, resumable) and policy snapshots.
+//! What a run keeps on disk: checkpoints (written atomically, resumable), policy snapshots, and
+//! the lease that fences a run folder against a second writer.
 
 pub mod checkpoint;
+pub mod lease;
 pub mod policy;
