@@ -32,8 +32,10 @@ PAPER_RUNS, PAPER_SEEDS, PAPER_WINDOWS = 5, 3, 200_000
 
 def sh(cmd, **kw) -> float:
     t0 = time.time()
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=REPO,
-                   **kw)
+    r = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, **kw)
+    if r.returncode != 0:  # the command's own output (Ray's message among it), not a bare status
+        raise SystemExit(f"{' '.join(map(str, cmd))} exited with {r.returncode}:\n"
+                         f"{(r.stdout + r.stderr)[-4000:]}")
     return time.time() - t0
 
 

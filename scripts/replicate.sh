@@ -125,15 +125,11 @@ train_one() {
         cp -r "$pub/policies" "$dir/policies"
         touch "$dir/done"; SKIPPED=1; return
     fi
-    if [ -f "$dir/checkpoint/manifest.json" ]; then
-        echo "== $r: resuming from its checkpoint"
-        "$TRAINER" train --out "$dir" --resume
-    else
-        echo "== $r: training"
-        rm -rf "$dir"
-        "$TRAINER" train --config "configs/replication/$r.toml" --seed "$SEED" ${EPISODES[@]+"${EPISODES[@]}"} --out "$dir"
-    fi
-    touch "$dir/done"
+    # the trainer judges the folder (--resume): a checkpoint, checkpoint.old included (a save
+    # killed between its renames), is resumed, none starts the run; it leaves `done` at the end
+    echo "== $r: training (resumed from a checkpoint the trainer finds)"
+    "$TRAINER" train --resume --config "configs/replication/$r.toml" --seed "$SEED" ${EPISODES[@]+"${EPISODES[@]}"} --out "$dir"
+    [ -f "$dir/done" ] || { echo "== $r: the trainer left no $dir/done" >&2; return 1; }
 }
 
 # What is committed of a run: its metrics, plot, every policy snapshot (what the curves are

@@ -11,8 +11,15 @@ from typing import List, Optional
 
 
 def default_repo() -> str:
-    """The repository this package sits in (scripts/ and configs/), or $SOCCER_REPO."""
-    return os.environ.get("SOCCER_REPO") or str(Path(__file__).resolve().parents[2])
+    """$SOCCER_REPO, else the repository this package sits in when it runs from its checkout
+    (`pip install -e`), else the current folder when it is the repository: after `pip install
+    ./cluster` the package's own folder is in site-packages, far from scripts/ and configs/."""
+    if os.environ.get("SOCCER_REPO"):
+        return os.environ["SOCCER_REPO"]
+    for d in (Path(__file__).resolve().parents[2], Path.cwd()):
+        if (d / "scripts" / "replicate.sh").is_file():
+            return str(d)
+    return str(Path.cwd())
 
 
 def default_bin_dir() -> str:
@@ -94,8 +101,12 @@ def parser() -> argparse.ArgumentParser:
     f.add_argument("--health-every", type=float, default=1.0,
                    help="seconds between health checks (default 1)")
     f.add_argument("--grace", type=float, default=30.0,
-                   help="seconds a trainer may run on after a server is lost before it is "
-                        "ended (default 30)")
+                   help="seconds a server may fail its health checks in a row before the "
+                        "trainer is ended and resumed (default 30; a check that is late once "
+                        "and then answers again is forgotten)")
+    f.add_argument("--ray-timeout", type=float, default=300.0,
+                   help="seconds any wait on Ray or on a server's start may take before the "
+                        "fleet ends with what it waited for (default 300)")
     f.add_argument("--max-restarts", type=int, default=5,
                    help="times the trainer is resumed after a failure (default 5)")
     return p

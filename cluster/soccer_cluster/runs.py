@@ -21,8 +21,11 @@ else:  # pragma: no cover
 
 #: The replication's five runs: when a sweep holds all of them, its seeds get the tables.
 REPLICATION_RUNS = ("tshct", "tshct_dueling", "qmix", "vdn", "coma")
-#: The marker a finished run leaves (the same as scripts/replicate.sh's).
+#: The marker a finished run leaves (the trainer writes it, under its lease).
 DONE = "done"
+#: The trainer's exit status when another attempt took its run folder's lease (it wrote
+#: nothing after; trainer/src/store/lease.rs).
+EXIT_LEASE_LOST = 75
 
 
 @dataclass(frozen=True)
@@ -102,11 +105,13 @@ def budget(spec: RunSpec) -> Optional[int]:
 
 
 def state(out: str) -> str:
-    """'done', 'resume' (a checkpoint to continue from) or 'fresh'."""
+    """'done', 'resume' (a checkpoint to continue from: `checkpoint/`, or `checkpoint.old/`
+    that a save stopped between its renames leaves) or 'fresh', for the records and the
+    progress lines only: the trainer judges the folder itself (`train --resume`)."""
     d = Path(out)
     if (d / DONE).is_file():
         return "done"
-    if (d / "checkpoint" / "manifest.json").is_file():
+    if any((d / c / "manifest.json").is_file() for c in ("checkpoint", "checkpoint.old")):
         return "resume"
     return "fresh"
 
@@ -158,34 +163,47 @@ def touch_atomic(path: Path) -> None:
     os.replace(tmp, path)
 
 
-def _die_with_parent() -> None:  # pragma: no cover (runs in the child)
-    """The child gets SIGKILL when the process that started it dies (Linux), so a trainer
-    never outlives the Ray worker of a lost node and two attempts never share a folder."""
-    try:
-        import ctypes
+def with_parent_death(cmd: Sequence[str]) -> List[str]:
+    """`cmd` tied to this process' life: on Linux through util-linux's `setpriv --pdeathsig
+    KILL`, which sets the parent-death signal and execs the command (no code runs between fork
+    and exec in this multi-threaded Ray worker, and a failure to set it fails the start, loudly).
+    A trainer then never outlives the Ray worker of a lost node; the run folder's lease fences
+    whatever still slips through (a frozen node that comes back)."""
+    if not sys.platform.startswith("linux"):
+        return list(cmd)
+    setpriv = shutil.which("setpriv")
+    if setpriv is None:
+        raise RuntimeError("setpriv (util-linux) is not on PATH: it ties a run's trainer to its "
+                           "Ray worker (docs/cluster.md)")
+    return [setpriv, "--pdeathsig", "KILL", "--", *cmd]
 
-        libc = ctypes.CDLL("libc.so.6", use_errno=True)
-        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    except OSError:
-        pass
 
-
-def run_child(cmd: Sequence[str], log: Path, env: Optional[dict] = None, cwd: Optional[str] = None) -> int:
-    """Runs `cmd` with its output appended to `log`, tied to this process' life."""
+def start_child(cmd: Sequence[str], log: Path, env: Optional[dict] = None,
+                cwd: Optional[str] = None) -> subprocess.Popen:
+    """Starts `cmd` with its output appended to `log`, tied to this process' life."""
     log.parent.mkdir(parents=True, exist_ok=True)
     with open(log, "ab") as f:
         f.write(("$ " + " ".join(cmd) + "\n").encode())
         f.flush()
-        p = subprocess.Popen(
-            list(cmd),
-            stdout=f,
-            stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL,
-            env=env,
-            cwd=cwd,
-            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
-        )
-        return p.wait()
+        return subprocess.Popen(with_parent_death(cmd), stdout=f, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, env=env, cwd=cwd)
+
+
+def run_child(cmd: Sequence[str], log: Path, env: Optional[dict] = None, cwd: Optional[str] = None) -> int:
+    """Runs `cmd` to its end (see start_child); its exit status, -N for a death by signal N."""
+    return start_child(cmd, log, env, cwd).wait()
+
+
+def describe_exit(rc: int) -> str:
+    """'exited with 1', 'killed by SIGKILL' ..."""
+    if rc < 0:
+        try:
+            return f"killed by {signal.Signals(-rc).name}"
+        except ValueError:
+            return f"killed by signal {-rc}"
+    if rc == EXIT_LEASE_LOST:
+        return f"stopped: another attempt took its run folder's lease (exit {rc})"
+    return f"exited with {rc}"
 
 
 def tail(path: Path, n: int = 20) -> str:
@@ -196,22 +214,15 @@ def tail(path: Path, n: int = 20) -> str:
 
 
 def train_command(trainer: str, spec: RunSpec, servers: Iterable[str] = ()) -> List[str]:
-    """The trainer's command line for the run's state: fresh or --resume ('done' is None)."""
+    """The trainer's command line, the same for every attempt: `--resume` with the run's
+    config and seed, and the trainer judges its folder (done: nothing to train; a checkpoint,
+    `checkpoint.old` included: resume; none: start from the config). Nothing is deleted here."""
     servers = list(servers)
-    extra = ["--server", ",".join(servers)] if servers else []
-    st = state(spec.out)
-    if st == "resume":
-        cmd = [trainer, "train", "--out", spec.out, "--resume"]
-    else:
-        cmd = [trainer, "train", "--config", spec.config, "--seed", str(spec.seed), "--out", spec.out]
-        if spec.windows is not None:
-            cmd += ["--windows", str(spec.windows)]
-    return cmd + extra
-
-
-def clear_for_fresh(out: str) -> None:
-    """A run killed before its first checkpoint starts again from an empty folder."""
-    shutil.rmtree(out, ignore_errors=True)
+    cmd = [trainer, "train", "--resume", "--config", spec.config, "--seed", str(spec.seed),
+           "--out", spec.out]
+    if spec.windows is not None:
+        cmd += ["--windows", str(spec.windows)]
+    return cmd + (["--server", ",".join(servers)] if servers else [])
 
 
 def format_eta(seconds: Optional[float]) -> str:

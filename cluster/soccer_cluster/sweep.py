@@ -16,30 +16,42 @@ from . import cli, runs
 from .runs import RunSpec
 
 
+class TrainerKilled(RuntimeError):
+    """The trainer died by a signal (an eviction's SIGTERM, the OOM killer's SIGKILL): Ray
+    retries the task (`retry_exceptions`), and the retry resumes from the last checkpoint."""
+
+
+class TrainerFailed(RuntimeError):
+    """The trainer's own error (a bad config, a bug, a lost lease): reported, never retried,
+    since a retry repeats it."""
+
+
 def train_task(spec_d: dict, trainer: str, storage: str) -> dict:
-    """One run to its end: skipped when done, resumed from its checkpoint, else fresh. Every
-    attempt is recorded in STORAGE/.sweep/<run>-seed<k>.jsonl."""
+    """One attempt at a run: the trainer with `--resume` judges its folder (done, resume,
+    fresh). Every attempt is recorded in STORAGE/.sweep/<run>-seed<k>.jsonl."""
     import ray
 
     spec = RunSpec(**spec_d)
     rec = runs.attempts_path(storage, spec)
-    node = ray.get_runtime_context().get_node_id()
-    st = runs.state(spec.out)
-    runs.record(rec, event="start", mode=st, node=node, host=socket.gethostname(), pid=os.getpid())
-    if st == "done":
-        runs.record(rec, event="skipped", node=node)
-        return {"run": spec.key, "outcome": "skipped", "seconds": 0.0}
-    if st == "fresh":
-        runs.clear_for_fresh(spec.out)
+    ctx = ray.get_runtime_context()
+    node = ctx.get_node_id()
+    attempt = f"{ctx.get_task_id()}-{socket.gethostname()}-{os.getpid()}"
+    st = runs.state(spec.out)  # what the folder looked like, for the record: not a decision
+    runs.record(rec, event="start", mode=st, node=node, host=socket.gethostname(), pid=os.getpid(),
+                attempt=attempt)
     t0 = time.time()
     log = Path(storage) / ".sweep" / f"{spec.name}-seed{spec.seed}.log"
-    rc = runs.run_child(runs.train_command(trainer, spec), log)
+    env = dict(os.environ, TRAINER_ATTEMPT=attempt)
+    rc = runs.run_child(runs.train_command(trainer, spec), log, env=env)
     if rc != 0:
-        runs.record(rec, event="failed", rc=rc, node=node)
-        raise RuntimeError(f"{spec.key}: trainer exited with {rc}\n{runs.tail(log)}")
-    runs.touch_atomic(Path(spec.out) / runs.DONE)
-    runs.record(rec, event="completed", node=node, seconds=time.time() - t0)
-    return {"run": spec.key, "outcome": "trained", "seconds": time.time() - t0}
+        event = "killed" if rc < 0 else "superseded" if rc == runs.EXIT_LEASE_LOST else "failed"
+        runs.record(rec, event=event, rc=rc, node=node, attempt=attempt)
+        what = f"{spec.key}: the trainer {runs.describe_exit(rc)}\n{runs.tail(log)}"
+        raise (TrainerKilled if rc < 0 else TrainerFailed)(what)
+    outcome = "skipped" if st == "done" else "trained"
+    runs.record(rec, event="completed" if outcome == "trained" else "skipped", node=node,
+                seconds=time.time() - t0, attempt=attempt)
+    return {"run": spec.key, "outcome": outcome, "seconds": time.time() - t0}
 
 
 def evaluate_seed_task(
@@ -116,6 +128,19 @@ class Progress:
         )
 
 
+def wait_all(refs: list, every: float, what: str) -> list:
+    """Every result of `refs` in order, waited on in bounded steps with a line each step (a
+    task that waits for a node says so instead of hanging silently)."""
+    import ray
+
+    pending = list(refs)
+    while pending:
+        _, pending = ray.wait(pending, num_returns=len(pending), timeout=every)
+        if pending:
+            print(f"sweep: {len(refs) - len(pending)}/{len(refs)} {what}", flush=True)
+    return ray.get(refs, timeout=60)
+
+
 def run(args) -> int:
     specs = runs.grid(args.configs, runs.parse_seeds(args.seeds), args.storage, args.windows)
     bin_dir = Path(args.bin_dir).resolve()
@@ -123,6 +148,15 @@ def run(args) -> int:
     for b in (trainer, eval_bin):
         if not os.access(b, os.X_OK):
             raise SystemExit(f"--bin-dir: {b} is not an executable (build with cargo build --release)")
+    names = {s.name for s in specs}
+    seeds = sorted({s.seed for s in specs})
+    want_tables = args.tables == "yes" or (args.tables == "auto" and names >= set(runs.REPLICATION_RUNS))
+    if want_tables:  # checked before hours of training, not after
+        if not names >= set(runs.REPLICATION_RUNS):
+            raise SystemExit(f"--tables yes needs the runs {', '.join(runs.REPLICATION_RUNS)}")
+        if not (Path(args.repo) / "scripts" / "replicate.sh").is_file():
+            raise SystemExit(f"--repo: {args.repo} has no scripts/replicate.sh (name the "
+                             "repository's folder, or set $SOCCER_REPO)")
     storage = str(Path(args.storage).resolve())
     Path(storage, ".sweep").mkdir(parents=True, exist_ok=True)
     (Path(storage) / ".sweep" / "sweep.json").write_text(
@@ -132,13 +166,20 @@ def run(args) -> int:
 
     cli.connect(args.address)
     t0 = time.time()
+    # retried by Ray: a task lost with its node or worker, and a trainer killed by a signal;
+    # the trainer's own errors are not (TrainerFailed)
     task = ray.remote(train_task).options(
-        num_cpus=args.cpus_per_run, max_retries=args.max_retries, retry_exceptions=False
+        num_cpus=args.cpus_per_run, max_retries=args.max_retries, retry_exceptions=[TrainerKilled]
     )
     pending = {task.remote(s.to_dict(), trainer, storage): s for s in specs}
     progress = Progress(specs)
     done, failures, results = 0, [], []
-    print(f"sweep: {len(specs)} runs on {len(ray.nodes())} nodes, storage {storage}", flush=True)
+    alive = [n for n in ray.nodes() if n.get("Alive")]
+    if not any(n.get("Resources", {}).get("CPU", 0) >= args.cpus_per_run for n in alive):
+        # an autoscaling cluster may add such a node; a fixed one never will
+        print(f"sweep: warning: no node has {args.cpus_per_run:g} CPUs (--cpus-per-run) now: "
+              "the runs wait until one joins", flush=True)
+    print(f"sweep: {len(specs)} runs on {len(alive)} nodes, storage {storage}", flush=True)
     last = 0.0
     while pending:
         ready, _ = ray.wait(list(pending), num_returns=1, timeout=args.progress_every)
@@ -158,19 +199,14 @@ def run(args) -> int:
         print("sweep: failed runs:\n" + "\n".join(failures), flush=True)
         print(json.dumps(summary))
         return 1
-    names = {s.name for s in specs}
-    seeds = sorted({s.seed for s in specs})
-    want_tables = args.tables == "yes" or (args.tables == "auto" and names >= set(runs.REPLICATION_RUNS))
     if want_tables:
-        if not names >= set(runs.REPLICATION_RUNS):
-            raise SystemExit(f"--tables yes needs the runs {', '.join(runs.REPLICATION_RUNS)}")
         link_by_seed(storage, specs)
         ev = ray.remote(evaluate_seed_task).options(num_cpus=args.cpus_per_run, max_retries=args.max_retries)
         refs = [ev.remote(s, storage, args.repo, trainer, eval_bin, args.smoke) for s in seeds]
-        for r in ray.get(refs):
+        for r in wait_all(refs, args.progress_every, "seeds evaluated"):
             print(f"sweep: seed {r['seed']} evaluated in {r['seconds']:.0f} s: {r['out']}/summary.md", flush=True)
         ag = ray.remote(aggregate_task).options(num_cpus=1, max_retries=args.max_retries)
-        out = ray.get(ag.remote(storage, seeds, eval_bin))
+        (out,) = wait_all([ag.remote(storage, seeds, eval_bin)], args.progress_every, "aggregated")
         print(f"sweep: the seeds' tables with intervals: {out}/aggregate.md", flush=True)
         summary["aggregate"] = out
     summary["seconds"] = time.time() - t0

@@ -123,6 +123,18 @@ class LocalCluster:
                 pass
         return len(procs)
 
+    def signal_node(self, ip: str, sig: int) -> List[int]:
+        """`sig` to the node's raylet and every process of it (SIGSTOP: a frozen node, or a
+        partition as the rest of the cluster sees it; SIGCONT: it comes back); their pids."""
+        pids = []
+        for p in self.node_processes(ip):
+            try:
+                p.send_signal(sig)
+                pids.append(p.pid)
+            except psutil.NoSuchProcess:
+                pass
+        return pids
+
     def stop(self) -> None:
         self._ray("stop", "--force", check=False)
 
@@ -151,3 +163,49 @@ def metrics_without_timing(path: Path) -> List[dict]:
             m = json.loads(ln)
             out.append({k: v for k, v in m.items() if not k.startswith("perf/")})
     return out
+
+
+def trainers_of(out: Path) -> List[psutil.Process]:
+    """The trainer processes writing into run folder `out`."""
+    found = []
+    for p in psutil.process_iter(["name", "cmdline"]):
+        cmd = p.info["cmdline"] or []
+        if p.info["name"] == "trainer" and str(out) in cmd:
+            found.append(p)
+    return found
+
+
+def kill_by_memory_limit(pid: int, seconds: float = 120.0) -> None:
+    """Puts process `pid` in a memory cgroup (v1 or v2) whose limit is just above what it is
+    charged there (what it allocates from now on), so that its growth has the kernel's OOM
+    killer SIGKILL it, as a container's memory limit does; returns once it is gone. Needs root
+    (scripts/test_cluster.sh)."""
+    proc = psutil.Process(pid)
+    v2 = Path("/sys/fs/cgroup/cgroup.controllers").exists()
+    root = Path("/sys/fs/cgroup") if v2 else Path("/sys/fs/cgroup/memory")
+    cg = root / f"soccer-test-oom-{pid}"
+    cg.mkdir()
+    try:
+        if not v2:
+            (cg / "memory.oom_control").write_text("0")  # the OOM killer on
+        (cg / "cgroup.procs").write_text(str(pid))
+        usage = cg / ("memory.current" if v2 else "memory.usage_in_bytes")
+        limit = cg / ("memory.max" if v2 else "memory.limit_in_bytes")
+        deadline = time.time() + seconds
+        slack = 8 << 20
+        while proc.is_running() and proc.status() != psutil.STATUS_ZOMBIE:
+            if time.time() > deadline:
+                raise AssertionError(f"the memory limit did not stop {pid} in {seconds:.0f} s")
+            try:
+                limit.write_text(str(int(usage.read_text()) + slack))
+            except OSError:
+                pass  # below what cannot be reclaimed: the next growth ends it
+            slack = max(slack // 2, 1 << 16)
+            time.sleep(0.5)
+    finally:
+        for _ in range(100):
+            try:
+                cg.rmdir()
+                break
+            except OSError:
+                time.sleep(0.1)

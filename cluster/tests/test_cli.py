@@ -40,19 +40,29 @@ def test_the_grid_is_every_config_by_every_seed(tmp_path):
         runs.grid([str(a), str(tmp_path / "other" / "a.toml")], [0], str(tmp_path))
 
 
-def test_a_runs_state_and_the_trainers_command_follow_its_folder(tmp_path):
+def test_the_trainers_command_is_the_same_for_every_attempt_and_the_trainer_judges(tmp_path):
+    """Always --resume with the run's config and seed: the trainer decides fresh, resume
+    (checkpoint.old too) or done; the package deletes nothing (runs.state is for the records)."""
     spec = runs.RunSpec("tshct", "/c/tshct.toml", 3, str(tmp_path / "r"), windows=300)
+    want = ["trainer", "train", "--resume", "--config", "/c/tshct.toml", "--seed", "3", "--out",
+            spec.out, "--windows", "300"]
     assert runs.state(spec.out) == "fresh"
-    cmd = runs.train_command("trainer", spec, ["a:1", "b:2"])
-    assert cmd == ["trainer", "train", "--config", "/c/tshct.toml", "--seed", "3", "--out",
-                   spec.out, "--windows", "300", "--server", "a:1,b:2"]
-    (tmp_path / "r" / "checkpoint").mkdir(parents=True)
-    (tmp_path / "r" / "checkpoint" / "manifest.json").write_text("{}")
+    assert runs.train_command("trainer", spec, ["a:1", "b:2"]) == want + ["--server", "a:1,b:2"]
+    (tmp_path / "r" / "checkpoint.old").mkdir(parents=True)
+    (tmp_path / "r" / "checkpoint.old" / "manifest.json").write_text("{}")
     assert runs.state(spec.out) == "resume"
-    assert runs.train_command("trainer", spec) == ["trainer", "train", "--out", spec.out,
-                                                    "--resume"]
+    assert runs.train_command("trainer", spec) == want
     runs.touch_atomic(tmp_path / "r" / runs.DONE)
     assert runs.state(spec.out) == "done"
+    assert runs.train_command("trainer", spec) == want
+    assert not hasattr(runs, "clear_for_fresh")
+
+
+def test_exits_are_described_by_signal_or_status():
+    assert runs.describe_exit(-9) == "killed by SIGKILL"
+    assert runs.describe_exit(-15) == "killed by SIGTERM"
+    assert runs.describe_exit(1) == "exited with 1"
+    assert "lease" in runs.describe_exit(runs.EXIT_LEASE_LOST)
 
 
 def test_progress_reads_the_windows_of_each_runs_last_metrics_line(tmp_path):
@@ -81,7 +91,7 @@ def test_attempt_records_append_and_read_back(tmp_path):
 
 
 def test_the_child_dies_with_the_process_that_started_it(tmp_path):
-    """A trainer must not outlive the Ray worker of a lost node (PR_SET_PDEATHSIG)."""
+    """A trainer must not outlive the Ray worker of a lost node (setpriv --pdeathsig KILL)."""
     if not sys.platform.startswith("linux"):
         pytest.skip("Linux only")
     pidfile = tmp_path / "pid"

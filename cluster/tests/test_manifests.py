@@ -129,7 +129,7 @@ def test_the_dockerfile_builds_and_copies_the_three_binaries():
     assert sorted(Path(c).name for c in copied) == sorted(BINARIES)
     for b in BINARIES:
         assert "Usage" in help_text(binary(b))
-    ray_version = re.search(r"FROM rayproject/ray:([0-9.]+)-py", text).group(1)
+    ray_version = re.search(r"(?m)^ARG RAY_IMAGE=rayproject/ray:([0-9.]+)-py", text).group(1)
     (cluster,) = docs("raycluster.yaml")
     assert cluster["spec"]["rayVersion"] == ray_version
     lo, hi = re.search(r'"ray>=([0-9.]+),<([0-9.]+)"',
@@ -162,12 +162,16 @@ def test_the_fleets_resources_and_port_are_the_clusters():
             (res,) = opts[flag]
             assert any(res in group_resources(g) for g in groups.values()), f"no group has {res}"
         (port,) = opts["--port"]
+        (n,) = opts["--servers"]
         server_groups = [g for g in groups.values()
                          if opts["--server-resource"][0] in group_resources(g)]
+        assert server_groups
         for g in server_groups:
-            ports = [p["containerPort"] for c in g["template"]["spec"]["containers"]
-                     for p in c.get("ports", []) if p.get("name") == "env-server"]
-            assert ports == [int(port)], f"{g['groupName']}: env-server port {ports} vs --port {port}"
+            # the k-th server binds --port + k, and several may share one pod: every one declared
+            ports = sorted(p["containerPort"] for c in g["template"]["spec"]["containers"]
+                           for p in c.get("ports", []) if p.get("name", "").startswith("env-server"))
+            want = list(range(int(port), int(port) + int(n)))
+            assert ports == want, f"{g['groupName']}: env-server ports {ports}, the fleet binds {want}"
     # env_server's own default port is the one the manifests declare
     default = re.search(r"\[default: [0-9.]+:(\d+)\]", help_text(binary("env_server"))).group(1)
     assert int(default) == 50051
@@ -176,6 +180,8 @@ def test_the_fleets_resources_and_port_are_the_clusters():
 def test_every_pod_mounts_the_shared_storage():
     (pvc,) = docs("storage.yaml")
     assert "ReadWriteMany" in pvc["spec"]["accessModes"]
+    # a class named (a cluster's default is usually single-writer: the claim stays Pending)
+    assert pvc["spec"].get("storageClassName"), "storage.yaml names no storage class"
     (cluster,) = docs("raycluster.yaml")
     templates = [cluster["spec"]["headGroupSpec"]["template"]] + [
         g["template"] for g in cluster["spec"]["workerGroupSpecs"]]
@@ -249,3 +255,101 @@ def test_the_token_command_draws_one_token_and_keeps_it(tmp_path):
     r = subprocess.run([sys.executable, "-m", "soccer_cluster", "token", "--file", str(path)],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "is empty" in r.stderr
+
+
+def pod_templates():
+    (cluster,) = docs("raycluster.yaml")
+    yield "head", cluster["spec"]["headGroupSpec"]["template"]
+    for g in cluster["spec"]["workerGroupSpecs"]:
+        yield g["groupName"], g["template"]
+
+
+def test_every_pod_runs_as_the_images_user_with_the_volume_writable_to_it():
+    for where, t in pod_templates():
+        sc = t["spec"]["securityContext"]
+        assert sc["runAsUser"] == 1000 and sc["runAsNonRoot"] is True, where
+        assert sc["fsGroup"] == sc["runAsGroup"], f"{where}: the volume's group is not the user's"
+        for c in t["spec"]["containers"]:
+            csc = c["securityContext"]
+            assert csc["allowPrivilegeEscalation"] is False and csc["capabilities"]["drop"] == ["ALL"]
+
+
+def test_the_gpu_learner_group_asks_for_its_gpu_and_runs_the_cuda_image():
+    groups = worker_groups()
+    gpu = [g for g in groups.values() if g["rayStartParams"].get("num-gpus")]
+    assert [g["groupName"] for g in gpu] == ["learner-gpu"]
+    (g,) = gpu
+    (c,) = g["template"]["spec"]["containers"]
+    n = g["rayStartParams"]["num-gpus"]
+    assert c["resources"]["limits"]["nvidia.com/gpu"] == n == c["resources"]["requests"]["nvidia.com/gpu"]
+    assert c["image"].endswith("-cuda") and "learner_gpu" in group_resources(g)
+    assert "CARGO_FEATURES=cuda" in (DEPLOY / "Dockerfile").read_text()
+    # and the rest ask for none
+    for other in groups.values():
+        if other is not g:
+            for c in other["template"]["spec"]["containers"]:
+                assert "nvidia.com/gpu" not in c["resources"].get("limits", {})
+
+
+def test_the_image_strips_its_binaries_caches_its_build_and_keeps_rays_pins():
+    text = (DEPLOY / "Dockerfile").read_text()
+    assert "CARGO_PROFILE_RELEASE_DEBUG=0" in text and "CARGO_PROFILE_RELEASE_STRIP=symbols" in text
+    assert text.startswith("# syntax=docker/dockerfile:1")
+    for cache in ("/usr/local/cargo/registry", "/src/target"):
+        assert f"--mount=type=cache,target={cache}" in text
+    assert re.search(r"pip list --format=freeze > (\S+).*\n.*pip install [^\n]*-c \1", text)
+    # the bases are build arguments, so that a build pins them by digest
+    assert re.search(r"(?m)^FROM \$\{RUST_IMAGE\} AS build$", text)
+    assert re.search(r"(?m)^FROM \$\{RAY_IMAGE\}$", text)
+
+
+def crd_schema(name: str) -> dict:
+    import json
+
+    return json.loads((DEPLOY / "crds" / f"{name}.v1.json").read_text())
+
+
+def unknown_fields(doc, schema: dict, path: str = "") -> list:
+    """Keys of `doc` its schema does not name (the API server prunes them, or refuses them under
+    strict validation): a misspelt field is found, not silently dropped."""
+    out = []
+    if isinstance(doc, dict) and "properties" in schema:
+        if schema.get("x-kubernetes-preserve-unknown-fields"):
+            return out
+        for k, v in doc.items():
+            if k in schema["properties"]:
+                out += unknown_fields(v, schema["properties"][k], f"{path}.{k}")
+            elif not schema.get("additionalProperties"):
+                out.append(f"{path}.{k}")
+    elif isinstance(doc, dict) and isinstance(schema.get("additionalProperties"), dict):
+        for k, v in doc.items():
+            out += unknown_fields(v, schema["additionalProperties"], f"{path}.{k}")
+    elif isinstance(doc, list) and "items" in schema:
+        for i, v in enumerate(doc):
+            out += unknown_fields(v, schema["items"], f"{path}[{i}]")
+    return out
+
+
+def test_the_manifests_validate_against_kuberays_crd_schemas():
+    """deploy/kubernetes/crds/: the v1 openAPIV3Schema of KubeRay's RayCluster and RayJob CRDs
+    (v1.7.0, as its source line says), which the API server checks a manifest against."""
+    import jsonschema
+
+    for file, crd in (("raycluster.yaml", "rayclusters"), ("rayjob-sweep.yaml", "rayjobs"),
+                      ("rayjob-fleet.yaml", "rayjobs")):
+        schema = crd_schema(crd)
+        assert "kuberay v1.7.0" in schema["source"]
+        for d in docs(file):
+            assert d["kind"] == schema["kind"], file
+            jsonschema.validate(d, schema["openAPIV3Schema"])
+            top = {k: v for k, v in d.items() if k not in ("apiVersion", "kind", "metadata")}
+            assert unknown_fields(top, schema["openAPIV3Schema"]) == [], file
+    # the check can fail: a field of the wrong type is refused
+    (bad,) = docs("raycluster.yaml")
+    bad["spec"]["workerGroupSpecs"][0]["replicas"] = "four"
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(bad, crd_schema("rayclusters")["openAPIV3Schema"])
+    (typo,) = docs("raycluster.yaml")
+    typo["spec"]["headGroupSpec"]["template"]["spec"]["securityContxt"] = {}
+    assert unknown_fields(typo, crd_schema("rayclusters")["openAPIV3Schema"]) == [
+        ".spec.headGroupSpec.template.spec.securityContxt"]
