@@ -26,11 +26,13 @@ pub enum Spec {
 }
 
 impl Spec {
-    /// `scripted`, `random`, `idle`, `remote:ADDR`, or a checkpoint path (a run directory or
-    /// its checkpoint/) or a policy snapshot (`RUN/policies/<windows>/`, a `policy/`).
+    /// `scripted`, `reference`, `random`, `idle`, `remote:ADDR`, or a checkpoint path (a run
+    /// directory or its checkpoint/) or a policy snapshot (`RUN/policies/<windows>/`, a
+    /// `policy/`).
     pub fn parse(s: &str) -> crate::Result<Spec> {
         Ok(match s {
             "scripted" => Spec::BuiltIn(BuiltIn::Scripted),
+            "reference" => Spec::BuiltIn(BuiltIn::Reference),
             "random" => Spec::BuiltIn(BuiltIn::Random),
             "idle" => Spec::BuiltIn(BuiltIn::Idle),
             p if p.starts_with("remote:") => {

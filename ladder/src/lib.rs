@@ -132,6 +132,7 @@ impl Ladder {
         match e.kind.as_str() {
             "builtin" => match e.builtin.as_deref() {
                 Some("scripted") => Some(Side::BuiltIn(BuiltIn::Scripted)),
+                Some("reference") => Some(Side::BuiltIn(BuiltIn::Reference)),
                 Some("random") => Some(Side::BuiltIn(BuiltIn::Random)),
                 Some("idle") => Some(Side::BuiltIn(BuiltIn::Idle)),
                 _ => None,

@@ -168,8 +168,8 @@ async fn main() -> anyhow::Result<()> {
         .filter(|b| !b.is_empty())
     {
         anyhow::ensure!(
-            ["scripted", "random", "idle"].contains(&b),
-            "--builtins: {b:?} is not a built-in team (scripted, random, idle)"
+            ["scripted", "reference", "random", "idle"].contains(&b),
+            "--builtins: {b:?} is not a built-in team (scripted, reference, random, idle)"
         );
         ladder.ensure_builtin(b).await?;
     }

@@ -263,6 +263,7 @@ impl From<Driver> for pb::Driver {
             Driver::BuiltIn(BuiltIn::Idle) => pb::Driver::Idle,
             Driver::BuiltIn(BuiltIn::Random) => pb::Driver::Random,
             Driver::BuiltIn(BuiltIn::Scripted) => pb::Driver::Scripted,
+            Driver::BuiltIn(BuiltIn::Reference) => pb::Driver::Reference,
         }
     }
 }
@@ -274,6 +275,7 @@ impl From<pb::Driver> for Driver {
             pb::Driver::Idle => Driver::BuiltIn(BuiltIn::Idle),
             pb::Driver::Random => Driver::BuiltIn(BuiltIn::Random),
             pb::Driver::Scripted => Driver::BuiltIn(BuiltIn::Scripted),
+            pb::Driver::Reference => Driver::BuiltIn(BuiltIn::Reference),
         }
     }
 }

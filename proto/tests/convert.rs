@@ -33,6 +33,7 @@ const DRIVERS: [Driver; 4] = [
     Driver::BuiltIn(BuiltIn::Idle),
     Driver::BuiltIn(BuiltIn::Random),
     Driver::BuiltIn(BuiltIn::Scripted),
+    Driver::BuiltIn(BuiltIn::Reference),
 ];
 
 /// Any float but NaN (NaN is copied too, but is not equal to itself).
@@ -120,8 +121,13 @@ fn order() -> impl Strategy<Value = Order> {
         prop::collection::vec(any::<u32>(), 1..8)
             .prop_map(|v| Order::Actions(TeamAction::Discrete(v))),
         prop::collection::vec(command(), 1..8).prop_map(|v| Order::Actions(TeamAction::Raw(v))),
-        prop::sample::select(vec![BuiltIn::Idle, BuiltIn::Random, BuiltIn::Scripted])
-            .prop_map(Order::BuiltIn),
+        prop::sample::select(vec![
+            BuiltIn::Idle,
+            BuiltIn::Random,
+            BuiltIn::Scripted,
+            BuiltIn::Reference,
+        ])
+        .prop_map(Order::BuiltIn),
     ]
 }
 

@@ -1,7 +1,8 @@
-//! Built-in opponents: idle, random and a scripted team (the project's fixed yardstick). The
-//! scripted team plays from its own mirrored view: the GK tracks the ball along its goal mouth,
-//! defenders hold their expected positions between ball and goal, forwards chase the ball and
-//! kick toward the opponent goal when lined up.
+//! Built-in opponents: idle, random, a scripted team (the project's first yardstick) and the
+//! reference team (`super::reference`, the stronger one). The scripted team plays from its own
+//! mirrored view: the GK tracks the ball along its goal mouth, defenders hold their expected
+//! positions between ball and goal, forwards chase the ball and kick toward the opponent goal
+//! when lined up.
 
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -22,6 +23,8 @@ pub enum BuiltIn {
     Random,
     /// The scripted team.
     Scripted,
+    /// The reference team (`super::reference`): role-aware, from its own observation.
+    Reference,
 }
 
 /// Wheel commands that drive a robot at `me` with `heading` toward `target` (team view).
@@ -114,5 +117,6 @@ pub fn builtin_commands(
         BuiltIn::Idle => [Command::STOP; ROBOTS_PER_TEAM],
         BuiltIn::Random => random_commands(rng),
         BuiltIn::Scripted => scripted_commands(world, team),
+        BuiltIn::Reference => super::reference::reference_commands(world, team),
     }
 }

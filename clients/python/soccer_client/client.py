@@ -17,6 +17,7 @@ DRIVERS = {
     "idle": pb.DRIVER_IDLE,
     "random": pb.DRIVER_RANDOM,
     "scripted": pb.DRIVER_SCRIPTED,
+    "reference": pb.DRIVER_REFERENCE,
 }
 
 

@@ -4,5 +4,6 @@
 mod determinism;
 mod mirror;
 mod physics;
+mod reference;
 mod rules;
 mod support;

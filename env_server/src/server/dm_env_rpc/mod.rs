@@ -75,9 +75,10 @@ fn driver(key: &str, t: &dm::Tensor) -> Result<i32, ServerError> {
         "idle" => pb::Driver::Idle,
         "random" => pb::Driver::Random,
         "scripted" => pb::Driver::Scripted,
+        "reference" => pb::Driver::Reference,
         other => {
             return Err(ServerError::InvalidArgument(format!(
-                "setting {key:?}: {other:?}, one of \"client\", \"idle\", \"random\", \"scripted\" wanted"
+                "setting {key:?}: {other:?}, one of \"client\", \"idle\", \"random\", \"scripted\", \"reference\" wanted"
             )))
         }
     };
