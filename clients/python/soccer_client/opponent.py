@@ -1,12 +1,16 @@
 """A scripted Python team that joins a match as an opponent.
 
-    python -m soccer_client.opponent --server ADDR --match ID --team away --token T
+    python -m soccer_client.opponent --server ADDR --match ID --team away --token T [--kind reference]
 
 It plays every world of the match until all its games are over (with --until-closed: until
-the match is closed, as a trainer's opponent): forwards chase the ball and
-kick toward the goal, defenders and the goalkeeper hold their role's position until the ball
-comes near. It reads the observation layout by name from GetSpec, so it needs nothing but the
-server. Exits 0 after the last game, 1 with the server's words when a call is refused.
+the match is closed, as a trainer's opponent). `--kind scripted` (the default): forwards chase
+the ball and kick toward the goal, defenders and the goalkeeper hold their role's position
+until the ball comes near; it reads the observation layout by name from GetSpec, so it needs
+nothing but the server. It is not the server's built-in scripted team, which drives with raw
+wheel commands from the world's state (docs/evaluation.md, the reference team, measures the
+two against each other). `--kind reference`: the reference team (soccer_client.reference), the
+twin of the server's built-in reference team, action for action. Exits 0 after the last game,
+1 with the server's words when a call is refused.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from typing import TYPE_CHECKING, List, Optional, Sequence
 import grpc
 
 from soccer_client.client import SoccerClient, SoccerError
+from soccer_client.reference import ReferenceTeam
 
 if TYPE_CHECKING:
     from soccer_client.v1 import soccer_pb2 as pb
@@ -77,11 +82,13 @@ def play(
     token: str,
     auth_token: Optional[str] = None,
     until_closed: bool = False,
+    kind: str = "scripted",
 ) -> tuple:
     """Plays until every game of the match is over (or, `until_closed`, until the match is
     closed: a trainer starts new games); returns (decisions, [(mine, theirs)])."""
     with SoccerClient(server, auth_token=auth_token) as c:
-        team = ScriptedTeam(c.spec())
+        spec = c.spec()
+        team = ReferenceTeam(spec) if kind == "reference" else ScriptedTeam(spec)
         view = c.observe(match_id, token)
         decisions = 0
         try:
@@ -106,9 +113,15 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         action="store_true",
         help="keep playing new games until the match is closed (an opponent for training)",
     )
+    p.add_argument(
+        "--kind",
+        default="scripted",
+        choices=["scripted", "reference"],
+        help="which team plays: this module's scripted team or the reference team",
+    )
     a = p.parse_args(argv)
     try:
-        decisions, scores = play(a.server, a.match, a.token, a.auth_token, a.until_closed)
+        decisions, scores = play(a.server, a.match, a.token, a.auth_token, a.until_closed, a.kind)
     except SoccerError as e:
         print(f"opponent ({a.team}): {e}", file=sys.stderr)
         return 1
