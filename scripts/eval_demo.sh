@@ -11,7 +11,7 @@ mkdir -p "$out"
 cargo build --release -p trainer -p eval
 bin=target/release
 for algo in tshct qmix vdn; do
-    [ -f "$out/$algo/checkpoint/manifest.json" ] || "$bin/trainer" train --algo "$algo" --seed 1 --out "$out/$algo"
+    [ -f "$out/$algo/checkpoint/manifest.json" ] || "$bin/trainer" train --algo "$algo" --seed 1 --final-games 0 --out "$out/$algo"
 done
 "$bin/eval" plot "$out/tshct" "$out/qmix" "$out/vdn" --out "$out/plots"
 "$bin/eval" tournament --entrant tshct="$out/tshct" --entrant qmix="$out/qmix" --entrant vdn="$out/vdn" \

@@ -255,6 +255,11 @@ fn run_match(a: &MatchArgs, out: &Path) -> anyhow::Result<()> {
     let s = Summary::of(&results);
     let md = table_markdown(&h.name(), &w.name(), &s);
     print!("{md}");
+    let iv = trainer::Intervals::of(&results, a.seed);
+    println!(
+        "95% intervals over {} games: score [{:.2}, {:.2}], concede [{:.2}, {:.2}], rate [{:.3}, {:.3}], wins {} [{:.2}, {:.2}]",
+        iv.games, iv.score.0, iv.score.1, iv.concede.0, iv.concede.1, iv.rate.0, iv.rate.1, iv.wins, iv.win_rate.0, iv.win_rate.1
+    );
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     write_atomic(&out.join("match.md"), md.as_bytes())?;
     write_atomic(
@@ -262,7 +267,7 @@ fn run_match(a: &MatchArgs, out: &Path) -> anyhow::Result<()> {
         table_csv(&h.name(), &w.name(), &s).as_bytes(),
     )?;
     // results read from `--home`'s side; `home_at_home` says where each game was played
-    let json = serde_json::json!({ "home": h.name(), "away": w.name(), "seed": a.seed, "minutes": a.minutes, "world": world, "both_ways": a.both_ways, "home_at_home": at_home, "results": results, "summary": s });
+    let json = serde_json::json!({ "home": h.name(), "away": w.name(), "seed": a.seed, "minutes": a.minutes, "world": world, "both_ways": a.both_ways, "home_at_home": at_home, "results": results, "summary": s, "intervals": iv });
     write_atomic(
         &out.join("match.json"),
         serde_json::to_string_pretty(&json)?.as_bytes(),

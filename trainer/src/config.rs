@@ -215,6 +215,12 @@ pub struct EvalConfig {
     pub games: usize,
     /// Minutes per evaluation game (a full game is 10).
     pub minutes: f32,
+    /// After the last window, a match of this many games against the scripted team, half of
+    /// them at home (`eval match --both-ways`), printed with its intervals and written to
+    /// `RUN/final_match.json`; 0: none.
+    pub final_games: usize,
+    /// Minutes per game of that match.
+    pub final_minutes: f32,
 }
 
 impl Default for EvalConfig {
@@ -223,6 +229,8 @@ impl Default for EvalConfig {
             every: 1000,
             games: 10,
             minutes: 10.0,
+            final_games: 0,
+            final_minutes: 10.0,
         }
     }
 }
@@ -348,6 +356,17 @@ impl TrainConfig {
         }
         if !(0.0..=1.0).contains(&self.learn.td_lambda) {
             return bad("learn.td_lambda", "must be in 0..=1");
+        }
+        for (key, m) in [
+            ("eval.minutes", self.eval.minutes),
+            ("eval.final_minutes", self.eval.final_minutes),
+        ] {
+            if !(m > 0.0 && m <= 120.0) {
+                return bad(key, "must be in (0, 120] minutes");
+            }
+        }
+        if self.eval.final_games > 10_000 {
+            return bad("eval.final_games", "must be at most 10000");
         }
         if self.net.hidden == 0 || self.net.rnn == 0 {
             return bad("net", "layer sizes must be positive");

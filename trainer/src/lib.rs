@@ -35,7 +35,8 @@ pub use error::{Error, IoContext, Result};
 // a run: its configuration, where its games run, the run itself and what it leaves
 pub use config::{Algo, OpponentSpec, TrainConfig, WarmupOpponent};
 pub use running::runner::{
-    bench_frames_per_s, config_of, folder_state, FolderState, Games, Run, CONFIG_FILE, DONE_FILE,
+    bench_frames_per_s, config_of, folder_state, FinalMatch, FolderState, Games, Run, CONFIG_FILE,
+    DONE_FILE,
 };
 pub use store::lease::{Lease, LeaseRecord, EXIT_LEASE_LOST, LEASE_FILE};
 
@@ -48,7 +49,7 @@ pub use nets::NetConfig;
 // games between policies in process, and what they measure
 pub use running::evaluate::{
     game_config, max_consecutive_rate, mean_gain, play_games, play_games_recorded,
-    play_games_rewards, window_return, Policy, RateForm, Summary,
+    play_games_rewards, wilson, window_return, Intervals, Policy, RateForm, Summary,
 };
 
 // metrics files and plots

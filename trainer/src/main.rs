@@ -55,6 +55,9 @@ struct TrainArgs {
     /// Games stepped in parallel.
     #[arg(long)]
     envs: Option<usize>,
+    /// Games of the final match against the scripted team (`eval.final_games`; 0: none).
+    #[arg(long)]
+    final_games: Option<usize>,
     /// Run directory; default runs/{algo}__{seed}__{timestamp}.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -139,6 +142,9 @@ fn train(a: TrainArgs) -> anyhow::Result<()> {
         if let Some(v) = a.envs {
             cfg.envs = v;
         }
+        if let Some(v) = a.final_games {
+            cfg.eval.final_games = v;
+        }
         if let Some(v) = &a.opponent {
             cfg.selfplay.opponent = match v.as_str() {
                 "selfplay" => OpponentSpec::SelfPlay,
@@ -171,6 +177,10 @@ fn train(a: TrainArgs) -> anyhow::Result<()> {
         }
     }
     let summary = run.run();
+    let final_match = match summary {
+        Ok(_) => run.final_match(),
+        Err(_) => Ok(None),
+    };
     // the `done` marker last, once the rest of the run is in place (and while the lease holds)
     let marked = match &summary {
         Ok(_) => run.mark_done(),
@@ -188,6 +198,9 @@ fn train(a: TrainArgs) -> anyhow::Result<()> {
             "final evaluation vs scripted: score {:.2} ± {:.2}, concede {:.2} ± {:.2}, score-concede rate {:.3}, win rate {:.2}",
             s.score_mean, s.score_std, s.concede_mean, s.concede_std, s.score_concede_rate, s.win_rate
         );
+    }
+    if let Some(m) = final_match? {
+        println!("{}", m.lines());
     }
     Ok(())
 }

@@ -32,6 +32,7 @@ fn tiny(windows: u64) -> TrainConfig {
     cfg.eval.every = 0;
     cfg.eval.games = 2;
     cfg.eval.minutes = 0.2;
+    cfg.eval.final_games = 0;
     cfg.selfplay.opponent = OpponentSpec::Scripted;
     cfg
 }

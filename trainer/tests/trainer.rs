@@ -234,6 +234,7 @@ fn tiny(algo: Algo, windows: u64) -> TrainConfig {
     cfg.eval.every = 48;
     cfg.eval.games = 2;
     cfg.eval.minutes = 0.2;
+    cfg.eval.final_games = 0;
     cfg.selfplay.opponent = OpponentSpec::SelfPlay;
     cfg.selfplay.snapshot_every = 16;
     cfg.selfplay.schedule = vec![32, 64];

@@ -46,7 +46,7 @@ def test_python_opponent_against_the_rust_scripted_team(server, python, tmp_path
 
 def test_python_opponent_against_a_trainer_checkpoint(server, python, tmp_path):
     ckpt = tmp_path / "run"
-    run("trainer", "train", "--windows", 16, "--out", ckpt)
+    run("trainer", "train", "--windows", 16, "--final-games", 0, "--out", ckpt)
     m = match(server, str(ckpt), python, tmp_path)
     assert m["home"] == str(ckpt) and len(m["results"]) == 1
 
@@ -54,7 +54,7 @@ def test_python_opponent_against_a_trainer_checkpoint(server, python, tmp_path):
 def test_python_opponent_as_the_trainers_opponent(server, python, tmp_path):
     out = tmp_path / "run"
     t = run(
-        "trainer", "train", "--windows", 16, "--out", out, "--server", server,
+        "trainer", "train", "--windows", 16, "--final-games", 0, "--out", out, "--server", server,
         "--opponent", "remote", "--join-cmd", join_cmd(python, "--until-closed"),
     )
     assert "away seat: --server" in t.stderr

@@ -112,6 +112,83 @@ impl Summary {
     }
 }
 
+/// 95% intervals of a set of games' figures (docs/evaluation.md, intervals): the mean score and
+/// concede (normal, ±1.96 standard errors), the pooled score-concede rate (percentile bootstrap
+/// over the games, seeded) and the wins (Wilson score interval of the win rate).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Intervals {
+    pub games: usize,
+    pub score: (f64, f64),
+    pub concede: (f64, f64),
+    pub rate: (f64, f64),
+    pub wins: usize,
+    pub win_rate: (f64, f64),
+}
+
+/// Bootstrap resamples of the rate's interval.
+const RATE_RESAMPLES: usize = 2000;
+
+fn mean_interval(v: &[f64]) -> (f64, f64) {
+    let n = v.len();
+    let m = v.iter().sum::<f64>() / n.max(1) as f64;
+    if n < 2 {
+        return (m, m);
+    }
+    let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1) as f64;
+    let h = 1.96 * (var / n as f64).sqrt();
+    (m - h, m + h)
+}
+
+/// Wilson score interval (95%) of `k` successes in `n`.
+pub fn wilson(k: usize, n: usize) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let (z, nf) = (1.96f64, n as f64);
+    let p = k as f64 / nf;
+    let d = 1.0 + z * z / nf;
+    let c = (p + z * z / (2.0 * nf)) / d;
+    let h = z * (p * (1.0 - p) / nf + z * z / (4.0 * nf * nf)).sqrt() / d;
+    ((c - h).max(0.0), (c + h).min(1.0))
+}
+
+impl Intervals {
+    /// The intervals of `results` (`[ours, theirs]` per game); the bootstrap draws from `seed`.
+    pub fn of(results: &[[u32; 2]], seed: u64) -> Intervals {
+        use rand::Rng;
+        let s: Vec<f64> = results.iter().map(|r| r[0] as f64).collect();
+        let c: Vec<f64> = results.iter().map(|r| r[1] as f64).collect();
+        let n = results.len();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut rates: Vec<f64> = (0..if n > 0 { RATE_RESAMPLES } else { 0 })
+            .map(|_| {
+                let (mut a, mut b) = (0u32, 0u32);
+                for _ in 0..n {
+                    let g = results[rng.random_range(0..n)];
+                    a += g[0];
+                    b += g[1];
+                }
+                game_rate([a, b])
+            })
+            .collect();
+        rates.sort_by(f64::total_cmp);
+        let pick = |q: f64| rates[(q * (rates.len() - 1) as f64).round() as usize];
+        let wins = results.iter().filter(|r| r[0] > r[1]).count();
+        Intervals {
+            games: n,
+            score: mean_interval(&s),
+            concede: mean_interval(&c),
+            rate: if n > 0 {
+                (pick(0.025), pick(0.975))
+            } else {
+                (0.5, 0.5)
+            },
+            wins,
+            win_rate: wilson(wins, n),
+        }
+    }
+}
+
 struct Side<'a> {
     policy: &'a Policy,
     actor: Option<Actor>,
@@ -360,6 +437,35 @@ fn step_unfinished(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn intervals_by_hand() {
+        // Wilson: 5 of 10 → 0.5 ± 0.263; 10 of 10 stays below 1 at its lower end
+        let (lo, hi) = wilson(5, 10);
+        assert!(
+            (lo - 0.2366).abs() < 1e-3 && (hi - 0.7634).abs() < 1e-3,
+            "{lo} {hi}"
+        );
+        let (lo, hi) = wilson(10, 10);
+        assert!((lo - 0.7225).abs() < 1e-3 && hi == 1.0, "{lo} {hi}");
+        // the same game ten times: no spread
+        let same = Intervals::of(&[[3, 1]; 10], 0);
+        assert_eq!(
+            (same.score, same.concede, same.rate),
+            ((3.0, 3.0), (1.0, 1.0), (0.75, 0.75))
+        );
+        assert_eq!(same.wins, 10);
+        // games 4-0 and 0-4 alternating: the mean 2 ± 1.96·2.108/√10, the rate's interval
+        // around 0.5, both seeded
+        let g: Vec<[u32; 2]> = (0..10)
+            .map(|i| if i % 2 == 0 { [4, 0] } else { [0, 4] })
+            .collect();
+        let iv = Intervals::of(&g, 1);
+        assert!((iv.score.0 - (2.0 - 1.96 * (40.0f64 / 9.0 / 10.0).sqrt())).abs() < 1e-9);
+        assert!(iv.rate.0 < 0.5 && iv.rate.1 > 0.5 && iv.rate.0 >= 0.0 && iv.rate.1 <= 1.0);
+        assert_eq!(iv, Intervals::of(&g, 1));
+        assert_eq!(iv.wins, 5);
+    }
 
     #[test]
     fn summary_by_hand() {

@@ -18,7 +18,7 @@ use crate::learners::{agents_from, Learner};
 use crate::nets::agents::{Actor, AgentSet};
 use crate::running::acting::{Acting, ActingState};
 use crate::running::backend::{Backend, InProcess};
-use crate::running::evaluate::{play_games, Policy, Summary};
+use crate::running::evaluate::{play_games, Intervals, Policy, Summary};
 use crate::running::metrics::{self, EvalPoint, LinePoint, Recent};
 use crate::running::opponents::Opponents;
 use crate::running::remote::{Remote, RemoteAway};
@@ -622,6 +622,43 @@ impl Run {
         Ok(Summary::of(&results))
     }
 
+    /// The final match: `eval.final_games` games of `eval.final_minutes` against the scripted
+    /// team, the first half with the learner at home, the rest away (as `eval match
+    /// --both-ways` plays them), read from the learner's side; written to
+    /// `RUN/final_match.json` with its summary and 95% intervals. `None` when `final_games` is
+    /// 0. Its games stay out of the evaluation record (`metrics.jsonl`).
+    pub fn final_match(&self) -> crate::Result<Option<FinalMatch>> {
+        let cfg = &self.st.config;
+        let n = cfg.eval.final_games;
+        if n == 0 {
+            return Ok(None);
+        }
+        let me = Policy::Agents(Box::new(self.learner.agents().clone()));
+        let them = Policy::BuiltIn(BuiltIn::Scripted);
+        let seed = derive_seed(cfg.seed, FINAL_MATCH_SEED);
+        let minutes = cfg.eval.final_minutes;
+        let first = n.div_ceil(2);
+        let mut results = play_games(&me, &them, first, minutes, &cfg.world, seed)?;
+        let away = play_games(&them, &me, n - first, minutes, &cfg.world, seed)?;
+        results.extend(away.into_iter().map(|[x, y]| [y, x]));
+        let m = FinalMatch {
+            windows: self.st.windows,
+            minutes,
+            seed,
+            summary: Summary::of(&results),
+            intervals: Intervals::of(&results, seed),
+            results,
+        };
+        let path = self.dir.join("final_match.json");
+        let json = serde_json::to_string_pretty(&m).map_err(|e| crate::Error::Io {
+            what: "writing".into(),
+            path: path.clone(),
+            source: std::io::Error::other(e),
+        })?;
+        checkpoint::write_atomic(&path, json.as_bytes())?;
+        Ok(Some(m))
+    }
+
     /// Writes the checkpoint (weights, optimizer moments and the whole run state).
     pub fn checkpoint(&mut self) -> crate::Result<()> {
         let mut d = TensorDict::default();
@@ -636,6 +673,52 @@ impl Run {
             &d,
             &state,
             &|| self.lease.check(),
+        )
+    }
+}
+
+/// Stream of `derive_seed` the final match's games come from (evaluation rounds use
+/// 1000 + windows).
+const FINAL_MATCH_SEED: u64 = 7;
+
+/// What [`Run::final_match`] played: `[learner, scripted]` goals per game, first half at home.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct FinalMatch {
+    pub windows: u64,
+    pub minutes: f32,
+    pub seed: u64,
+    pub summary: Summary,
+    pub intervals: Intervals,
+    pub results: Vec<[u32; 2]>,
+}
+
+impl FinalMatch {
+    /// The lines `trainer train` ends with.
+    pub fn lines(&self) -> String {
+        let (s, i) = (&self.summary, &self.intervals);
+        format!(
+            "final match vs scripted ({} games of {} min, half at home, seed {}):\n  \
+             score {:.2} [{:.2}, {:.2}], concede {:.2} [{:.2}, {:.2}] a game\n  \
+             score-concede rate {:.3} [{:.3}, {:.3}]\n  \
+             wins {} of {} (rate {:.2} [{:.2}, {:.2}]), draws {}",
+            s.games,
+            self.minutes,
+            self.seed,
+            s.score_mean,
+            i.score.0,
+            i.score.1,
+            s.concede_mean,
+            i.concede.0,
+            i.concede.1,
+            s.score_concede_rate,
+            i.rate.0,
+            i.rate.1,
+            i.wins,
+            s.games,
+            s.win_rate,
+            i.win_rate.0,
+            i.win_rate.1,
+            (s.draw_rate * s.games as f64).round() as usize,
         )
     }
 }
