@@ -42,6 +42,10 @@ struct Args {
     /// process accepts its snapshots.
     #[arg(long, value_name = "FILE")]
     snapshot_key: Option<std::path::PathBuf>,
+    /// Allow dm_env_rpc clients to create worlds of the FMI 3.0 Co-Simulation FMU at PATH
+    /// under NAME (CreateWorld setting `fmu`: NAME; docs/fmi.md). Repeatable.
+    #[arg(long, value_name = "NAME=PATH", value_parser = env_server::fmu_host::parse_flag)]
+    fmu: Vec<(String, std::path::PathBuf)>,
 }
 
 async fn shutdown_signal() {
@@ -100,6 +104,7 @@ async fn main() {
         },
         auth_token: args.auth_token,
         max_message_bytes: args.max_message_mib << 20,
+        fmus: args.fmu,
         ..ServerConfig::default()
     };
     let listener = match tokio::net::TcpListener::bind(args.bind).await {

@@ -32,6 +32,9 @@ pub enum StartError {
         path: std::path::PathBuf,
         reason: String,
     },
+    /// An FMU named with --fmu could not be loaded (docs/fmi.md).
+    #[error("{0}")]
+    Fmu(String),
     /// The reflection service could not be built.
     #[error("server reflection: {0}")]
     Reflection(#[from] tonic_reflection::server::Error),

@@ -44,6 +44,9 @@ pub struct ServerConfig {
     /// Accepted connections hold an answer's frames for one write (`soccer_proto::io`); false
     /// leaves them plain TCP streams (the benchmark's comparison). True in the binary.
     pub coalesce_writes: bool,
+    /// The FMUs this server may serve as dm_env_rpc worlds, by name (`--fmu NAME=PATH`,
+    /// docs/fmi.md); each is loaded at start, and one that fails stops the start.
+    pub fmus: Vec<(String, std::path::PathBuf)>,
 }
 
 impl Default for ServerConfig {
@@ -56,6 +59,7 @@ impl Default for ServerConfig {
             snapshot_key: None,
             panic_on_seed: None,
             coalesce_writes: true,
+            fmus: Vec::new(),
         }
     }
 }
@@ -81,6 +85,9 @@ pub async fn serve(
     cfg: ServerConfig,
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> Result<(), StartError> {
+    let catalog =
+        crate::fmu_host::Catalog::load(&cfg.fmus).map_err(|e| StartError::Fmu(e.to_string()))?;
+    let fmus = Arc::new(dm_env_rpc::fmu_world::FmuWorlds::new(catalog));
     let key = cfg.snapshot_key.clone().unwrap_or_else(SnapshotKey::random);
     let mut registry = Registry::new(cfg.limits.clone(), key);
     registry.panic_on_seed = cfg.panic_on_seed;
@@ -106,6 +113,7 @@ pub async fn serve(
     .max_encoding_message_size(cfg.max_message_bytes);
     let dm_env = EnvironmentServer::new(DmEnvService {
         registry: registry.clone(),
+        fmus,
     })
     .max_decoding_message_size(cfg.max_message_bytes)
     .max_encoding_message_size(cfg.max_message_bytes);

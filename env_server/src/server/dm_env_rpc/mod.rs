@@ -3,6 +3,7 @@
 //! a soccer.v1 client) on one world play in lockstep as two soccer.v1 clients do. Settings,
 //! specs, sequences and errors: docs/dm_env_rpc.md.
 
+pub mod fmu_world;
 pub mod specs;
 pub mod tensor;
 
@@ -29,6 +30,8 @@ use specs::{ActionForm, View};
 #[derive(Clone)]
 pub struct DmEnvService {
     pub registry: Arc<Registry>,
+    /// The FMUs this server may serve and their worlds (docs/fmi.md).
+    pub fmus: Arc<fmu_world::FmuWorlds>,
 }
 
 type MatchArc = Arc<tokio::sync::Mutex<Match>>;
@@ -50,6 +53,8 @@ struct Joined {
 struct Connection {
     registry: Arc<Registry>,
     joined: Option<Joined>,
+    /// Requests about FMU worlds go there first (docs/fmi.md).
+    fmu: fmu_world::FmuConnection,
 }
 
 fn status_of(e: ServerError) -> RpcStatus {
@@ -245,6 +250,10 @@ impl Connection {
     }
 
     async fn handle(&mut self, req: Req) -> Result<Resp, ServerError> {
+        let req = match self.fmu.route(req, self.joined.is_some()).await {
+            fmu_world::Routed::Done(r) => return r,
+            fmu_world::Routed::Native(req) => req,
+        };
         match req {
             Req::CreateWorld(r) => self.create_world(r).await.map(Resp::CreateWorld),
             Req::JoinWorld(r) => self.join_world(r).await.map(Resp::JoinWorld),
@@ -292,6 +301,11 @@ impl Connection {
         &mut self,
         r: dm::JoinWorldRequest,
     ) -> Result<dm::JoinWorldResponse, ServerError> {
+        if self.fmu.joined() {
+            return Err(ServerError::FailedPrecondition(
+                "this connection has joined an FMU world already: one world a connection (leave it first)".into(),
+            ));
+        }
         if let Some(j) = &self.joined {
             return Err(ServerError::FailedPrecondition(format!(
                 "this connection has joined world {:?} already: one world a connection (leave it first)",
@@ -533,6 +547,7 @@ impl dm::environment_server::Environment for DmEnvService {
         let mut conn = Connection {
             registry: self.registry.clone(),
             joined: None,
+            fmu: fmu_world::FmuConnection::new(self.fmus.clone()),
         };
         // requests in order, one at a time; the next is read while this one's answer travels.
         // A refused request is answered with its status in the stream, which goes on.
