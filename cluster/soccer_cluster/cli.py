@@ -11,8 +11,15 @@ from typing import List, Optional
 
 
 def default_repo() -> str:
-    """The repository this package sits in (scripts/ and configs/), or $SOCCER_REPO."""
-    return os.environ.get("SOCCER_REPO") or str(Path(__file__).resolve().parents[2])
+    """$SOCCER_REPO, else the repository this package sits in when it runs from its checkout
+    (`pip install -e`), else the current folder when it is the repository: after `pip install
+    ./cluster` the package's own folder is in site-packages, far from scripts/ and configs/."""
+    if os.environ.get("SOCCER_REPO"):
+        return os.environ["SOCCER_REPO"]
+    for d in (Path(__file__).resolve().parents[2], Path.cwd()):
+        if (d / "scripts" / "replicate.sh").is_file():
+            return str(d)
+    return str(Path.cwd())
 
 
 def default_bin_dir() -> str:
@@ -58,6 +65,17 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--progress-every", type=float, default=30.0,
                    help="seconds between progress lines (default 30)")
 
+    t = sub.add_parser("token",
+                       help="the cluster's Ray token: drawn once into its file if there is none, "
+                            "and the file's path printed (docs/cluster.md, \"Token\")")
+    t.add_argument("--file", default=None,
+                   help="the token file (default $RAY_AUTH_TOKEN_PATH, else ~/.ray/auth_token)")
+    t.add_argument("--secret", default=None, metavar="NAME",
+                   help="print a Kubernetes Secret NAME holding the token instead (for "
+                        "deploy/kubernetes/: soccer-cluster token --secret soccer-ray-token | "
+                        "kubectl apply -f -)")
+    t.add_argument("--namespace", default=None, help="the Secret's namespace")
+
     f = sub.add_parser("fleet", parents=[common],
                        help="env servers as Ray actors and one trainer run with its worlds on them")
     f.add_argument("--config", required=True, metavar="TOML", help="the trainer's preset")
@@ -83,16 +101,49 @@ def parser() -> argparse.ArgumentParser:
     f.add_argument("--health-every", type=float, default=1.0,
                    help="seconds between health checks (default 1)")
     f.add_argument("--grace", type=float, default=30.0,
-                   help="seconds a trainer may run on after a server is lost before it is "
-                        "ended (default 30)")
+                   help="seconds a server may fail its health checks in a row before the "
+                        "trainer is ended and resumed (default 30; a check that is late once "
+                        "and then answers again is forgotten)")
+    f.add_argument("--ray-timeout", type=float, default=300.0,
+                   help="seconds any wait on Ray or on a server's start may take before the "
+                        "fleet ends with what it waited for (default 300)")
     f.add_argument("--max-restarts", type=int, default=5,
                    help="times the trainer is resumed after a failure (default 5)")
     return p
 
 
+def connect(address: Optional[str]) -> None:
+    """ray.init on `address`; a failure (no cluster there, no or another token) ends the command
+    with Ray's own message."""
+    import ray
+
+    try:
+        ray.init(address=address, log_to_driver=False)
+    except Exception as e:  # Ray's ConnectionError, AuthenticationError, ...
+        raise SystemExit(f"soccer-cluster: joining the Ray cluster at {address or 'this machine'} "
+                         f"failed: {type(e).__name__}: {e}") from None
+
+
+def token(args) -> int:
+    from . import auth
+
+    path = auth.token_path(args.file)
+    drew = auth.ensure_token(path)
+    if args.secret:
+        print(auth.secret_manifest(args.secret, path.read_text().strip(), args.namespace), end="")
+    else:
+        print(path)
+    print(f"soccer-cluster: {'drew a new token into' if drew else 'the token is'} {path}; every "
+          "node and driver of the cluster needs the same one (copy it to ~/.ray/auth_token there, "
+          "or set RAY_AUTH_TOKEN_PATH to it)", file=sys.stderr)
+    return 0
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     args = parser().parse_args(argv)
     try:
+        if args.command == "token":
+            return token(args)
         if args.command == "sweep":
             from . import sweep
 

@@ -17,6 +17,7 @@ DRIVERS = {
     "idle": pb.DRIVER_IDLE,
     "random": pb.DRIVER_RANDOM,
     "scripted": pb.DRIVER_SCRIPTED,
+    "reference": pb.DRIVER_REFERENCE,
 }
 # robot models by name (docs/world.md, robot model; legged robots); "" the server's default
 ROBOT_MODELS = {

@@ -5,5 +5,6 @@ mod determinism;
 mod legged;
 mod mirror;
 mod physics;
+mod reference;
 mod rules;
 mod support;
