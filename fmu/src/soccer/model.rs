@@ -310,7 +310,9 @@ impl Model for SoccerModel {
                 "the game is over: fmi3Reset (or a new instance) plays another".into(),
             ));
         }
-        let mut sum = [[0.0f32; 7]; 2];
+        // from -0.0, the identity of addition: a one-decision step's rewards are that
+        // decision's, bit for bit (0.0 + -0.0 would be +0.0)
+        let mut sum = [[-0.0f32; 7]; 2];
         let mut played = 0u32;
         let mut last = None;
         for _ in 0..n as u32 {
