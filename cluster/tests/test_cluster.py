@@ -299,6 +299,8 @@ def fleet_config(tmp: Path) -> Path:
     text = (REPO / "configs" / "quick.toml").read_text()
     text = re.sub(r"(?m)^checkpoint_every = \d+", "checkpoint_every = 100", text)
     text = re.sub(r"(?m)^log_every = \d+", "log_every = 50", text)
+    # no final match (ten 10-minute games after the last window): the checks compare metrics
+    text = re.sub(r"(?m)^final_games = \d+", "final_games = 0", text)
     p = tmp / "fleet.toml"
     p.write_text(text)
     return p
