@@ -679,3 +679,48 @@ fn a_torn_checkpoint_a_lost_server_and_a_bad_setting_are_different_errors() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The README's quick-run figures come from the default run as it is now: the record beside
+/// them (docs/quick_run.json) holds the run's configuration (its `config.json`, the world's
+/// settings with it: robot model and version, timing, rules, rewards) and the games the figures
+/// are read from, and the README shows those figures. A changed preset or default world fails
+/// here until the run is measured again.
+#[test]
+fn the_readmes_quick_run_figures_come_from_the_default_run() {
+    let root = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
+    let rec: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root.join("docs/quick_run.json")).expect("docs/quick_run.json"),
+    )
+    .expect("json");
+    let ran: TrainConfig = serde_json::from_value(rec["config"].clone()).expect("config");
+    assert_eq!(
+        ran,
+        quick(),
+        "configs/quick.toml changed since the quick run was measured: run it again (README)"
+    );
+    assert_eq!(
+        ran.world,
+        soccer_world::WorldConfig::default(),
+        "the quick run's world is not the default world"
+    );
+    let readme = std::fs::read_to_string(root.join("README.md")).expect("README");
+    let games = |key: &str| -> Vec<[u32; 2]> {
+        serde_json::from_value(rec[key]["results"].clone()).expect("results")
+    };
+    for key in ["final_match", "check"] {
+        let g = games(key);
+        assert!(g.len() >= 10, "{key}: {} games", g.len());
+        let s = trainer::Summary::of(&g);
+        let wins = g.iter().filter(|r| r[0] > r[1]).count();
+        for figure in [
+            format!("{:.2}–{:.2}", s.score_mean, s.concede_mean),
+            format!("rate {:.3}", s.score_concede_rate),
+            format!("{wins} of {}", g.len()),
+        ] {
+            assert!(
+                readme.contains(&figure),
+                "README lacks the {key} figure {figure:?} of docs/quick_run.json"
+            );
+        }
+    }
+}
