@@ -2,7 +2,7 @@
 //! the reference team). Each robot decides from its own observation alone (the 46 values a
 //! client gets), in the team's view, and plays one of the 20 discrete actions, so a client can
 //! play it exactly as the server does (`clients/python/soccer_client/reference.py` is its twin;
-//! `world/tests/world/reference.rs` keeps the table of cases both are checked against). It has
+//! both are tested on the table of cases `world/tests/world/reference_cases.json`). It has
 //! no state and draws nothing: the same observation gives the same action.
 //!
 //! Roles: the goalkeeper stands on the line from its goal centre to the ball inside its area,
