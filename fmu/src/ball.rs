@@ -104,6 +104,7 @@ impl Model for BouncingBall {
         Ok(StepEnd {
             advanced: h,
             terminate: false,
+            early: false,
         })
     }
 

@@ -273,7 +273,7 @@ pub unsafe fn do_step<M: Model>(
                 *p = end.terminate;
             }
             if let Some(p) = early.as_mut() {
-                *p = end.advanced < h;
+                *p = end.early;
             }
             if let Some(p) = last_time.as_mut() {
                 *p = now;

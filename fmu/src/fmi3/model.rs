@@ -43,6 +43,8 @@ pub struct StepEnd {
     pub advanced: f64,
     /// The model ended (game over): the master should stop.
     pub terminate: bool,
+    /// The step ended before `h` (FMI's `earlyReturn`).
+    pub early: bool,
 }
 
 /// A model the FMI 3.0 Co-Simulation layer can serve.

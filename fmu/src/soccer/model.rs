@@ -330,9 +330,12 @@ impl Model for SoccerModel {
             store.bool_mut(Var::Truncated.vr())[0] = step.truncated;
         }
         write_rewards(store, &sum);
+        // all decisions played: the master's h exactly, so that its clock and the FMU's agree
+        let early = played < n as u32;
         Ok(StepEnd {
-            advanced: played as f64 * d,
+            advanced: if early { played as f64 * d } else { h },
             terminate: self.env.game_over(),
+            early,
         })
     }
 
