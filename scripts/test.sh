@@ -109,7 +109,7 @@ python_env() {
     if [ ! -x "$VENV/bin/python" ]; then
         "$PY" -m venv "$VENV" || return
     fi
-    "$VENV/bin/python" -m pip install -q --disable-pip-version-check setuptools wheel "grpcio-tools>=1.60" "grpcio-reflection>=1.60" "supersuit>=3.9" "pytest>=7" "ruff>=0.5" "dm-env-rpc>=1.1" "dm-env>=1.6" "dm-tree" "absl-py" "pyyaml>=6" "psutil>=5" "jsonschema>=4"
+    "$VENV/bin/python" -m pip install -q --disable-pip-version-check setuptools wheel "grpcio-tools>=1.60" "grpcio-reflection>=1.60" "supersuit>=3.9" "pytest>=7" "ruff>=0.5" "dm-env-rpc>=1.1" "dm-env>=1.6" "dm-tree" "absl-py" "pyyaml>=6" "psutil>=5" "jsonschema>=4" "fmpy>=0.3.32" "fmugym>=0.2"
 }
 stage "Python venv (pip)" python_env
 # the Python client's lints (its pyproject.toml says which)
