@@ -19,6 +19,44 @@ use crate::Spec;
 /// Decisions in a row that a remote team may miss before the match is given up.
 const MAX_LATE_IN_A_ROW: u64 = 20;
 
+/// What bounds a remote match besides its game (the ladder's: docs/ladder.md, bounded
+/// matches). The default bounds nothing more than `play_remote` always did (20 decisions
+/// missed in a row, a minute without a decision).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bounds {
+    /// Wall time after which the match is given up: the slower client team forfeits.
+    pub wall: Option<Duration>,
+    /// A client team late (its decision played as "stop") on more than this share of the
+    /// decisions, once `min_decisions` are played, forfeits.
+    pub late_share: f64,
+    pub min_decisions: u64,
+    /// No decision played for this long: the client teams that have not played forfeit.
+    pub stall: Duration,
+}
+
+impl Default for Bounds {
+    fn default() -> Self {
+        Bounds {
+            wall: None,
+            late_share: 1.0,
+            min_decisions: MAX_LATE_IN_A_ROW,
+            stall: Duration::from_secs(60),
+        }
+    }
+}
+
+/// How a bounded remote match ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RemoteOutcome {
+    Played(RemotePlayed),
+    /// These client teams did not play the match within its bounds (both: nobody can tell
+    /// which of them held it up).
+    Forfeit {
+        teams: Vec<TeamId>,
+        why: String,
+    },
+}
+
 /// The one server address of the remote sides.
 fn server_of(home: &Spec, away: &Spec) -> crate::Result<String> {
     match (home, away) {
@@ -54,13 +92,46 @@ pub fn play_remote(
     record: bool,
     joined: impl FnMut(&Seat) -> crate::Result<()>,
 ) -> crate::Result<RemotePlayed> {
+    let o = play_remote_bounded(
+        home,
+        away,
+        games,
+        minutes,
+        world,
+        seed,
+        record,
+        Bounds::default(),
+        joined,
+    )?;
+    match o {
+        RemoteOutcome::Played(p) => Ok(p),
+        RemoteOutcome::Forfeit { why, .. } => Err(Error::Remote(why)),
+    }
+}
+
+/// `play_remote` within `bounds`: a client team that plays too late, too slowly or not at
+/// all forfeits (`RemoteOutcome::Forfeit`) instead of holding the match.
+#[allow(clippy::too_many_arguments)]
+pub fn play_remote_bounded(
+    home: &Spec,
+    away: &Spec,
+    games: usize,
+    minutes: f32,
+    world: &WorldConfig,
+    seed: u64,
+    record: bool,
+    bounds: Bounds,
+    joined: impl FnMut(&Seat) -> crate::Result<()>,
+) -> crate::Result<RemoteOutcome> {
     let addr = server_of(home, away)?;
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
         .io("starting", "the gRPC client's runtime")?;
     let cfg = game_config(world, minutes);
-    rt.block_on(play(home, away, games, &cfg, seed, record, &addr, joined))
+    rt.block_on(play(
+        home, away, games, &cfg, seed, record, &addr, bounds, joined,
+    ))
 }
 
 /// A side's server driver, and the agents when this process plays it.
@@ -82,8 +153,9 @@ async fn play(
     seed: u64,
     record: bool,
     addr: &str,
+    bounds: Bounds,
     mut joined: impl FnMut(&Seat) -> crate::Result<()>,
-) -> crate::Result<RemotePlayed> {
+) -> crate::Result<RemoteOutcome> {
     let (hd, h_agents) = side(home)?;
     let (ad, a_agents) = side(away)?;
     let (url, mut client) = connect_client(addr).await?;
@@ -104,7 +176,7 @@ async fn play(
     client
         .reset(pb::ResetRequest {
             match_id: m.match_id.clone(),
-            token: tokens[any.index()].clone(),
+            token: m.owner_token.clone(),
             worlds: Vec::new(),
         })
         .await
@@ -123,6 +195,9 @@ async fn play(
         client: client.clone(),
         match_id: m.match_id.clone(),
         tokens: tokens.clone(),
+        bounds,
+        started: Instant::now(),
+        frame_skip: cfg.timing.frame_skip as u64,
     };
     let played = match (h_agents, a_agents) {
         (Some(agents), _) => game.drive(TeamId::Home, &agents, games).await,
@@ -130,24 +205,25 @@ async fn play(
         (None, None) => game.watch(any).await,
     };
     let scores = match played {
-        Ok(()) => match game.scores(any).await {
+        Ok(None) => match game.scores(any).await {
             Ok(scores) if record => game
                 .recordings(any, games)
                 .await
-                .map(|frames| RemotePlayed { scores, frames }),
-            Ok(scores) => Ok(RemotePlayed {
+                .map(|frames| RemoteOutcome::Played(RemotePlayed { scores, frames })),
+            Ok(scores) => Ok(RemoteOutcome::Played(RemotePlayed {
                 scores,
                 frames: Vec::new(),
-            }),
+            })),
             Err(e) => Err(e),
         },
+        Ok(Some((teams, why))) => Ok(RemoteOutcome::Forfeit { teams, why }),
         Err(e) => Err(e),
     };
     // the match is closed whatever happened, so that the server does not keep it
     let _ = client
         .close_match(pb::CloseMatchRequest {
             match_id: m.match_id,
-            token: tokens[any.index()].clone(),
+            token: m.owner_token.clone(),
         })
         .await;
     scores
@@ -157,6 +233,20 @@ struct Game {
     client: SoccerClient<Channel>,
     match_id: String,
     tokens: [String; 2],
+    bounds: Bounds,
+    started: Instant,
+    frame_skip: u64,
+}
+
+/// The client teams that forfeit, and why; `None` while the match goes on.
+type Verdict = Option<(Vec<TeamId>, String)>;
+
+fn side_name(t: TeamId) -> &'static str {
+    if t == TeamId::Home {
+        "home"
+    } else {
+        "away"
+    }
 }
 
 impl Game {
@@ -172,9 +262,72 @@ impl Game {
             .into_inner())
     }
 
+    /// The verdict of the bounds on the client teams `teams` after `decisions` decisions (their
+    /// late counts and slowness read with their tokens), `None` while the match may go on.
+    async fn judge(&mut self, teams: &[TeamId], decisions: u64) -> crate::Result<Verdict> {
+        let mut late = Vec::new();
+        let mut slow = Vec::new();
+        for t in teams {
+            let v = self.observe(*t).await?;
+            if decisions >= self.bounds.min_decisions
+                && v.late_decisions as f64 > self.bounds.late_share * decisions as f64
+            {
+                late.push(*t);
+            }
+            slow.push((*t, v.slow_ms));
+        }
+        if !late.is_empty() {
+            let names: Vec<&str> = late.iter().map(|t| side_name(*t)).collect();
+            return Ok(Some((
+                late,
+                format!(
+                    "the {} team missed the deadline on more than {:.0}% of {decisions} \
+                     decisions: it is not playing",
+                    names.join(" and "),
+                    100.0 * self.bounds.late_share
+                ),
+            )));
+        }
+        if let Some(wall) = self.bounds.wall {
+            if self.started.elapsed() > wall {
+                // the slower team forfeits; a tie (both equally slow) forfeits both
+                let worst = slow.iter().map(|(_, s)| *s).max().unwrap_or(0);
+                let teams: Vec<TeamId> = slow
+                    .iter()
+                    .filter(|(_, s)| *s == worst)
+                    .map(|(t, _)| *t)
+                    .collect();
+                let names: Vec<&str> = teams.iter().map(|t| side_name(*t)).collect();
+                return Ok(Some((
+                    teams,
+                    format!(
+                        "the match ran past its wall-clock limit of {} s: the {} team played \
+                         slowest ({worst} ms waited on it): it is not playing",
+                        wall.as_secs(),
+                        names.join(" and ")
+                    ),
+                )));
+            }
+        }
+        Ok(None)
+    }
+
+    /// The client teams other than `me` (remote ones).
+    fn remote_teams(&self, me: Option<TeamId>) -> Vec<TeamId> {
+        TeamId::BOTH
+            .into_iter()
+            .filter(|t| Some(*t) != me && !self.tokens[t.index()].is_empty())
+            .collect()
+    }
+
     /// Plays `team` with `agents` (greedy) until every game is over; gives up when the other
-    /// team, a client, misses many decisions in a row.
-    async fn drive(&mut self, team: TeamId, agents: &AgentSet, games: usize) -> crate::Result<()> {
+    /// team, a client, misses many decisions in a row, or breaks the bounds.
+    async fn drive(
+        &mut self,
+        team: TeamId,
+        agents: &AgentSet,
+        games: usize,
+    ) -> crate::Result<Verdict> {
         let rnn = agents.net.shape.rnn;
         let mut actor = Actor::new(games, rnn);
         let mut view = self.observe(team).await?;
@@ -227,33 +380,55 @@ impl Game {
             if decisions % MAX_LATE_IN_A_ROW == 0 && !self.tokens[other.index()].is_empty() {
                 let late = self.observe(other).await?.late_decisions;
                 if late - late_at >= MAX_LATE_IN_A_ROW {
-                    return Err(Error::Remote(format!(
+                    return Ok(Some((vec![other], format!(
                         "the remote {} team missed {MAX_LATE_IN_A_ROW} decisions in a row: it is not playing",
-                        if other == TeamId::Home { "home" } else { "away" }
-                    )));
+                        side_name(other)
+                    ))));
                 }
                 late_at = late;
+                let others = self.remote_teams(Some(team));
+                if let Some(v) = self.judge(&others, decisions).await? {
+                    return Ok(Some(v));
+                }
             }
         }
-        Ok(())
+        Ok(None)
     }
 
     /// Waits, watching with `team`'s token, until every game is over (the server plays the
-    /// built-in side, the remote client its own); gives up when nothing moves for a minute.
-    async fn watch(&mut self, team: TeamId) -> crate::Result<()> {
+    /// built-in side, the remote clients their own); gives up when nothing moves for
+    /// `Bounds::stall` (the client teams that never played forfeit, or all of them) or the
+    /// bounds are broken.
+    async fn watch(&mut self, team: TeamId) -> crate::Result<Verdict> {
         let mut last = (Instant::now(), Vec::new());
+        let (mut polls, mut first) = (0u64, None::<u32>);
+        let remote = self.remote_teams(None);
         loop {
             let view = self.observe(team).await?;
             if view.worlds.iter().all(|w| w.game_over) {
-                return Ok(());
+                return Ok(None);
             }
             let frames: Vec<u32> = view.worlds.iter().map(|w| w.frame).collect();
+            let start = *first.get_or_insert(frames.first().copied().unwrap_or(0));
             if frames != last.1 {
                 last = (Instant::now(), frames);
-            } else if last.0.elapsed() > Duration::from_secs(60) {
-                return Err(Error::Remote(
-                    "no decision was played for 60 s: the remote team is not playing".into(),
-                ));
+            } else if last.0.elapsed() > self.bounds.stall {
+                let stalled = self.bounds.stall.as_secs();
+                return Ok(Some((
+                    remote.clone(),
+                    format!(
+                        "no decision was played for {stalled} s: the remote team is not playing"
+                    ),
+                )));
+            }
+            polls += 1;
+            if polls % 20 == 0 {
+                // decisions so far: frames advanced over the frame skip (world 0)
+                let now = last.1.first().copied().unwrap_or(start);
+                let decisions = now.saturating_sub(start) as u64 / self.frame_skip.max(1);
+                if let Some(v) = self.judge(&remote, decisions).await? {
+                    return Ok(Some(v));
+                }
             }
             tokio::time::sleep(Duration::from_millis(50)).await;
         }

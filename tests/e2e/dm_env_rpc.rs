@@ -189,7 +189,7 @@ async fn a_dm_env_rpc_world_plays_as_the_same_soccer_v1_match_does() {
     let first = c
         .reset(pb::ResetRequest {
             match_id: m.match_id.clone(),
-            token: m.home_token.clone(),
+            token: m.owner_token.clone(),
             worlds: vec![],
         })
         .await
@@ -337,7 +337,7 @@ async fn two_connections_play_one_world_in_lockstep_and_refusals_stay_in_the_str
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_reset_by_one_connection_interrupts_the_other_s_sequence() {
+async fn a_reset_by_the_owner_interrupts_the_other_s_sequence_and_a_guest_resets_nothing() {
     let server = TestServer::default().await;
     let (mut host, world) = hosting(&server, 6).await;
     let mut guest = Conn::open(&server).await;
@@ -355,14 +355,36 @@ async fn a_reset_by_one_connection_interrupts_the_other_s_sequence() {
         c
     };
     let (mut host, mut guest) = tokio::join!(play(host), play(guest));
+    // the guest did not create the world: it holds no owner credential, and neither Reset,
+    // ResetWorld nor DestroyWorld is its to call (PERMISSION_DENIED, nothing changed)
+    for req in [
+        Req::Reset(dm::ResetRequest::default()),
+        Req::ResetWorld(dm::ResetWorldRequest {
+            world_name: world.clone(),
+            settings: HashMap::new(),
+        }),
+        Req::DestroyWorld(dm::DestroyWorldRequest {
+            world_name: world.clone(),
+        }),
+    ] {
+        match guest.send(req).await {
+            Resp::Error(e) => assert_eq!(
+                e.code,
+                tonic::Code::PermissionDenied as i32,
+                "{}",
+                e.message
+            ),
+            other => panic!("a guest's reset or destroy was answered {other:?}"),
+        }
+    }
     assert!(matches!(
-        guest.send(Req::Reset(dm::ResetRequest::default())).await,
+        host.send(Req::Reset(dm::ResetRequest::default())).await,
         Resp::Reset(_)
     ));
-    // the host's sequence ended under it: its next step answers INTERRUPTED at once, with the
-    // new game's first frame, and plays nothing (no lockstep wait for the guest)
+    // the guest's sequence ended under it: its next step answers INTERRUPTED at once, with the
+    // new game's first frame, and plays nothing (no lockstep wait for the host)
     let t0 = std::time::Instant::now();
-    let s = host.step(Some([3; 5]), &[FRAME]).await;
+    let s = guest.step(Some([3; 5]), &[FRAME]).await;
     assert_eq!(s.state, dm::EnvironmentStateType::Interrupted as i32);
     assert!(t0.elapsed() < std::time::Duration::from_millis(500));
     let frame = ints(&s.observations[&FRAME])[0];
@@ -371,7 +393,7 @@ async fn a_reset_by_one_connection_interrupts_the_other_s_sequence() {
         "the reset game's frame, not the sixth decision's: {frame}"
     );
     // the next step begins a new sequence where the game stands, playing nothing either
-    let s = host.step(Some([3; 5]), &[FRAME]).await;
+    let s = guest.step(Some([3; 5]), &[FRAME]).await;
     assert_eq!(s.state, dm::EnvironmentStateType::Running as i32);
     assert_eq!(ints(&s.observations[&FRAME])[0], frame);
     server.stop().await;

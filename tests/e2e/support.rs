@@ -155,7 +155,8 @@ pub fn stopping_client(seat: &Seat, until_closed: bool) -> std::thread::JoinHand
     })
 }
 
-/// Resets every world of match `match_id` as the team of `token`; the first observations.
+/// Resets every world of match `match_id` with its owner token; the home team's first
+/// observations.
 pub async fn reset_all(
     c: &mut SoccerClient<Channel>,
     match_id: &str,

@@ -33,11 +33,14 @@ class SoccerError(Exception):
 
 @dataclass(frozen=True)
 class MatchInfo:
-    """A created match: its id and the join tokens of its client-driven teams."""
+    """A created match: its id, the join tokens of its client-driven teams, and the owner
+    token (the creator's credential: Reset, Snapshot, Restore and CloseMatch need it; a team's
+    token only joins, observes and acts for its own team)."""
 
     match_id: str
     home_token: str
     away_token: str
+    owner_token: str = ""
 
 
 class _PlayStream:
@@ -164,7 +167,7 @@ class SoccerClient:
                 join_timeout_ms=join_timeout_ms,
             ),
         )
-        return MatchInfo(r.match_id, r.home_token, r.away_token)
+        return MatchInfo(r.match_id, r.home_token, r.away_token, r.owner_token)
 
     def reset(self, match_id: str, token: str, worlds: Iterable[int] = ()) -> pb.StepResponse:
         return self._call(

@@ -63,6 +63,7 @@ class TeamSession:
         self.state_low, self.state_high = bounds(self.spec.state)
         self.match_id: Optional[str] = None
         self.token = ""
+        self.owner = ""
         self.last: Optional[pb.WorldStep] = None
 
     # --- matches --------------------------------------------------------------------------
@@ -70,7 +71,7 @@ class TeamSession:
     def _close_match(self) -> None:
         if self.match_id is not None:
             try:
-                self.client.close_match(self.match_id, self.token)
+                self.client.close_match(self.match_id, self.owner)
             except Exception:  # noqa: BLE001 - the match may have idled out on the server
                 pass
             self.match_id = None
@@ -83,15 +84,23 @@ class TeamSession:
         m = self.client.create_match(seed=seed, worlds=1, **drivers, **self.match_opts)
         self.match_id = m.match_id
         self.token = m.home_token if self.team == "home" else m.away_token
-        self.last = self.client.reset(self.match_id, self.token).worlds[0]
+        self.owner = m.owner_token
+        self.last = self._reset()
         return self.last
+
+    def _reset(self) -> pb.WorldStep:
+        """A new game (the owner's Reset); this team's first view of it."""
+        first = self.client.reset(self.match_id, self.owner).worlds[0]
+        if self.team == "home":
+            return first
+        return self.client.observe(self.match_id, self.token).worlds[0]
 
     def next_window(self, seed: int) -> pb.WorldStep:
         """The next window of the current game, or of a new game once it is over."""
         if self.match_id is None:
             return self.start(seed)
         if self.last is not None and self.last.game_over:
-            self.last = self.client.reset(self.match_id, self.token).worlds[0]
+            self.last = self._reset()
         else:
             self.last = self.client.observe(self.match_id, self.token).worlds[0]
         return self.last

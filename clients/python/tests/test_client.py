@@ -20,16 +20,16 @@ def test_a_match_round_trip(server):
     with SoccerClient(server) as c:
         m = c.create_match(seed=4, worlds=2, away="scripted", half_frames=100)
         assert m.home_token and not m.away_token
-        first = c.reset(m.match_id, m.home_token)
+        first = c.reset(m.match_id, m.owner_token)
         assert len(first.worlds) == 2 and len(first.worlds[0].obs) == 5 * 46
-        snap = c.snapshot(m.match_id, m.home_token)
+        snap = c.snapshot(m.match_id, m.owner_token)
         a = c.step(m.match_id, m.home_token, [[0] * 5, [1] * 5])
         assert a.worlds[0].frame == 2 and len(a.worlds[0].robot_reward) == 5
-        c.restore(m.match_id, m.home_token, snap)
+        c.restore(m.match_id, m.owner_token, snap)
         b = c.step(m.match_id, m.home_token, [[0] * 5, [1] * 5])
         assert list(b.worlds[1].obs) == list(a.worlds[1].obs), "restore replays bit for bit"
         assert list(c.observe(m.match_id, m.home_token).worlds[0].obs) == list(b.worlds[0].obs)
-        c.close_match(m.match_id, m.home_token)
+        c.close_match(m.match_id, m.owner_token)
         with pytest.raises(SoccerError) as e:
             c.observe(m.match_id, m.home_token)
         assert e.value.code == grpc.StatusCode.NOT_FOUND
@@ -42,7 +42,13 @@ def test_bad_calls_raise_with_the_servers_status_and_message(server):
             c.step(m.match_id, m.home_token, [[0] * 5])
         assert e.value.code == grpc.StatusCode.FAILED_PRECONDITION
         assert "Reset" in e.value.message
-        c.reset(m.match_id, m.home_token)
+        # a team's token resets, snapshots and closes nothing: the owner token does
+        for call in (c.reset, c.snapshot, c.close_match):
+            with pytest.raises(SoccerError) as e:
+                call(m.match_id, m.home_token)
+            assert e.value.code == grpc.StatusCode.PERMISSION_DENIED
+            assert "owner token" in e.value.message
+        c.reset(m.match_id, m.owner_token)
         with pytest.raises(SoccerError) as e:
             c.step(m.match_id, m.home_token, [[0, 0, 0, 0, 99]])
         assert e.value.code == grpc.StatusCode.INVALID_ARGUMENT
@@ -65,10 +71,10 @@ def test_streamed_and_unary_steps_play_the_same_match(server):
         with SoccerClient(server, stream=stream) as c:
             assert c.streams == stream
             m = c.create_match(seed=9, away="scripted", half_frames=100)
-            c.reset(m.match_id, m.home_token)
+            c.reset(m.match_id, m.owner_token)
             seen = [c.step(m.match_id, m.home_token, [[k % 20] * 5]) for k in range(30)]
             frames[stream] = [list(r.worlds[0].obs) + [r.worlds[0].total_reward] for r in seen]
-            c.close_match(m.match_id, m.home_token)
+            c.close_match(m.match_id, m.owner_token)
     assert frames[True] == frames[False]
 
 
@@ -88,11 +94,11 @@ def test_reflection_answers_python_grpcio_reflection(server):
 def test_an_altered_snapshot_is_refused(server):
     with SoccerClient(server) as c:
         m = c.create_match(seed=4, away="scripted")
-        c.reset(m.match_id, m.home_token)
-        snap = bytearray(c.snapshot(m.match_id, m.home_token))
+        c.reset(m.match_id, m.owner_token)
+        snap = bytearray(c.snapshot(m.match_id, m.owner_token))
         snap[len(snap) // 2] ^= 0x40
         with pytest.raises(SoccerError) as e:
-            c.restore(m.match_id, m.home_token, bytes(snap))
+            c.restore(m.match_id, m.owner_token, bytes(snap))
         assert e.value.code == grpc.StatusCode.INVALID_ARGUMENT and "MAC" in str(e.value)
 
 

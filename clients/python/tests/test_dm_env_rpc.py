@@ -268,7 +268,7 @@ def test_a_match_with_one_team_over_each_protocol(server):
         m = c.create_match(
             seed=21, home="client", away="client", half_frames=120, deadline_ms=20000
         )
-        c.reset(m.match_id, m.home_token)
+        c.reset(m.match_id, m.owner_token)
         away = {}
 
         def play_away():
@@ -306,4 +306,4 @@ def test_a_match_with_one_team_over_each_protocol(server):
         assert away["decisions"] == decisions, (away, decisions)
         assert away["score"] == [w.score_theirs, w.score_mine]
         assert away["late"] == 0 and r.late_decisions == 0
-        c.close_match(m.match_id, m.home_token)
+        c.close_match(m.match_id, m.owner_token)

@@ -31,11 +31,7 @@ fn actions(worlds: usize, k: u32) -> Vec<pb::TeamActions> {
         .collect()
 }
 
-async fn start_match(
-    c: &mut SoccerClient<Channel>,
-    worlds: u32,
-    frame_skip: u32,
-) -> (String, String) {
+async fn start_match(c: &mut SoccerClient<Channel>, worlds: u32, frame_skip: u32) -> (String, Tok) {
     let req = pb::CreateMatchRequest {
         seed: 1,
         worlds,
@@ -45,15 +41,26 @@ async fn start_match(
         ..Default::default()
     };
     let m = c.create_match(req).await.expect("create").into_inner();
-    reset(c, &m.match_id, &m.home_token).await.expect("reset");
-    (m.match_id, m.home_token)
+    let tok = Tok {
+        team: m.home_token,
+        owner: m.owner_token,
+    };
+    reset(c, &m.match_id, &tok).await.expect("reset");
+    (m.match_id, tok)
+}
+
+/// A match's credentials: the home team's token (Step) and the owner's (Reset, CloseMatch).
+#[derive(Clone)]
+struct Tok {
+    team: String,
+    owner: String,
 }
 
 /// Starts every world of the match anew.
-async fn reset(c: &mut SoccerClient<Channel>, id: &str, token: &str) -> Result<(), tonic::Status> {
+async fn reset(c: &mut SoccerClient<Channel>, id: &str, token: &Tok) -> Result<(), tonic::Status> {
     c.reset(pb::ResetRequest {
         match_id: id.into(),
-        token: token.into(),
+        token: token.owner.clone(),
         worlds: vec![],
     })
     .await
@@ -64,14 +71,14 @@ async fn reset(c: &mut SoccerClient<Channel>, id: &str, token: &str) -> Result<(
 async fn step(
     c: &mut SoccerClient<Channel>,
     id: &str,
-    token: &str,
+    token: &Tok,
     worlds: usize,
     k: u32,
 ) -> Result<pb::StepResponse, tonic::Status> {
     let r = c
         .step(pb::StepRequest {
             match_id: id.into(),
-            token: token.into(),
+            token: token.team.clone(),
             worlds: actions(worlds, k),
             ..Default::default()
         })
@@ -123,7 +130,7 @@ impl Local {
 struct Unary {
     c: SoccerClient<Channel>,
     id: String,
-    tok: String,
+    tok: Tok,
     k: u32,
 }
 
@@ -150,7 +157,7 @@ impl Unary {
 struct Play {
     c: SoccerClient<Channel>,
     id: String,
-    tok: String,
+    tok: Tok,
     tx: tokio::sync::mpsc::Sender<pb::StepRequest>,
     answers: tonic::Streaming<pb::StepResponse>,
     k: u32,
@@ -183,7 +190,7 @@ impl Play {
             self.tx
                 .send(pb::StepRequest {
                     match_id: self.id.clone(),
-                    token: self.tok.clone(),
+                    token: self.tok.team.clone(),
                     worlds: actions(1, self.k),
                     ..Default::default()
                 })
@@ -559,7 +566,7 @@ async fn client(
             let _ = c
                 .close_match(pb::CloseMatchRequest {
                     match_id: id,
-                    token: tok,
+                    token: tok.owner,
                 })
                 .await;
             errors

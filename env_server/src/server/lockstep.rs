@@ -94,10 +94,15 @@ pub(super) async fn decide<T: Send + 'static>(
             deadline,
         } => (team, generation, rx, deadline),
     };
+    let waited = Instant::now();
     let timed_out = tokio::time::timeout(deadline, rx.wait_for(|g| *g > generation))
         .await
         .is_err();
+    let waited = waited.elapsed().as_millis() as u64;
     on_match(arc, move |m| {
+        // the wait is the other team's doing: how slow it plays (StepResponse.slow_ms)
+        let other = team.other().index();
+        m.slow_ms[other] = m.slow_ms[other].saturating_add(waited);
         if m.closed {
             return Err(ServerError::NotFound(format!(
                 "match {} was closed while this Step waited for the other team",

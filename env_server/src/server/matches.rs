@@ -58,6 +58,10 @@ pub type TeamPlays = Vec<Play>;
 pub struct Match {
     pub id: String,
     tokens: [Option<String>; 2],
+    /// The owner credential: what the creator of the match holds (CreateMatch's
+    /// `owner_token`); Reset, Snapshot, Restore and CloseMatch need it (docs/server.md,
+    /// credentials). A team's token only joins, observes and acts for its own team.
+    owner: String,
     pub(super) drivers: [Driver; 2],
     pub envs: Vec<SoccerEnv>,
     pub global_state: bool,
@@ -68,6 +72,8 @@ pub struct Match {
     pub(super) generation: u64,
     pub(super) last: Option<Arc<Vec<Option<EnvStep>>>>,
     pub late: [u64; 2],
+    /// Milliseconds the other client team waited for each team's orders (`slow_ms`).
+    pub slow_ms: [u64; 2],
     pub(super) rng: ChaCha8Rng,
     pub last_used: Instant,
     pub deadline: Duration,
@@ -84,7 +90,7 @@ pub struct Match {
     pub(super) panic_on_step: bool,
     pub(super) tx: watch::Sender<u64>,
     /// Created over dm_env_rpc (CreateWorld): a connection joins a team by naming it, without
-    /// its token, and DestroyWorld may close it (docs/dm_env_rpc.md).
+    /// its token (docs/dm_env_rpc.md); the creating connection holds the owner credential.
     pub open: bool,
     /// Counts the starts of new games (Reset, ResetWorld, Restore): a dm_env_rpc connection
     /// whose sequence began in an older one is told INTERRUPTED.
@@ -162,6 +168,40 @@ impl Match {
             "match {}: the token does not drive a team of this match",
             self.id
         )))
+    }
+
+    /// Refuses a call that changes the match as a whole (Reset, Snapshot, Restore, CloseMatch,
+    /// ResetWorld, DestroyWorld) unless it carries the owner credential: PERMISSION_DENIED,
+    /// nothing changed. A team's token is refused too (a seated team cannot rewind, void or
+    /// read back the match it plays in).
+    pub fn check_owner(&self, token: &str, call: &str) -> Result<(), ServerError> {
+        if !token.is_empty() && token == self.owner {
+            return Ok(());
+        }
+        let whose = if self.team_of(token).is_ok() {
+            "a team's token, which only joins, observes and acts for its own team"
+        } else {
+            "not this match's owner token"
+        };
+        Err(ServerError::PermissionDenied(format!(
+            "match {}: {call} needs the owner token (what CreateMatch answered the match's \
+             creator); the credential sent is {whose}",
+            self.id
+        )))
+    }
+
+    /// Whether `token` is the match's owner credential.
+    pub fn is_owner(&self, token: &str) -> bool {
+        !token.is_empty() && token == self.owner
+    }
+
+    /// Whose view a read-only call (Observe, Recording) answers with: the team of a team
+    /// token, or the home team's for the owner's.
+    pub fn viewer_of(&self, token: &str) -> Result<TeamId, ServerError> {
+        if self.is_owner(token) {
+            return Ok(TeamId::Home);
+        }
+        self.team_of(token)
     }
 
     /// Refuses every call on a match that failed.
@@ -377,6 +417,16 @@ impl Match {
     }
 }
 
+/// What creating a match gives its creator.
+#[derive(Debug, Clone)]
+pub struct Created {
+    pub id: String,
+    /// The join tokens of the client-driven teams (none for a built-in team).
+    pub tokens: [Option<String>; 2],
+    /// The owner credential (`Match::check_owner`).
+    pub owner: String,
+}
+
 /// All matches of a server.
 pub struct Registry {
     pub limits: Limits,
@@ -430,13 +480,14 @@ impl Registry {
         self.len() == 0
     }
 
-    /// Creates a match; returns its id and the tokens of its client-driven teams.
+    /// Creates a match; returns its id, the tokens of its client-driven teams and its owner
+    /// credential.
     pub fn create(
         &self,
         cfg: WorldConfig,
         worlds: usize,
         opts: MatchOptions,
-    ) -> Result<(String, [Option<String>; 2]), ServerError> {
+    ) -> Result<Created, ServerError> {
         if worlds == 0 || worlds > self.limits.max_worlds {
             return Err(ServerError::ResourceExhausted(format!(
                 "CreateMatch: {worlds} worlds asked, this server allows 1..={}",
@@ -450,6 +501,7 @@ impl Registry {
         let tokens = opts
             .drivers
             .map(|d| (d == Driver::Client).then(|| new_token(&mut os)));
+        let owner = new_token(&mut os);
         let n = self
             .counter
             .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
@@ -459,6 +511,7 @@ impl Registry {
         let m = Match {
             id: id.clone(),
             tokens: tokens.clone(),
+            owner: owner.clone(),
             drivers: opts.drivers,
             envs,
             global_state: opts.global_state,
@@ -468,6 +521,7 @@ impl Registry {
             generation: 0,
             last: None,
             late: [0, 0],
+            slow_ms: [0, 0],
             rng: ChaCha8Rng::seed_from_u64(derive_seed(opts.seed, 0xB111)),
             last_used: Instant::now(),
             deadline: opts.deadline.unwrap_or(self.limits.default_deadline),
@@ -492,7 +546,7 @@ impl Registry {
             )));
         }
         map.insert(id.clone(), Arc::new(Mutex::new(m)));
-        Ok((id, tokens))
+        Ok(Created { id, tokens, owner })
     }
 
     pub fn get(&self, id: &str) -> Result<Arc<Mutex<Match>>, ServerError> {

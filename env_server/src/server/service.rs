@@ -56,6 +56,7 @@ fn observed(m: &Match, team: TeamId) -> pb::StepResponse {
         worlds: view(m, team, None),
         late_decisions: m.late[team.index()],
         other_worlds: Vec::new(),
+        slow_ms: m.slow_ms[team.index()],
     }
 }
 
@@ -102,15 +103,16 @@ impl Soccer for SoccerService {
             .into());
         }
         let registry = self.registry.clone();
-        let (id, tokens) = tokio::task::spawn_blocking(move || registry.create(cfg, worlds, opts))
+        let made = tokio::task::spawn_blocking(move || registry.create(cfg, worlds, opts))
             .await
             .map_err(|e| ServerError::Internal(format!("CreateMatch: {e}")))??;
-        tracing::info!(match_id = %id, worlds, ?drivers, "match created");
-        let [home, away] = tokens;
+        tracing::info!(match_id = %made.id, worlds, ?drivers, "match created");
+        let [home, away] = made.tokens;
         Ok(Response::new(pb::CreateMatchResponse {
-            match_id: id,
+            match_id: made.id,
             home_token: home.unwrap_or_default(),
             away_token: away.unwrap_or_default(),
+            owner_token: made.owner,
         }))
     }
 
@@ -121,9 +123,9 @@ impl Soccer for SoccerService {
         let r = req.into_inner();
         let arc = self.registry.get(&r.match_id)?;
         let resp = on_match(&arc, move |m| {
-            let team = m.team_of(&r.token)?;
+            m.check_owner(&r.token, "Reset")?;
             m.reset(&r.worlds)?;
-            Ok(observed(m, team))
+            Ok(observed(m, TeamId::Home))
         })
         .await?;
         Ok(Response::new(resp))
@@ -179,7 +181,7 @@ impl Soccer for SoccerService {
         let r = req.into_inner();
         let arc = self.registry.get(&r.match_id)?;
         let resp = on_match(&arc, move |m| {
-            let team = m.team_of(&r.token)?;
+            let team = m.viewer_of(&r.token)?;
             Ok(observed(m, team))
         })
         .await?;
@@ -194,7 +196,7 @@ impl Soccer for SoccerService {
         let arc = self.registry.get(&r.match_id)?;
         let key = self.registry.key.clone();
         let data = on_match(&arc, move |m| {
-            m.team_of(&r.token)?;
+            m.check_owner(&r.token, "Snapshot")?;
             m.snapshot(&key)
         })
         .await?;
@@ -209,7 +211,7 @@ impl Soccer for SoccerService {
         let arc = self.registry.get(&r.match_id)?;
         let key = self.registry.key.clone();
         on_match(&arc, move |m| {
-            m.team_of(&r.token)?;
+            m.check_owner(&r.token, "Restore")?;
             m.restore(&r.data, &key)
         })
         .await?;
@@ -227,7 +229,7 @@ impl Soccer for SoccerService {
         let r = req.into_inner();
         let arc = self.registry.get(&r.match_id)?;
         let frames = on_match(&arc, move |m| {
-            m.team_of(&r.token)?;
+            m.viewer_of(&r.token)?;
             m.recording(r.world)
         })
         .await?;
@@ -251,7 +253,7 @@ impl Soccer for SoccerService {
         {
             // a failed match can still be closed
             let mut m = arc.lock().await;
-            m.team_of(&r.token)?;
+            m.check_owner(&r.token, "CloseMatch")?;
             m.close();
         }
         self.registry.remove(&r.match_id);
@@ -307,5 +309,6 @@ fn answer(m: &Match, team: TeamId, r: &pb::StepRequest) -> Result<pb::StepRespon
         worlds: view(m, team, Some(&last)),
         late_decisions: m.late[team.index()],
         other_worlds,
+        slow_ms: m.slow_ms[team.index()],
     })
 }

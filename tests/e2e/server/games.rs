@@ -25,7 +25,7 @@ async fn a_full_game_over_grpc_matches_the_in_process_world_bit_for_bit() {
     let mut req = create(11, 2, pb::Driver::Client, pb::Driver::Idle);
     req.half_frames = 100;
     let m = new_match(&mut c, req).await;
-    let first = reset_all(&mut c, &m.match_id, &m.home_token).await;
+    let first = reset_all(&mut c, &m.match_id, &m.owner_token).await;
     let mut cfg = WorldConfig::default();
     cfg.timing.half_frames = 100;
     let mut local: Vec<SoccerEnv> = (0..2)
@@ -129,8 +129,8 @@ fn scripted_team_beats_random_over_seeded_games() {
 async fn a_play_stream_answers_as_step_calls_do() {
     let server = TestServer::default().await;
     let mut c = server.client().await;
-    let (unary_id, unary_token) = client_vs_scripted(&mut c, 17).await;
-    let (play_id, play_token) = client_vs_scripted(&mut c, 17).await;
+    let (unary_id, unary_token, _) = client_vs_scripted(&mut c, 17).await;
+    let (play_id, play_token, _) = client_vs_scripted(&mut c, 17).await;
     let plan: Vec<[u32; 5]> = (0..30u32)
         .map(|k| [k % 20, (k * 7) % 20, 3, 11, 19])
         .collect();
@@ -196,8 +196,8 @@ async fn a_client_team_may_have_the_server_play_a_built_in_team() {
     for kind in [pb::Driver::Idle, pb::Driver::Random, pb::Driver::Scripted] {
         let built_in = new_match(&mut c, with(pb::Driver::Client, kind)).await;
         let asked = new_match(&mut c, with(pb::Driver::Client, pb::Driver::Client)).await;
-        reset_all(&mut c, &built_in.match_id, &built_in.home_token).await;
-        reset_all(&mut c, &asked.match_id, &asked.home_token).await;
+        reset_all(&mut c, &built_in.match_id, &built_in.owner_token).await;
+        reset_all(&mut c, &asked.match_id, &asked.owner_token).await;
         let mut game = Vec::new();
         for ids in &plan {
             let want = c

@@ -121,8 +121,8 @@ async fn a_panic_fails_its_match_alone() {
     })
     .await;
     let mut c = server.client().await;
-    let (ok_id, ok_t) = client_vs_scripted(&mut c, 1).await;
-    let (bad_id, bad_t) = client_vs_scripted(&mut c, DOOMED).await;
+    let (ok_id, ok_t, _) = client_vs_scripted(&mut c, 1).await;
+    let (bad_id, bad_t, bad_owner) = client_vs_scripted(&mut c, DOOMED).await;
     // the healthy match steps all along, on another connection, while the doomed one panics
     let addr = server.addr;
     let (ok_id2, ok_t2) = (ok_id.clone(), ok_t.clone());
@@ -170,7 +170,7 @@ async fn a_panic_fails_its_match_alone() {
     // a failed match can still be closed
     c.close_match(pb::CloseMatchRequest {
         match_id: bad_id,
-        token: bad_t,
+        token: bad_owner,
     })
     .await
     .expect("close");

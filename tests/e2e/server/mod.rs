@@ -42,23 +42,24 @@ async fn new_match(
     c.create_match(req).await.expect("create").into_inner()
 }
 
-/// The match `req` creates on `c`, reset by its home team: ready for the first decision.
+/// The match `req` creates on `c`, reset by its owner: ready for the first decision.
 async fn started_match(
     c: &mut soccer_proto::v1::soccer_client::SoccerClient<tonic::transport::Channel>,
     req: pb::CreateMatchRequest,
 ) -> pb::CreateMatchResponse {
     let m = new_match(c, req).await;
-    reset_all(c, &m.match_id, &m.home_token).await;
+    reset_all(c, &m.match_id, &m.owner_token).await;
     m
 }
 
-/// A match of `seed` with one client team against the scripted team, reset; its id and token.
+/// A match of `seed` with one client team against the scripted team, reset; its id, the home
+/// team's token and the owner's.
 async fn client_vs_scripted(
     c: &mut soccer_proto::v1::soccer_client::SoccerClient<tonic::transport::Channel>,
     seed: u64,
-) -> (String, String) {
+) -> (String, String, String) {
     let m = started_match(c, create(seed, 1, pb::Driver::Client, pb::Driver::Scripted)).await;
-    (m.match_id, m.home_token)
+    (m.match_id, m.home_token, m.owner_token)
 }
 
 /// One team's decision in match `mid` (token `t`): its orders for each world, in order.
@@ -100,7 +101,7 @@ async fn step_refused(
     c.step(req).await.expect_err("refused")
 }
 
-/// Restore `data` into match `mid` with token `t`.
+/// Restore `data` into match `mid` with the owner token `t`.
 fn restore_req(mid: &str, t: &str, data: Vec<u8>) -> pb::RestoreRequest {
     pb::RestoreRequest {
         match_id: mid.into(),

@@ -16,11 +16,53 @@ async fn every_bad_request_gets_its_status() {
     let server = TestServer::default().await;
     let mut c = server.client().await;
     let m = new_match(&mut c, create(1, 1, pb::Driver::Client, pb::Driver::Client)).await;
-    let (mid, t) = (m.match_id.clone(), m.home_token.clone());
+    let (mid, t, owner) = (
+        m.match_id.clone(),
+        m.home_token.clone(),
+        m.owner_token.clone(),
+    );
     // step before reset
     let err = step_refused(&mut c, step_req(&mid, &t, [0; 5])).await;
     assert_eq!(err.code(), Code::FailedPrecondition, "{err}");
-    reset_all(&mut c, &mid, &t).await;
+    // a team's token (either team's) does not reset, snapshot, restore or close the match:
+    // the owner's does (docs/server.md, credentials)
+    for team in [&t, &m.away_token] {
+        let reset = c
+            .reset(pb::ResetRequest {
+                match_id: mid.clone(),
+                token: team.clone(),
+                worlds: vec![],
+            })
+            .await
+            .expect_err("a team's token resets nothing");
+        assert_eq!(reset.code(), Code::PermissionDenied, "{reset}");
+        assert!(reset.message().contains("owner token"), "{reset}");
+        let snap = c
+            .snapshot(pb::SnapshotRequest {
+                match_id: mid.clone(),
+                token: team.clone(),
+            })
+            .await
+            .expect_err("a team's token snapshots nothing");
+        assert_eq!(snap.code(), Code::PermissionDenied);
+        let restore = c
+            .restore(restore_req(&mid, team, b"x".to_vec()))
+            .await
+            .expect_err("a team's token restores nothing");
+        assert_eq!(restore.code(), Code::PermissionDenied);
+        let close = c
+            .close_match(pb::CloseMatchRequest {
+                match_id: mid.clone(),
+                token: team.clone(),
+            })
+            .await
+            .expect_err("a team's token closes nothing");
+        assert_eq!(close.code(), Code::PermissionDenied);
+    }
+    // refused, nothing changed: the match still waits for its first Reset
+    let err = step_refused(&mut c, step_req(&mid, &t, [0; 5])).await;
+    assert_eq!(err.code(), Code::FailedPrecondition, "{err}");
+    reset_all(&mut c, &mid, &owner).await;
     // bad action id: INVALID_ARGUMENT naming the robot and value
     let err = step_refused(&mut c, step_req(&mid, &t, [0, 0, 0, 0, 99])).await;
     assert_eq!(err.code(), Code::InvalidArgument);
@@ -116,7 +158,7 @@ async fn every_bad_request_gets_its_status() {
     let mut req = create(1, 1, pb::Driver::Client, pb::Driver::Idle);
     req.record = true;
     let rm = new_match(&mut c, req).await;
-    reset_all(&mut c, &rm.match_id, &rm.home_token).await;
+    reset_all(&mut c, &rm.match_id, &rm.owner_token).await;
     let err = c
         .recording(pb::RecordingRequest {
             match_id: rm.match_id.clone(),
@@ -148,7 +190,7 @@ async fn every_bad_request_gets_its_status() {
     assert_eq!(r.other_worlds.len(), 1);
     c.close_match(pb::CloseMatchRequest {
         match_id: mid.clone(),
-        token: t.clone(),
+        token: owner.clone(),
     })
     .await
     .expect("close");

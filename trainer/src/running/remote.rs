@@ -105,6 +105,8 @@ struct Conn {
     match_id: String,
     home: String,
     away: String,
+    /// The match's owner credential (Reset, Snapshot, Restore, CloseMatch).
+    owner: String,
     worlds: usize,
 }
 
@@ -220,6 +222,7 @@ impl Remote {
                 match_id: m.match_id,
                 home: m.home_token,
                 away: m.away_token,
+                owner: m.owner_token,
                 worlds,
             });
             offset += worlds;
@@ -270,7 +273,7 @@ impl Remote {
             .rt
             .block_on(c.client.reset(pb::ResetRequest {
                 match_id: c.match_id.clone(),
-                token: c.home.clone(),
+                token: c.owner.clone(),
                 worlds: worlds.clone(),
             }))?
             .into_inner();
@@ -307,7 +310,7 @@ impl Remote {
                 self.rt
                     .block_on(c.client.snapshot(pb::SnapshotRequest {
                         match_id: c.match_id.clone(),
-                        token: c.home.clone(),
+                        token: c.owner.clone(),
                     }))?
                     .into_inner()
                     .data,
@@ -330,7 +333,7 @@ impl Remote {
         for (c, data) in self.conns.iter_mut().zip(snaps) {
             self.rt.block_on(c.client.restore(pb::RestoreRequest {
                 match_id: c.match_id.clone(),
-                token: c.home.clone(),
+                token: c.owner.clone(),
                 data,
             }))?;
         }
@@ -497,7 +500,7 @@ impl Drop for Remote {
         for c in &mut self.conns {
             let req = pb::CloseMatchRequest {
                 match_id: c.match_id.clone(),
-                token: c.home.clone(),
+                token: c.owner.clone(),
             };
             let _ = self.rt.block_on(async {
                 tokio::time::timeout(std::time::Duration::from_secs(5), c.client.close_match(req))

@@ -49,10 +49,14 @@ struct Joined {
     epoch: u64,
 }
 
-/// One stream: the world it joined, if any.
+/// One stream: the world it joined, if any, and the owner credentials it holds.
 struct Connection {
     registry: Arc<Registry>,
     joined: Option<Joined>,
+    /// The owner tokens this connection holds, by world: the worlds it created, and those it
+    /// presented the owner token for (JoinWorld's or ResetWorld's setting "owner_token").
+    /// ResetWorld, Reset, DestroyWorld and a sequence's start after the game's end need it.
+    owned: HashMap<String, String>,
     /// Requests about FMU worlds go there first (docs/fmi.md).
     fmu: fmu_world::FmuConnection,
 }
@@ -243,6 +247,12 @@ fn observe_now(m: &Match, team: TeamId, uids: &[u64]) -> HashMap<u64, dm::Tensor
 }
 
 impl Connection {
+    /// The owner token this connection holds for `world` (empty: none, refused by
+    /// `Match::check_owner`).
+    fn owner_of(&self, world: &str) -> String {
+        self.owned.get(world).cloned().unwrap_or_default()
+    }
+
     fn joined(&mut self) -> Result<&mut Joined, ServerError> {
         self.joined.as_mut().ok_or_else(|| {
             ServerError::FailedPrecondition("this connection has not joined a world".into())
@@ -290,11 +300,15 @@ impl Connection {
             record: false,
         };
         let registry = self.registry.clone();
-        let (id, _) = tokio::task::spawn_blocking(move || registry.create(cfg, 1, opts))
+        let made = tokio::task::spawn_blocking(move || registry.create(cfg, 1, opts))
             .await
             .map_err(|e| ServerError::Internal(format!("CreateWorld: {e}")))??;
-        tracing::info!(match_id = %id, ?drivers, "world created over dm_env_rpc");
-        Ok(dm::CreateWorldResponse { world_name: id })
+        tracing::info!(match_id = %made.id, ?drivers, "world created over dm_env_rpc");
+        // the creating connection holds the world's owner credential
+        self.owned.insert(made.id.clone(), made.owner);
+        Ok(dm::CreateWorldResponse {
+            world_name: made.id,
+        })
     }
 
     async fn join_world(
@@ -313,6 +327,7 @@ impl Connection {
             )));
         }
         let (mut team, mut token, mut form) = (None, None, ActionForm::Discrete);
+        let mut owner: Option<String> = None;
         let mut keys: Vec<&String> = r.settings.keys().collect();
         keys.sort();
         for key in keys {
@@ -330,13 +345,24 @@ impl Connection {
                     })
                 }
                 "token" => token = Some(tensor::setting_str(key, t)?.to_string()),
+                "owner_token" => owner = Some(tensor::setting_str(key, t)?.to_string()),
                 "actions" => form = ActionForm::parse(tensor::setting_str(key, t)?)?,
-                k => return Err(unknown_key("JoinWorld", k, "team, token, actions")),
+                k => {
+                    return Err(unknown_key(
+                        "JoinWorld",
+                        k,
+                        "team, token, owner_token, actions",
+                    ))
+                }
             }
         }
         let arc = self.registry.get(&r.world_name)?;
         let world = r.world_name.clone();
+        let presented = owner.clone();
         let (team, token, epoch) = on_match(&arc, move |m| {
+            if let Some(o) = &presented {
+                m.check_owner(o, "JoinWorld with setting \"owner_token\"")?;
+            }
             if m.envs.len() != 1 {
                 return Err(ServerError::FailedPrecondition(format!(
                     "match {} has {} worlds; dm_env_rpc joins one-world matches",
@@ -348,8 +374,9 @@ impl Connection {
                 (Some(tok), want) => {
                     let t = m.team_of(tok)?;
                     if want.is_some_and(|w| w != t) {
-                        return Err(ServerError::InvalidArgument(format!(
-                            "the token drives the {} team, setting \"team\" says {}",
+                        return Err(ServerError::PermissionDenied(format!(
+                            "the token drives the {} team, setting \"team\" says {}: a team's \
+                             token joins its own team only",
                             team_name(t),
                             team_name(want.unwrap_or(t))
                         )));
@@ -371,6 +398,9 @@ impl Connection {
         })
         .await?;
         tracing::info!(match_id = %world, team = team_name(team), "dm_env_rpc connection joined");
+        if let Some(o) = owner {
+            self.owned.insert(world.clone(), o);
+        }
         self.joined = Some(Joined {
             world,
             arc,
@@ -387,13 +417,27 @@ impl Connection {
 
     async fn step(&mut self, r: dm::StepRequest) -> Result<dm::StepResponse, ServerError> {
         let uids = specs::requested(&r.requested_observations)?;
+        let world = self.joined()?.world.clone();
+        let owner = self.owner_of(&world);
         let j = self.joined()?;
         let (team, arc) = (j.team, j.arc.clone());
         if !j.running {
             // a new sequence: the actions are not looked at; a game that is over (or a match
-            // never started) starts anew, one that goes on is joined where it stands
+            // never started) starts anew when this connection holds the owner credential, one
+            // that goes on is joined where it stands
             let (state, observations, epoch) = on_match(&arc, move |m| {
                 if !m.started() || m.envs.iter().any(|e| e.game_over()) {
+                    if !m.is_owner(&owner) {
+                        return Err(ServerError::FailedPrecondition(format!(
+                            "match {}: {}; only its owner starts a new one",
+                            m.id,
+                            if m.started() {
+                                "the game is over"
+                            } else {
+                                "the match waits for its owner's Reset"
+                            }
+                        )));
+                    }
                     m.reset(&[])?;
                 }
                 let obs = observe_now(m, team, &uids);
@@ -456,9 +500,12 @@ impl Connection {
 
     async fn reset(&mut self, r: dm::ResetRequest) -> Result<dm::ResetResponse, ServerError> {
         empty_settings("Reset", &r.settings)?;
+        let world = self.joined()?.world.clone();
+        let owner = self.owner_of(&world);
         let j = self.joined()?;
         let arc = j.arc.clone();
-        let epoch = on_match(&arc, |m| {
+        let epoch = on_match(&arc, move |m| {
+            m.check_owner(&owner, "Reset")?;
             m.reset(&[])?;
             Ok(m.epoch)
         })
@@ -475,13 +522,31 @@ impl Connection {
         &mut self,
         r: dm::ResetWorldRequest,
     ) -> Result<dm::ResetWorldResponse, ServerError> {
-        empty_settings("ResetWorld", &r.settings)?;
+        // one setting: the owner token of a world this connection did not create
+        let presented = match r.settings.get("owner_token") {
+            Some(t) => Some(tensor::setting_str("owner_token", t)?.to_string()),
+            None => None,
+        };
+        let rest: HashMap<String, dm::Tensor> = r
+            .settings
+            .iter()
+            .filter(|(k, _)| k.as_str() != "owner_token")
+            .map(|(k, v)| (k.clone(), v.clone()))
+            .collect();
+        empty_settings("ResetWorld", &rest)?;
+        let owner = presented
+            .clone()
+            .unwrap_or_else(|| self.owner_of(&r.world_name));
         let arc = self.registry.get(&r.world_name)?;
-        let epoch = on_match(&arc, |m| {
+        let epoch = on_match(&arc, move |m| {
+            m.check_owner(&owner, "ResetWorld")?;
             m.reset(&[])?;
             Ok(m.epoch)
         })
         .await?;
+        if let Some(o) = presented {
+            self.owned.insert(r.world_name.clone(), o);
+        }
         // the caller's own sequence simply begins anew (no INTERRUPTED for it)
         if let Some(j) = self.joined.as_mut().filter(|j| j.world == r.world_name) {
             j.running = false;
@@ -507,15 +572,11 @@ impl Connection {
         let arc = self.registry.get(&r.world_name)?;
         {
             let mut m = arc.lock().await;
-            if !m.open {
-                return Err(ServerError::PermissionDenied(format!(
-                    "match {} was created over soccer.v1: close it with CloseMatch and a token",
-                    m.id
-                )));
-            }
+            m.check_owner(&self.owner_of(&r.world_name), "DestroyWorld")?;
             m.close();
         }
         self.registry.remove(&r.world_name);
+        self.owned.remove(&r.world_name);
         tracing::info!(match_id = %r.world_name, "world destroyed over dm_env_rpc");
         Ok(dm::DestroyWorldResponse {})
     }
@@ -547,6 +608,7 @@ impl dm::environment_server::Environment for DmEnvService {
         let mut conn = Connection {
             registry: self.registry.clone(),
             joined: None,
+            owned: HashMap::new(),
             fmu: fmu_world::FmuConnection::new(self.fmus.clone()),
         };
         // requests in order, one at a time; the next is read while this one's answer travels.
