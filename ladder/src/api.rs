@@ -35,6 +35,7 @@ impl From<StoreError> for ApiError {
         let code = match e {
             StoreError::NoEntrant(_) | StoreError::NoMatch(_) => StatusCode::NOT_FOUND,
             StoreError::NameTaken(_) => StatusCode::CONFLICT,
+            StoreError::Busy(_) => StatusCode::SERVICE_UNAVAILABLE,
             _ => StatusCode::INTERNAL_SERVER_ERROR,
         };
         ApiError(code, e.to_string())
@@ -47,9 +48,15 @@ fn bad(code: StatusCode, msg: impl Into<String>) -> ApiError {
     ApiError(code, msg.into())
 }
 
+fn too_large(limit: usize) -> ApiError {
+    bad(
+        StatusCode::PAYLOAD_TOO_LARGE,
+        format!("the upload is larger than {limit} bytes (--max-upload-mib)"),
+    )
+}
+
 /// The ladder's router.
 pub fn router(ladder: Arc<Ladder>) -> Router {
-    let upload_limit = ladder.cfg.max_upload_bytes;
     Router::new()
         .route("/", get(leaderboard_page))
         .route("/entrants/{id}", get(entrant_page))
@@ -58,9 +65,12 @@ pub fn router(ladder: Arc<Ladder>) -> Router {
         .route("/api/standings", get(standings))
         .route("/api/entrants", get(list_entrants).post(register))
         .route("/api/entrants/{id}", get(entrant_detail).delete(remove))
+        .route("/api/entrants/{id}/token", axum::routing::post(rotate))
+        // the upload's body is read by the handler, after its token is checked, up to
+        // the limit (its own 413 in JSON)
         .route(
             "/api/entrants/{id}/policy",
-            put(upload).layer(DefaultBodyLimit::max(upload_limit)),
+            put(upload).layer(DefaultBodyLimit::disable()),
         )
         .route("/api/matches", get(list_matches))
         .route("/api/matches/{id}", get(match_detail))
@@ -123,6 +133,8 @@ struct Status {
     matches_done: usize,
     entrants: usize,
     minutes: f32,
+    /// The scheduler: running, restarts after errors, the last error.
+    scheduler: crate::SchedulerState,
 }
 
 async fn status(State(l): State<Arc<Ladder>>) -> ApiResult<Json<Status>> {
@@ -138,6 +150,7 @@ async fn status(State(l): State<Arc<Ladder>>) -> ApiResult<Json<Status>> {
             .filter(|e| !e.removed)
             .count(),
         minutes: l.cfg.minutes,
+        scheduler: crate::lock(&l.scheduler).clone(),
     }))
 }
 
@@ -238,8 +251,9 @@ async fn upload(
     State(l): State<Arc<Ladder>>,
     Path(id): Path<i64>,
     headers: HeaderMap,
-    body: Bytes,
+    body: axum::body::Body,
 ) -> ApiResult<Json<Entrant>> {
+    // the token first: nothing of the body is read for a request that may not upload
     let e = owner(&l, &headers, id).await?;
     if e.kind != "policy" {
         return Err(bad(
@@ -250,14 +264,43 @@ async fn upload(
             ),
         ));
     }
-    let dest = l.policy_dir(id);
-    let scratch = l
-        .cfg
-        .data
-        .join("uploads")
-        .join(format!("{id}-{}", crate::store::now_ms()));
+    if let Err(wait) = l.upload_allowed(id) {
+        return Err(bad(
+            StatusCode::TOO_MANY_REQUESTS,
+            format!(
+                "entrant {id} uploaded a policy less than {} s ago: wait {} s",
+                l.cfg.upload_every.as_secs(),
+                wait.as_secs() + 1
+            ),
+        ));
+    }
+    let limit = l.cfg.max_upload_bytes;
+    let declared = headers
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok());
+    if declared.is_some_and(|n| n > limit as u64) {
+        return Err(too_large(limit));
+    }
+    // a slot among the validations running now, or 503 at once (no queue to fill)
+    let Ok(_slot) = l.validations.clone().try_acquire_owned() else {
+        return Err(bad(
+            StatusCode::SERVICE_UNAVAILABLE,
+            format!(
+                "{} uploads are being validated now, the limit: try again in a few seconds",
+                l.cfg.max_validations
+            ),
+        ));
+    };
+    let body = axum::body::to_bytes(body, limit)
+        .await
+        .map_err(|_| too_large(limit))?;
+    let root = l.policy_root(id);
+    let version = Ladder::new_version();
+    let scratch = l.scratch_dir().join(format!("{id}-{version}"));
     let world = l.cfg.world.clone();
-    tokio::task::spawn_blocking(move || crate::upload::accept(&body, &scratch, &dest, &world))
+    let v = version.clone();
+    tokio::task::spawn_blocking(move || crate::upload::accept(&body, &scratch, &root, &v, &world))
         .await
         .map_err(|e| bad(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?
         .map_err(|r| {
@@ -266,9 +309,30 @@ async fn upload(
                 format!("upload refused: {r}"),
             )
         })?;
+    l.uploaded(id);
     l.store.set_active(id, true).await?;
-    tracing::info!(id, "policy uploaded and accepted");
+    tracing::info!(id, version, "policy uploaded and accepted");
     Ok(Json(l.store.entrant(id).await?))
+}
+
+#[derive(Debug, Serialize)]
+struct Rotated {
+    id: i64,
+    /// The entrant's new token (the old one no longer works). Shown once.
+    token: String,
+}
+
+/// A new token for the entrant whose token the request carries.
+async fn rotate(
+    State(l): State<Arc<Ladder>>,
+    Path(id): Path<i64>,
+    headers: HeaderMap,
+) -> ApiResult<Json<Rotated>> {
+    let e = owner(&l, &headers, id).await?;
+    let token = new_token();
+    l.store.set_token_hash(e.id, &hash_token(&token)).await?;
+    tracing::info!(id, "token rotated");
+    Ok(Json(Rotated { id, token }))
 }
 
 async fn remove(
@@ -287,11 +351,21 @@ async fn remove(
     Ok(StatusCode::NO_CONTENT)
 }
 
+/// An entrant's detail, with its back-off from the running ladder.
+async fn detail_of(l: &Ladder, id: i64) -> ApiResult<Detail> {
+    let mut d = views::detail(&l.store, id).await?;
+    d.backoff = l.backoff(id).map(|b| views::BackOffView {
+        strikes: b.strikes,
+        until_ms: b.until_ms,
+    });
+    Ok(d)
+}
+
 async fn entrant_detail(
     State(l): State<Arc<Ladder>>,
     Path(id): Path<i64>,
 ) -> ApiResult<Json<Detail>> {
-    Ok(Json(views::detail(&l.store, id).await?))
+    Ok(Json(detail_of(&l, id).await?))
 }
 
 #[derive(Debug, Deserialize)]
@@ -379,7 +453,7 @@ async fn entrant_page(
     State(l): State<Arc<Ladder>>,
     Path(id): Path<i64>,
 ) -> ApiResult<Html<String>> {
-    let d = views::detail(&l.store, id).await?;
+    let d = detail_of(&l, id).await?;
     let names: BTreeMap<i64, String> = l
         .store
         .entrants()

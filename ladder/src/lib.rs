@@ -44,6 +44,10 @@ pub struct Config {
     pub seed: u64,
     pub world: WorldConfig,
     pub max_upload_bytes: usize,
+    /// Uploads validated at once; another is refused with 503 while they run.
+    pub max_validations: usize,
+    /// The least time between two accepted uploads of one entrant.
+    pub upload_every: Duration,
     pub max_entrants: usize,
     /// Requests a client address may make a minute.
     pub requests_per_minute: u32,
@@ -54,7 +58,36 @@ pub struct Config {
     /// Stop scheduling after this many finished matches.
     pub max_matches: Option<u64>,
     pub pairing: schedule::Pairing,
+    /// What bounds a match with a live side.
+    pub limits: arena::MatchLimits,
+    /// The env server's address as live agents reach it (their seats name it).
+    pub public_addr: String,
 }
+
+/// An entrant's back-off after matches it forfeited or voided (docs/ladder.md, bounded
+/// matches): `strikes` in a row; not seated before `until`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BackOff {
+    pub strikes: u32,
+    pub until: Instant,
+    /// Unix ms of `until` (what the pages show).
+    pub until_ms: i64,
+}
+
+/// The scheduler as the status shows it: restarted after an error (a database error, say)
+/// with a back-off of 1 s doubled up to a minute.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct SchedulerState {
+    pub running: bool,
+    pub restarts: u64,
+    pub last_error: Option<String>,
+    /// Unix ms of the last error.
+    pub last_error_ms: Option<i64>,
+}
+
+/// The first back-off; each strike in a row doubles it, up to `MAX_BACKOFF`.
+pub const FIRST_BACKOFF: Duration = Duration::from_secs(30);
+pub const MAX_BACKOFF: Duration = Duration::from_secs(3600);
 
 /// The running ladder, shared by the scheduler and the HTTP handlers.
 #[derive(Debug)]
@@ -66,6 +99,14 @@ pub struct Ladder {
     pub server: Option<String>,
     busy: Mutex<HashSet<i64>>,
     rate: Mutex<HashMap<IpAddr, (Instant, u32)>>,
+    /// Uploads being validated now (at most `Config::max_validations`).
+    pub validations: Arc<tokio::sync::Semaphore>,
+    /// When each entrant's last upload was accepted.
+    uploaded: Mutex<HashMap<i64, Instant>>,
+    /// Entrants backed off after forfeits or void matches of their doing.
+    backoff: Mutex<HashMap<i64, BackOff>>,
+    /// The scheduler's state, as `/api/status` shows it.
+    pub scheduler: Mutex<SchedulerState>,
     /// Set when the scheduler has met its stopping condition.
     pub done: tokio::sync::watch::Sender<bool>,
 }
@@ -96,6 +137,7 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 
 impl Ladder {
     pub fn new(store: Store, cfg: Config, server: Option<String>) -> Ladder {
+        let validations = Arc::new(tokio::sync::Semaphore::new(cfg.max_validations.max(1)));
         Ladder {
             store,
             cfg,
@@ -103,12 +145,86 @@ impl Ladder {
             server,
             busy: Mutex::new(HashSet::new()),
             rate: Mutex::new(HashMap::new()),
+            validations,
+            uploaded: Mutex::new(HashMap::new()),
+            backoff: Mutex::new(HashMap::new()),
+            scheduler: Mutex::new(SchedulerState::default()),
             done: tokio::sync::watch::channel(false).0,
         }
     }
 
-    pub fn policy_dir(&self, entrant: i64) -> PathBuf {
+    /// The folder of an entrant's policy versions (`<version>/` each, and `current`, the
+    /// link to the one it plays).
+    pub fn policy_root(&self, entrant: i64) -> PathBuf {
         self.cfg.data.join("policies").join(entrant.to_string())
+    }
+
+    /// The policy an entrant plays now.
+    pub fn policy_dir(&self, entrant: i64) -> PathBuf {
+        self.policy_root(entrant).join("current")
+    }
+
+    /// Where uploads are unpacked and checked (emptied at start: nothing a killed upload left
+    /// stays).
+    pub fn scratch_dir(&self) -> PathBuf {
+        self.cfg.data.join("uploads")
+    }
+
+    /// A name for a new policy version: its time and a random suffix (sortable, unique).
+    pub fn new_version() -> String {
+        use rand::RngCore;
+        format!("v{}-{:08x}", store::now_ms(), rand::rng().next_u32())
+    }
+
+    /// Counts an upload of `entrant`: `Err(wait)` when its last accepted upload is younger
+    /// than `Config::upload_every`.
+    pub fn upload_allowed(&self, entrant: i64) -> Result<(), Duration> {
+        let last = lock(&self.uploaded).get(&entrant).copied();
+        match last {
+            Some(t) if t.elapsed() < self.cfg.upload_every => {
+                Err(self.cfg.upload_every - t.elapsed())
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// A strike against `entrant` (a forfeit, or a void match of its doing): it is not seated
+    /// for `FIRST_BACKOFF` doubled for each strike in a row before.
+    pub fn strike(&self, entrant: i64) {
+        let mut b = lock(&self.backoff);
+        let strikes = b.get(&entrant).map_or(0, |x| x.strikes) + 1;
+        let wait = FIRST_BACKOFF
+            .saturating_mul(1u32 << (strikes - 1).min(16))
+            .min(MAX_BACKOFF);
+        b.insert(
+            entrant,
+            BackOff {
+                strikes,
+                until: Instant::now() + wait,
+                until_ms: store::now_ms() + wait.as_millis() as i64,
+            },
+        );
+        tracing::warn!(
+            entrant,
+            strikes,
+            wait_s = wait.as_secs(),
+            "entrant backed off"
+        );
+    }
+
+    /// A match played to its end clears `entrant`'s strikes.
+    pub fn cleared(&self, entrant: i64) {
+        lock(&self.backoff).remove(&entrant);
+    }
+
+    /// `entrant`'s back-off, if it has one.
+    pub fn backoff(&self, entrant: i64) -> Option<BackOff> {
+        lock(&self.backoff).get(&entrant).copied()
+    }
+
+    /// Notes an accepted upload of `entrant`.
+    pub fn uploaded(&self, entrant: i64) {
+        lock(&self.uploaded).insert(entrant, Instant::now());
     }
 
     pub fn replays_dir(&self) -> PathBuf {
@@ -119,6 +235,11 @@ impl Ladder {
     pub fn allow(&self, ip: IpAddr) -> bool {
         let mut r = lock(&self.rate);
         let now = Instant::now();
+        // addresses whose minute is over are forgotten: the map holds at most the addresses
+        // of one minute
+        if r.len() >= 1024 {
+            r.retain(|_, (t, _)| now.duration_since(*t) < Duration::from_secs(60));
+        }
         let e = r.entry(ip).or_insert((now, 0));
         if now.duration_since(e.0) >= Duration::from_secs(60) {
             *e = (now, 0);
@@ -147,6 +268,9 @@ impl Ladder {
     /// and plays no other match.
     fn available(&self, e: &Entrant) -> bool {
         if !e.active || e.removed {
+            return false;
+        }
+        if self.backoff(e.id).is_some_and(|b| b.until > Instant::now()) {
             return false;
         }
         e.kind != "live" || (self.live.waiting(e.id) && !lock(&self.busy).contains(&e.id))
@@ -253,6 +377,35 @@ impl Ladder {
         }))
     }
 
+    /// Runs the scheduler until its stopping condition holds, restarting it after an error
+    /// (1 s, doubled up to a minute; reset after a minute without one); the state is in
+    /// `scheduler` (`/api/status`).
+    pub async fn supervise(self: Arc<Self>) {
+        let mut wait = Duration::from_secs(1);
+        loop {
+            lock(&self.scheduler).running = true;
+            let t0 = Instant::now();
+            let r = self.clone().schedule().await;
+            let Err(e) = r else {
+                lock(&self.scheduler).running = false;
+                return;
+            };
+            if t0.elapsed() > Duration::from_secs(60) {
+                wait = Duration::from_secs(1);
+            }
+            tracing::error!(error = %e, wait_s = wait.as_secs(), "the scheduler failed; restarting");
+            {
+                let mut s = lock(&self.scheduler);
+                s.running = false;
+                s.restarts += 1;
+                s.last_error = Some(e.to_string());
+                s.last_error_ms = Some(store::now_ms());
+            }
+            tokio::time::sleep(wait).await;
+            wait = (wait * 2).min(Duration::from_secs(60));
+        }
+    }
+
     /// Plays matches until the stopping condition holds (forever without one), `workers` at a
     /// time.
     /// Call `recover` first (matches a killed ladder left running).
@@ -298,6 +451,8 @@ impl Ladder {
                 me.server.as_deref(),
                 &me.live,
                 &me.replays_dir(),
+                &me.cfg.limits,
+                &me.cfg.public_addr,
             )
         })
         .await;
@@ -306,16 +461,42 @@ impl Ladder {
                 lock(&self.busy).remove(e);
             }
         }
+        let live_of = |s: &Side| match s {
+            Side::Live(e) => Some(*e),
+            _ => None,
+        };
+        let (home_live, away_live) = (live_of(&game.home.1), live_of(&game.away.1));
         let r = match played {
-            Ok(Ok(outcome)) => self.store.finish(id, &outcome).await.map(|m| {
-                tracing::info!(match_id = id, home_goals = ?m.home_goals, away_goals = ?m.away_goals,
-                    forfeit = ?m.forfeit, "match finished");
-            }),
+            Ok(Ok(outcome)) => {
+                let forfeited = match outcome.forfeit {
+                    Some("home") => home_live,
+                    Some(_) => away_live,
+                    None => None,
+                };
+                for e in [home_live, away_live].into_iter().flatten() {
+                    if Some(e) == forfeited {
+                        self.strike(e);
+                    } else {
+                        self.cleared(e);
+                    }
+                }
+                self.store.finish(id, &outcome).await.map(|m| {
+                    tracing::info!(match_id = id, home_goals = ?m.home_goals, away_goals = ?m.away_goals,
+                        forfeit = ?m.forfeit, "match finished");
+                })
+            }
             Ok(Err(void)) => {
                 tracing::warn!(match_id = id, reason = %void, "match void");
-                self.store.void(id, &void.0).await
+                for e in &void.blame {
+                    self.strike(*e);
+                }
+                self.store.void(id, &void.why).await
             }
-            Err(e) => self.store.void(id, &format!("the match's thread failed: {e}")).await,
+            Err(e) => {
+                self.store
+                    .void(id, &format!("the match's thread failed: {e}"))
+                    .await
+            }
         };
         if let Err(e) = r {
             tracing::error!(match_id = id, error = %e, "recording the match failed");
@@ -325,6 +506,8 @@ impl Ladder {
     /// After a start: every match a stopped ladder left running is void and queued again
     /// (before any request is served or match scheduled).
     pub async fn recover(&self) -> store::Result<()> {
+        let _ = std::fs::remove_dir_all(self.scratch_dir());
+        self.version_old_policies();
         for m in self.store.void_unfinished().await? {
             tracing::info!(
                 match_id = m.id,
@@ -332,6 +515,32 @@ impl Ladder {
             );
         }
         Ok(())
+    }
+
+    /// A policy folder of a ladder from before policy versions (`policies/<id>/policy.json`,
+    /// no `current`) becomes its entrant's first version.
+    fn version_old_policies(&self) {
+        let Ok(rd) = std::fs::read_dir(self.cfg.data.join("policies")) else {
+            return;
+        };
+        for root in rd.flatten().map(|e| e.path()) {
+            if root.join("current").exists() || !trainer::is_policy(&root) {
+                continue;
+            }
+            let tmp = root.with_extension("versioning");
+            let version = Self::new_version();
+            let moved = std::fs::rename(&root, &tmp)
+                .and_then(|()| std::fs::create_dir_all(&root))
+                .and_then(|()| upload::install(&tmp, &root, &version));
+            match moved {
+                Ok(()) => {
+                    tracing::info!(dir = %root.display(), "a policy became its first version")
+                }
+                Err(e) => {
+                    tracing::error!(dir = %root.display(), error = %e, "versioning an old policy")
+                }
+            }
+        }
     }
 
     /// Registers the built-in team `kind` under its own name when it is not there yet.
@@ -359,8 +568,11 @@ impl Ladder {
             .store
             .add_entrant(name, "policy", None, &hash_token(&new_token()), false)
             .await?;
-        let dest = self.policy_dir(e.id);
-        files::copy_dir(dir, &dest)?;
+        let root = self.policy_root(e.id);
+        let version = Self::new_version();
+        std::fs::create_dir_all(&root)?;
+        files::copy_dir(dir, &root.join(&version))?;
+        files::point(&root, "current", &version)?;
         self.store.set_active(e.id, true).await?;
         Ok(())
     }

@@ -48,6 +48,21 @@ struct Args {
     /// Seconds the embedded env server waits for a seated live agent's first step.
     #[arg(long, default_value_t = 20)]
     join_timeout_s: u64,
+    /// Milliseconds the embedded env server waits for a live agent's decision before it plays
+    /// "stop" for it (the lockstep deadline).
+    #[arg(long, default_value_t = 1000)]
+    deadline_ms: u64,
+    /// The env server's address as live agents reach it (HOST:PORT), handed out in their
+    /// seats; needed when the env server listens on an unspecified address (0.0.0.0).
+    #[arg(long)]
+    public_addr: Option<String>,
+    /// A match with a live side is given up after this many times its game's length (plus the
+    /// join timeout): the slower side forfeits.
+    #[arg(long, default_value_t = 3.0)]
+    wall_factor: f64,
+    /// A live side late on more than this share of a match's decisions (after 40) forfeits.
+    #[arg(long, default_value_t = 0.25)]
+    max_late_share: f64,
     /// The admin token (removals); default: $LADDER_ADMIN_TOKEN, else a new one, printed.
     #[arg(long)]
     admin_token: Option<String>,
@@ -60,6 +75,12 @@ struct Args {
     /// The largest upload accepted, in MiB.
     #[arg(long, default_value_t = 16)]
     max_upload_mib: usize,
+    /// Uploads validated at once (another is answered 503 while they run).
+    #[arg(long, default_value_t = 2)]
+    max_validations: usize,
+    /// Seconds between two accepted uploads of one entrant.
+    #[arg(long, default_value_t = 60)]
+    upload_every_s: u64,
     #[arg(long, default_value_t = 256)]
     max_entrants: usize,
     /// Requests one client address may make a minute.
@@ -119,6 +140,11 @@ async fn main() -> anyhow::Result<()> {
             t
         }
     };
+    anyhow::ensure!(
+        !admin.trim().is_empty(),
+        "the admin token (--admin-token or $LADDER_ADMIN_TOKEN) is empty: an empty one would \
+         let anyone remove entrants"
+    );
     std::fs::create_dir_all(&a.data).with_context(|| format!("--data {}", a.data.display()))?;
     let store = Store::open(&db_url(&a.db))
         .await
@@ -131,9 +157,19 @@ async fn main() -> anyhow::Result<()> {
             let listener = tokio::net::TcpListener::bind(a.env_bind)
                 .await
                 .with_context(|| format!("--env-bind {}", a.env_bind))?;
-            let addr = listener.local_addr()?;
+            let mut addr = listener.local_addr()?;
+            anyhow::ensure!(
+                !addr.ip().is_unspecified() || a.public_addr.is_some(),
+                "--env-bind {addr} listens on every address: name the one live agents reach \
+                 with --public-addr HOST:PORT"
+            );
+            if addr.ip().is_unspecified() {
+                // this process reaches its own server on the loopback address
+                addr.set_ip(std::net::Ipv4Addr::LOCALHOST.into());
+            }
             let mut cfg = env_server::server::ServerConfig::default();
             cfg.limits.default_join_timeout = std::time::Duration::from_secs(a.join_timeout_s);
+            cfg.limits.default_deadline = std::time::Duration::from_millis(a.deadline_ms.max(1));
             tokio::spawn(async move {
                 if let Err(e) =
                     env_server::server::serve(listener, cfg, std::future::pending()).await
@@ -145,6 +181,15 @@ async fn main() -> anyhow::Result<()> {
         }
     };
     println!("env server: {server}");
+    let public = a.public_addr.clone().unwrap_or_else(|| server.clone());
+    anyhow::ensure!(
+        a.wall_factor >= 1.0 && a.wall_factor.is_finite(),
+        "--wall-factor must be at least 1 (a match is at least as long as its game)"
+    );
+    anyhow::ensure!(
+        (0.0..=1.0).contains(&a.max_late_share),
+        "--max-late-share is a share of decisions, 0 to 1"
+    );
 
     let cfg = Config {
         data: a.data.clone(),
@@ -153,12 +198,21 @@ async fn main() -> anyhow::Result<()> {
         seed: a.seed,
         world,
         max_upload_bytes: a.max_upload_mib << 20,
+        max_validations: a.max_validations,
+        upload_every: std::time::Duration::from_secs(a.upload_every_s),
         max_entrants: a.max_entrants,
         requests_per_minute: a.requests_per_minute,
         admin_hash: hash_token(&admin),
         until_met: a.until_met,
         max_matches: a.max_matches,
         pairing: Default::default(),
+        limits: ladder::arena::MatchLimits {
+            wall_factor: a.wall_factor,
+            late_share: a.max_late_share,
+            min_decisions: 40,
+            join_timeout: std::time::Duration::from_secs(a.join_timeout_s),
+        },
+        public_addr: public,
     };
     let ladder = Arc::new(Ladder::new(store, cfg, Some(server)));
     for b in a
@@ -191,7 +245,7 @@ async fn main() -> anyhow::Result<()> {
     let app = ladder::api::router(ladder.clone());
     let mut done = ladder.done.subscribe();
     let exit_when_done = a.exit_when_done;
-    let sched = tokio::spawn(ladder.clone().schedule());
+    let sched = tokio::spawn(ladder.clone().supervise());
     let shutdown = async move {
         let finished = async {
             while !*done.borrow() {
@@ -212,7 +266,7 @@ async fn main() -> anyhow::Result<()> {
     .with_graceful_shutdown(shutdown)
     .await?;
     if sched.is_finished() {
-        sched.await??;
+        sched.await?;
     }
     Ok(())
 }

@@ -176,6 +176,14 @@ pub fn entrant(d: &Detail, ms: &[Match], names: &BTreeMap<i64, String>) -> Strin
         e.goals_against,
         rating_plot(d)
     );
+    if let Some(o) = &d.backoff {
+        let _ = write!(
+            b,
+            "<p class=\"backoff\">Backed off after {} forfeits or void matches in a row: not \
+             seated before {} (Unix ms).</p>",
+            o.strikes, o.until_ms
+        );
+    }
     b.push_str(
         "<h2>Head to head</h2><table><tr><th>games</th><th>opponent</th><th>W</th><th>D</th>\
          <th>L</th><th>goals</th></tr>",

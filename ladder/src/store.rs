@@ -30,6 +30,14 @@ pub enum StoreError {
     NotRunning { id: i64, state: String },
     #[error("the database {url} has schema version {found}; this build knows up to {known}")]
     TooNew { url: String, found: i64, known: i64 },
+    #[error("the database is busy: {0}")]
+    Busy(String),
+}
+
+/// Whether `e` is a unique or primary-key constraint's refusal.
+fn unique_violation(e: &sqlx::Error) -> bool {
+    e.as_database_error()
+        .is_some_and(|d| d.is_unique_violation())
 }
 
 pub type Result<T> = std::result::Result<T, StoreError>;
@@ -275,6 +283,35 @@ impl Store {
         token_hash: &str,
         active: bool,
     ) -> Result<Entrant> {
+        // the database decides: the name is UNIQUE and the id the PRIMARY KEY, so of two
+        // registrations racing (PostgreSQL runs them at once) one inserts and the other is
+        // refused by the constraint: a taken name answers NameTaken, a taken id tries again
+        for _ in 0..16 {
+            match self
+                .try_add_entrant(name, kind, builtin, token_hash, active)
+                .await
+            {
+                Err(StoreError::Db(e)) if unique_violation(&e) => {
+                    if self.entrant_by_name(name).await?.is_some() {
+                        return Err(StoreError::NameTaken(name.to_string()));
+                    }
+                }
+                r => return r,
+            }
+        }
+        Err(StoreError::Busy(
+            "registering: the id was taken 16 times in a row".into(),
+        ))
+    }
+
+    async fn try_add_entrant(
+        &self,
+        name: &str,
+        kind: &str,
+        builtin: Option<&str>,
+        token_hash: &str,
+        active: bool,
+    ) -> Result<Entrant> {
         let mut tx = self.pool.begin().await?;
         let taken = sqlx::query("SELECT id FROM entrants WHERE name = $1")
             .bind(name)
@@ -347,6 +384,20 @@ impl Store {
             .fetch_all(&self.pool)
             .await?;
         rows.iter().map(Entrant::from_row).collect()
+    }
+
+    /// Replaces an entrant's token (its hash): the old token stops working at once.
+    pub async fn set_token_hash(&self, id: i64, hash: &str) -> Result<()> {
+        let n = sqlx::query("UPDATE entrants SET token_hash = $1 WHERE id = $2 AND removed = 0")
+            .bind(hash)
+            .bind(id)
+            .execute(&self.pool)
+            .await?
+            .rows_affected();
+        if n == 0 {
+            return Err(StoreError::NoEntrant(id));
+        }
+        Ok(())
     }
 
     pub async fn set_active(&self, id: i64, active: bool) -> Result<()> {

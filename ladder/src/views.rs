@@ -53,6 +53,18 @@ pub struct Detail {
     pub entrant: Entrant,
     pub history: Vec<HistoryPoint>,
     pub head_to_head: Vec<HeadToHead>,
+    /// Set while the scheduler does not seat the entrant (forfeits or void matches of its
+    /// doing in a row: docs/ladder.md, bounded matches).
+    pub backoff: Option<BackOffView>,
+}
+
+/// An entrant's back-off as the API and its page show it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BackOffView {
+    /// Forfeits or void matches of its doing in a row.
+    pub strikes: u32,
+    /// Unix ms until which it is not seated.
+    pub until_ms: i64,
 }
 
 pub async fn detail(store: &Store, id: i64) -> Result<Detail> {
@@ -92,5 +104,6 @@ pub async fn detail(store: &Store, id: i64) -> Result<Detail> {
         entrant,
         history: store.history(id).await?,
         head_to_head: h2h.into_values().collect(),
+        backoff: None,
     })
 }

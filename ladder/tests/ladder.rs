@@ -137,6 +137,22 @@ fn uploads_are_validated_and_bad_input_is_refused_with_a_clear_status() {
         &[("Authorization", &auth)],
     );
     assert_eq!(code, 400);
+    // a rotated token: the new one works, the old one is refused from then on
+    let rotate = |auth: &str| {
+        http(
+            &l.url,
+            "POST",
+            &format!("/api/entrants/{id}/token"),
+            None,
+            &[("Authorization", auth)],
+        )
+    };
+    let (code, text) = rotate(&auth);
+    assert_eq!(code, 200, "{text}");
+    let fresh: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let fresh = format!("Bearer {}", fresh["token"].as_str().unwrap());
+    assert_eq!(rotate(&auth).0, 403, "the old token is refused");
+    assert_eq!(rotate(&fresh).0, 200, "the new one works");
 }
 
 #[test]

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-pub const ADMIN: &str = "admin-secret";
+pub const ADMIN: &str = "admin-secret-of-the-ladder-tests";
 
 /// The repository's root.
 pub fn repo() -> PathBuf {
@@ -144,8 +144,19 @@ pub fn http(
     body: Option<&[u8]>,
     headers: &[(&str, &str)],
 ) -> (u16, String) {
+    try_http(base, method, path, body, headers).expect("connecting to the ladder")
+}
+
+/// One request; `None` when the ladder cannot be reached (status 0: no answer).
+pub fn try_http(
+    base: &str,
+    method: &str,
+    path: &str,
+    body: Option<&[u8]>,
+    headers: &[(&str, &str)],
+) -> Option<(u16, String)> {
     let host = base.trim_start_matches("http://");
-    let mut s = TcpStream::connect(host).expect("connecting to the ladder");
+    let mut s = TcpStream::connect(host).ok()?;
     s.set_read_timeout(Some(Duration::from_secs(120))).unwrap();
     let body = body.unwrap_or(&[]);
     let mut req = format!(
@@ -156,7 +167,7 @@ pub fn http(
         req.push_str(&format!("{k}: {v}\r\n"));
     }
     req.push_str("\r\n");
-    s.write_all(req.as_bytes()).unwrap();
+    s.write_all(req.as_bytes()).ok()?;
     // a refused upload may be answered before the whole body is read
     let _ = s.write_all(body);
     let mut raw = Vec::new();
@@ -176,7 +187,7 @@ pub fn http(
     } else {
         rest.to_string()
     };
-    (code, body)
+    Some((code, body))
 }
 
 fn dechunk(mut s: &str) -> String {
