@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
-use trainer::{plot_panels, read_metrics, write_atomic, Series, Summary};
+use trainer::{plot_panels, read_metrics, Series, Summary};
 
 /// Bootstrap resamples of the seeds' values.
 pub const RESAMPLES: usize = 10_000;
@@ -194,75 +194,6 @@ pub fn collect(seed_dirs: &[PathBuf]) -> crate::Result<Vec<Figure>> {
     Ok(figs.into_iter().map(|(_, f)| f).collect())
 }
 
-/// `aggregate.md` (a row a figure: the seeds' values, mean [95% interval], IQM) and
-/// `aggregate.json` into `out`.
-/// `plots` (from [`write_bands`]) are shown at the end of the page.
-pub fn write(
-    figs: &[Figure],
-    seed_dirs: &[PathBuf],
-    plots: &[PathBuf],
-    out: &Path,
-) -> crate::Result<()> {
-    std::fs::create_dir_all(out).map_err(|e| crate::Error::Corrupt {
-        what: out.display().to_string(),
-        reason: e.to_string(),
-    })?;
-    let mut md = format!(
-        "Over {} seeds ({}): mean, 95% bootstrap interval of the mean ({RESAMPLES} resamples), interquartile mean.\n",
-        seed_dirs.len(),
-        seed_dirs
-            .iter()
-            .map(|d| d.display().to_string())
-            .collect::<Vec<_>>()
-            .join(", ")
-    );
-    md += "\n";
-    md += &crate::claims::paper_tables(figs);
-    md += "\nEvery figure:\n\n| figure | seeds | mean [95% interval] | IQM |\n|---|---|---|---|\n";
-    for f in figs {
-        let vals = f
-            .values
-            .iter()
-            .map(|(s, v)| format!("{s} {v:.3}"))
-            .collect::<Vec<_>>()
-            .join(", ");
-        md += &format!(
-            "| {} | {} | {:.3} [{:.3}, {:.3}] | {:.3} |\n",
-            f.name, vals, f.mean, f.lo, f.hi, f.iqm
-        );
-    }
-    let claims = crate::claims::claims(figs);
-    if !claims.is_empty() {
-        md += "\nThe paper's claims, judged on the 95% intervals (supported: the intervals do not overlap in the claim's direction):\n\n";
-        md += &crate::claims::markdown(&claims);
-    }
-    let pngs: Vec<String> = plots
-        .iter()
-        .filter(|p| p.extension().is_some_and(|e| e == "png"))
-        .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().to_string()))
-        .collect();
-    if !pngs.is_empty() {
-        md += "\nCurves over the seeds: each line the seeds' mean, its band the 95% bootstrap interval of the mean at that point.\n\n";
-        for n in pngs {
-            md += &format!("![{n}]({n})\n");
-        }
-    }
-    write_atomic(&out.join("aggregate.md"), md.as_bytes())?;
-    let json = serde_json::json!({
-        "seeds": seed_dirs, "resamples": RESAMPLES, "figures": figs, "claims": claims
-    });
-    write_atomic(
-        &out.join("aggregate.json"),
-        serde_json::to_string_pretty(&json)
-            .map_err(|e| crate::Error::Corrupt {
-                what: "aggregate.json".into(),
-                reason: e.to_string(),
-            })?
-            .as_bytes(),
-    )?;
-    Ok(())
-}
-
 /// Resamples for the bands of the curves (each point's interval over the seeds).
 pub const BAND_RESAMPLES: usize = 2_000;
 
@@ -424,7 +355,7 @@ pub fn write_bands(seed_dirs: &[PathBuf], out: &Path) -> crate::Result<Vec<PathB
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     #[test]
@@ -469,25 +400,30 @@ mod tests {
         assert!(s.band[0].1 >= 0.4 && s.band[0].2 <= 0.6);
     }
 
-    #[test]
-    fn figures_are_collected_across_seed_folders() {
-        let root = std::env::temp_dir().join(format!("eval-aggregate-{}", std::process::id()));
+    /// Two seeds' results folders under `root` (rates 0.6 and 0.8 against QMIX's final team).
+    pub(crate) fn two_seed_folders(root: &Path) -> Vec<PathBuf> {
         for (k, rate) in [(0, 0.6), (1, 0.8)] {
             let d = root.join(format!("seed{k}"));
             std::fs::create_dir_all(d.join("curves/vs_qmix")).unwrap();
             std::fs::create_dir_all(d.join("tables/table1/tshct_full_vs_qmix")).unwrap();
             std::fs::write(
-                d.join("curves/vs_qmix/curve.json"),
-                serde_json::json!({"opponent": "q", "runs": [{"run": "tshct", "cells": [], "max_score_concede_rate_10": rate, "max_pooled_score_concede_rate_10": null}]}).to_string(),
-            )
-            .unwrap();
+            d.join("curves/vs_qmix/curve.json"),
+            serde_json::json!({"opponent": "q", "runs": [{"run": "tshct", "cells": [], "max_score_concede_rate_10": rate, "max_pooled_score_concede_rate_10": null}]}).to_string(),
+        )
+        .unwrap();
             std::fs::write(
-                d.join("tables/table1/tshct_full_vs_qmix/match.json"),
-                serde_json::json!({"summary": {"score_concede_rate": rate, "win_rate": 1.0, "score_mean": 5.0, "concede_mean": 2.0}}).to_string(),
-            )
-            .unwrap();
+            d.join("tables/table1/tshct_full_vs_qmix/match.json"),
+            serde_json::json!({"summary": {"score_concede_rate": rate, "win_rate": 1.0, "score_mean": 5.0, "concede_mean": 2.0}}).to_string(),
+        )
+        .unwrap();
         }
-        let dirs = vec![root.join("seed0"), root.join("seed1")];
+        vec![root.join("seed0"), root.join("seed1")]
+    }
+
+    #[test]
+    fn figures_are_collected_across_seed_folders() {
+        let root = std::env::temp_dir().join(format!("eval-aggregate-{}", std::process::id()));
+        let dirs = two_seed_folders(&root);
         let figs = collect(&dirs).expect("collects");
         let curve = figs
             .iter()
@@ -506,25 +442,6 @@ mod tests {
             .find(|f| f.name == "table1/tshct_full_vs_qmix: rate")
             .expect("match figure");
         assert_eq!(rate.values.len(), 2);
-        std::fs::create_dir_all(root.join("agg")).unwrap();
-        let plots = write_bands(&dirs, &root.join("agg")).expect("draws");
-        write(&figs, &dirs, &plots, &root.join("agg")).expect("writes");
-        // Table 1's claim from the two seeds' rates (0.6, 0.8)
-        let md = std::fs::read_to_string(root.join("agg/aggregate.md")).unwrap();
-        assert!(
-            md.contains("| Table 1 | TSHCT at full budget beats the final qmix team"),
-            "{md}"
-        );
-        assert!(plots.iter().any(|p| p.ends_with("curves_vs_qmix.png")));
-        assert!(
-            std::fs::metadata(root.join("agg/curves_vs_qmix.png"))
-                .unwrap()
-                .len()
-                > 1000
-        );
-        let md = std::fs::read_to_string(root.join("agg/aggregate.md")).unwrap();
-        assert!(md.contains("| table1/tshct_full_vs_qmix: rate | seed0 0.600, seed1 0.800 | 0.700"));
-        assert!(md.contains("![curves_vs_qmix.png](curves_vs_qmix.png)"));
         let _ = std::fs::remove_dir_all(&root);
     }
 }

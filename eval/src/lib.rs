@@ -7,6 +7,7 @@ pub mod curve;
 pub mod error;
 pub mod remote;
 pub mod replay;
+pub mod seeds_page;
 pub mod tournament;
 
 pub use error::{Error, Result};

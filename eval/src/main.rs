@@ -430,7 +430,7 @@ fn run_aggregate(seeds: &[PathBuf], out: &Path) -> anyhow::Result<()> {
     );
     std::fs::create_dir_all(out)?;
     let plots = eval::aggregate::write_bands(seeds, out)?;
-    eval::aggregate::write(&figs, seeds, &plots, out)?;
+    eval::seeds_page::write(&figs, seeds, &plots, out)?;
     eprintln!(
         "{} figures and {} curve plots over {} seeds: {}",
         figs.len(),
