@@ -45,6 +45,8 @@ stage "chromium (installed when missing)" install_chromium
 
 # formatting first: a difference fails the suite
 stage "cargo fmt --check" cargo fmt --all -- --check
+# no module cycles in any crate (ARCHITECTURE.md says there are none)
+stage "module cycles" "$PY" scripts/module_cycles.py
 
 # One compilation for clippy, the tests and the binaries: clippy-driver is the workspace's
 # compiler (what `cargo clippy` runs, here with code generation), so every crate of the
