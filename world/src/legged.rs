@@ -25,7 +25,7 @@ use super::jointed::{BALL, FLOOR, KICKER, UNDERCARRIAGE};
 use super::robot::{self, ActuatorState};
 
 /// Height of the torso's origin (the hips' plane) over the floor when standing (m).
-pub const STAND_Z: f32 = 0.075;
+pub const STAND_Z: f32 = robot::LEGGED_STAND_Z;
 /// The torso origin's height over the robot's reference point: a standing robot's reference
 /// point is at `robot::HALF_HEIGHT` like the wheeled chassis' origin.
 pub const REFERENCE_DROP: f32 = STAND_Z - robot::HALF_HEIGHT;
@@ -71,7 +71,7 @@ pub const YAW_GAIN: f32 = 0.5;
 pub const SWING_LIFT: f32 = 0.025;
 /// A kick: the whole leg swing lasts this long (s); the first `KICK_WINDUP` of it draws the
 /// foot back, the rest strikes forward through the ball's height.
-pub const KICK_S: f32 = 0.16;
+pub const KICK_S: f32 = robot::LEGGED_KICK_S;
 pub const KICK_WINDUP: f32 = 0.35;
 /// How far forward of its hip the striking foot aims (m) and at what height over the floor
 /// (the ball's centre).
@@ -383,9 +383,7 @@ pub fn set_enabled(physics: &mut PhysicsWorld, legs: &Legs, enabled: bool) {
 }
 
 /// Is the torso standing on its legs (upright, not in the air)?
-pub fn grounded(torso: &RigidBody) -> bool {
-    robot::upright(torso.rotation()) && torso.translation().z < STAND_Z + 0.02
-}
+pub use robot::legged_grounded as grounded;
 
 /// Joint `j`'s range (hip or knee).
 pub fn joint_range(j: usize) -> [f32; 2] {
@@ -428,7 +426,7 @@ pub fn joint_angles(
         // the rotation about the hip's / knee's axis (+y)
         2.0 * rel.y.atan2(rel.w)
     })
-    .map(super::world::wrap_angle)
+    .map(robot::wrap_angle)
 }
 
 /// The joints' angular velocities (rad/s) about their axes.

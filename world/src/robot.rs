@@ -133,6 +133,29 @@ pub fn heading(rot: &Rotation) -> f32 {
     f.y.atan2(f.x)
 }
 
+/// A legged torso's standing height over the floor, m (docs/world.md, legged robots).
+pub const LEGGED_STAND_Z: f32 = 0.075;
+
+/// The kicking leg's swing, s (docs/world.md, legged robots).
+pub const LEGGED_KICK_S: f32 = 0.16;
+
+/// Is a legged torso standing on its legs (upright, not in the air)?
+pub fn legged_grounded(torso: &RigidBody) -> bool {
+    upright(torso.rotation()) && torso.translation().z < LEGGED_STAND_Z + 0.02
+}
+
+/// `a` wrapped into (-π, π].
+pub fn wrap_angle(a: f32) -> f32 {
+    use std::f32::consts::{PI, TAU};
+    let mut a = a % TAU;
+    if a > PI {
+        a -= TAU;
+    } else if a <= -PI {
+        a += TAU;
+    }
+    a
+}
+
 /// Does the chassis rest on its wheels (upright and at floor height)?
 pub fn grounded(body: &RigidBody) -> bool {
     upright(body.rotation()) && body.translation().z < HALF_HEIGHT + 0.01
@@ -208,7 +231,7 @@ pub fn trigger(
             // speed (plus its acceleration at 200 N), then returns
             RobotModel::Jointed => (KICK_STROKE / speed.max(0.5) + 0.02).min(0.3),
             // the kicking leg's swing (super::legged)
-            RobotModel::Legged => super::legged::KICK_S,
+            RobotModel::Legged => LEGGED_KICK_S,
         };
         act.kick_extending = ((extend_s / dt).round() as u32).max(1);
         act.kick_speed = cmd.kick_speed * KICK_SPEED_PER_UNIT;
@@ -217,7 +240,7 @@ pub fn trigger(
         act.kick_cooldown = cooldown;
     }
     let on_ground = match model {
-        RobotModel::Legged => super::legged::grounded(body),
+        RobotModel::Legged => legged_grounded(body),
         _ => grounded(body),
     };
     if cmd.jump > 0.0 && act.jump_cooldown == 0 && on_ground {
