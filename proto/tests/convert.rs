@@ -28,7 +28,7 @@ const REASONS: [ResetReason; 11] = [
     ResetReason::EpisodeEnd,
 ];
 
-const DRIVERS: [Driver; 4] = [
+const DRIVERS: [Driver; 5] = [
     Driver::Client,
     Driver::BuiltIn(BuiltIn::Idle),
     Driver::BuiltIn(BuiltIn::Random),
