@@ -133,7 +133,7 @@ async fn play_soccer(s: serde_json::Value) -> u32 {
                 match_id: mid.clone(),
                 token: token.clone(),
                 worlds: vec![pb::TeamActions {
-                    discrete: vec![(decisions % 20) as u32, 3, 5, 7, 0],
+                    discrete: vec![decisions % 20, 3, 5, 7, 0],
                     ..Default::default()
                 }],
                 ..Default::default()

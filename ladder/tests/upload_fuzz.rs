@@ -252,24 +252,23 @@ fn archive(
             // a zip of too many entries, or with traversal, or a link
             let mut z = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
             let o = zip::write::SimpleFileOptions::default();
-            let want: Vec<&'static str>;
-            match rng.random_range(0..3) {
+            let want: Vec<&'static str> = match rng.random_range(0..3) {
                 0 => {
                     for i in 0..rng.random_range(65..300) {
                         z.add_directory(format!("d{i}/"), o).unwrap();
                     }
-                    want = vec!["entries in the zip"];
+                    vec!["entries in the zip"]
                 }
                 1 => {
                     z.start_file("../escape", o).unwrap();
                     z.write_all(b"x").unwrap();
-                    want = vec!["leaves its folder", "zip entry", "name"];
+                    vec!["leaves its folder", "zip entry", "name"]
                 }
                 _ => {
                     z.add_symlink("policy.json", "/etc/passwd", o).unwrap();
-                    want = vec!["is a link"];
+                    vec!["is a link"]
                 }
-            }
+            };
             ("zip".into(), z.finish().unwrap().into_inner(), want)
         }
         13 => {
