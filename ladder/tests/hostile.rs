@@ -362,10 +362,15 @@ async fn hostile_live_agents_cannot_rewind_read_back_void_or_take_over_their_mat
     let (sa, sb) = (sa.unwrap(), sb.unwrap());
     assert_eq!(sa["match_id"], sb["match_id"], "one match, both seated");
     let (da, db_) = tokio::join!(play_soccer(sa.clone()), play_dm(sb.clone()));
-    // a 0.25-minute game: 300 frames, 150 decisions of frame skip 2; each soccer.v1 Step is
+    // a 0.25-minute game: 300 frames, ~150 decisions of frame skip 2; each soccer.v1 Step is
     // one decision; the dm_env_rpc agent's steps include its sequences' first steps (which
     // play nothing) and miss the decisions played while it had left
-    assert_eq!(da, 150, "the soccer.v1 agent's decisions");
+    // (a decision cut short at a restart makes one more: 151 was seen; a rewind, tried every
+    // 40 decisions, would add at least 40)
+    assert!(
+        (150..=155).contains(&da),
+        "the soccer.v1 agent's decisions: {da}"
+    );
     assert!(
         (100..=160).contains(&db_),
         "the dm_env_rpc agent's steps: {db_}"

@@ -559,20 +559,21 @@ impl Connection {
         &mut self,
         r: dm::DestroyWorldRequest,
     ) -> Result<dm::DestroyWorldResponse, ServerError> {
-        if self
-            .joined
-            .as_ref()
-            .is_some_and(|j| j.world == r.world_name)
-        {
-            return Err(ServerError::FailedPrecondition(format!(
-                "this connection has joined world {:?}: leave it before destroying it",
-                r.world_name
-            )));
-        }
         let arc = self.registry.get(&r.world_name)?;
         {
             let mut m = arc.lock().await;
+            // the owner's credential first: a seated guest is refused as any guest is
             m.check_owner(&self.owner_of(&r.world_name), "DestroyWorld")?;
+            if self
+                .joined
+                .as_ref()
+                .is_some_and(|j| j.world == r.world_name)
+            {
+                return Err(ServerError::FailedPrecondition(format!(
+                    "this connection has joined world {:?}: leave it before destroying it",
+                    r.world_name
+                )));
+            }
             m.close();
         }
         self.registry.remove(&r.world_name);
