@@ -15,14 +15,15 @@ use dm::tensor::Payload;
 
 use crate::support::{discrete, TestServer};
 
-/// One dm_env_rpc connection: requests sent in order, each answered by one response.
-struct Conn {
+/// One dm_env_rpc connection: requests sent in order, each answered by one response (also the
+/// FMU worlds' tests, `fmu.rs`).
+pub(crate) struct Conn {
     tx: tokio::sync::mpsc::Sender<dm::EnvironmentRequest>,
     rx: tonic::Streaming<dm::EnvironmentResponse>,
 }
 
 impl Conn {
-    async fn open(server: &TestServer) -> Conn {
+    pub(crate) async fn open(server: &TestServer) -> Conn {
         let ch = Channel::from_shared(format!("http://{}", server.addr))
             .expect("url")
             .connect()
@@ -38,7 +39,7 @@ impl Conn {
         Conn { tx, rx }
     }
 
-    async fn send(&mut self, r: Req) -> Resp {
+    pub(crate) async fn send(&mut self, r: Req) -> Resp {
         self.tx
             .send(dm::EnvironmentRequest { payload: Some(r) })
             .await

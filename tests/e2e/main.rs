@@ -2,6 +2,7 @@
 
 mod dm_env_rpc;
 mod eval;
+mod fmu;
 mod server;
 mod support;
 mod trainer;
