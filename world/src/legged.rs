@@ -406,6 +406,15 @@ pub fn normalise(j: usize, q: f32) -> f32 {
     2.0 * (q - lo) / (hi - lo) - 1.0
 }
 
+/// The body joint `j` turns against: the torso for a hip, the thigh for a knee.
+fn parent_of(torso: RigidBodyHandle, legs: &Legs, j: usize) -> RigidBodyHandle {
+    if j.is_multiple_of(2) {
+        torso
+    } else {
+        legs.bodies[j - 1]
+    }
+}
+
 /// The joints' angles now (rad): hip and knee of each leg.
 pub fn joint_angles(
     physics: &PhysicsWorld,
@@ -413,11 +422,7 @@ pub fn joint_angles(
     legs: &Legs,
 ) -> [f32; N_JOINTS] {
     std::array::from_fn(|j| {
-        let parent = if j % 2 == 0 {
-            torso
-        } else {
-            legs.bodies[j - 1]
-        };
+        let parent = parent_of(torso, legs, j);
         let (r1, r2) = (
             physics.bodies[parent].rotation(),
             physics.bodies[legs.bodies[j]].rotation(),
@@ -436,11 +441,7 @@ pub fn joint_speeds(
     legs: &Legs,
 ) -> [f32; N_JOINTS] {
     std::array::from_fn(|j| {
-        let parent = if j % 2 == 0 {
-            torso
-        } else {
-            legs.bodies[j - 1]
-        };
+        let parent = parent_of(torso, legs, j);
         let (a, b) = (&physics.bodies[parent], &physics.bodies[legs.bodies[j]]);
         let axis = *a.rotation() * Vector::Y;
         (b.angvel() - a.angvel()).dot(axis)
